@@ -1,0 +1,214 @@
+"""Public ray-sphere queries: nearest hit and occlusion for N rays against M spheres.
+
+``intersect_spheres`` and ``occluded_spheres`` validate their inputs, normalise the directions
+(t stays in the caller's units), then pick a strategy:
+
+* ``"point"``: every ray starts at one point (camera rays, or shadow rays traced from a point
+  light) - spheres are binned by their footprint on a cube map around that point (core.bundle);
+* ``"parallel"``: every ray has the same direction (orthographic camera, sun shadows) - spheres
+  are binned by their footprint on the plane perpendicular to it (core.bundle);
+* ``"grid"``: anything else - a uniform grid over the spheres, traversed by all rays at once
+  (core.accel);
+* ``"brute"``: every ray against every sphere, in bounded chunks; the reference.
+
+All strategies evaluate the same per-pair arithmetic (core.roots.nearest_root) and the same tie
+rule, so "grid" returns exactly what "brute" returns. Memory: besides the (N,) outputs and an (N, 3)
+copy of the normalised directions, each worker holds O(chunk) temporaries, independent of N.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .nearest import NO_HIT
+from .parallel import run_chunks
+from .roots import nearest_root
+from .spheres import as_interval, as_points, float_dtype, valid_rays, validate_spheres
+
+METHODS = ("auto", "brute", "grid", "point", "parallel")
+BRUTE_PAIRS = 1 << 18  # ray-sphere pairs one brute-force block evaluates at once
+SMALL_SCENE = 16  # at most this many spheres: brute force is the fastest path
+
+
+@dataclass
+class RaySet:
+    """Validated rays: unit directions plus the caller's direction lengths.
+
+    origins (N, 3), unit (N, 3), length (N,), t_min (N,), t_max (N,) in one float dtype; ok (N,)
+    bool marks rays that can hit anything (finite origin, finite non-zero direction, non-empty
+    interval).
+    """
+
+    origins: np.ndarray
+    unit: np.ndarray
+    length: np.ndarray
+    t_min: np.ndarray
+    t_max: np.ndarray
+    ok: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.origins)
+
+
+def prepare(origins, directions, centers, radii, t_min, t_max):
+    """Validate and convert the public arguments; returns (RaySet, centers, radii)."""
+    dtype = float_dtype(origins, directions, centers, radii)  # t bounds follow the data
+    origins = as_points("origins", origins, dtype)
+    directions = as_points("directions", directions, dtype)
+    if directions.shape != origins.shape:
+        raise ValueError(
+            f"directions must have the same shape as origins {origins.shape}; "
+            f"got {directions.shape}"
+        )
+    centers, radii = validate_spheres(centers, radii, dtype)
+    n = len(origins)
+    t_min = as_interval("t_min", t_min, n, dtype)
+    t_max = as_interval("t_max", t_max, n, dtype)
+    ok = valid_rays(origins, directions) & (t_min < t_max) & ~np.isnan(t_min)
+    with np.errstate(over="ignore", invalid="ignore"):
+        length = np.sqrt(np.einsum("ij,ij->i", directions, directions))
+        ok &= np.isfinite(length) & (length > 0)
+        safe = np.where(ok, length, 1).astype(dtype)
+        unit = directions / safe[:, None]
+    unit[~ok] = 0
+    rays = RaySet(origins, unit, safe, t_min, t_max, ok)
+    return rays, centers, radii
+
+
+def intersect_spheres(
+    origins,
+    directions,
+    centers,
+    radii,
+    t_min=0.0,
+    t_max=np.inf,
+    *,
+    workers=None,
+    method="auto",
+):
+    """Nearest sphere hit of each ray.
+
+    origins, directions: (N, 3); directions need not be unit length. centers: (M, 3); radii: (M,).
+    t_min, t_max: scalars or (N,) arrays; a hit counts when t_min < t < t_max.
+    Returns ``(t, index)``: t (N,) in the common floating dtype of the inputs (float32 only if all
+    are float32, otherwise float64; computed in that precision), in units of the given direction
+    (hit point = o + t·d), inf for a miss; index (N,) int64, -1 for a miss. On equal t the smaller
+    sphere index wins. Rays with a non-finite origin or a zero or non-finite direction miss.
+    Raises ValueError for wrong shapes and for spheres with a non-finite centre or radius <= 0.
+    workers: threads (None: all cores); the result is identical for any number.
+    method: "auto" or a strategy named in the module docstring.
+    """
+    rays, centers, radii = prepare(origins, directions, centers, radii, t_min, t_max)
+    t = np.full(len(rays), np.inf, dtype=rays.origins.dtype)
+    index = np.full(len(rays), NO_HIT, dtype=np.int64)
+    if len(rays) and len(centers) and rays.ok.any():
+        strategy(rays, centers, radii, method).nearest(rays, centers, radii, t, index, workers)
+    return t, index
+
+
+def occluded_spheres(
+    origins,
+    directions,
+    centers,
+    radii,
+    t_min=0.0,
+    t_max=np.inf,
+    *,
+    workers=None,
+    method="auto",
+):
+    """Whether each ray hits any sphere with t_min < t < t_max: bool (N,).
+
+    Arguments and validation as in ``intersect_spheres``. The answer equals
+    ``intersect_spheres(...)[1] >= 0``; strategies may stop early for a ray once it is blocked.
+    """
+    rays, centers, radii = prepare(origins, directions, centers, radii, t_min, t_max)
+    blocked = np.zeros(len(rays), dtype=bool)
+    if len(rays) and len(centers) and rays.ok.any():
+        strategy(rays, centers, radii, method).occluded(rays, centers, radii, blocked, workers)
+    return blocked
+
+
+def strategy(rays: RaySet, centers, radii, method: str):
+    """The strategy object for ``method`` ("auto" inspects the rays)."""
+    from . import accel, bundle
+
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}; got {method!r}")
+    if method == "auto":
+        if len(centers) <= SMALL_SCENE:
+            method = "brute"
+        elif bundle.shared_origin(rays) is not None:
+            method = "point"
+        elif bundle.shared_direction(rays) is not None:
+            method = "parallel"
+        else:
+            method = "grid"
+    if method == "brute":
+        return BruteForce()
+    if method == "grid":
+        return accel.Grid.build(centers, radii)
+    if method == "point":
+        return bundle.PointBundle.for_rays(rays)
+    return bundle.ParallelBundle.for_rays(rays)
+
+
+def ray_chunks(n: int, size: int):
+    """Slices covering range(n) in pieces of at most ``size``."""
+    size = max(1, int(size))
+    return [slice(s, min(s + size, n)) for s in range(0, n, size)]
+
+
+class BruteForce:
+    """Every ray against every sphere, in blocks of at most BRUTE_PAIRS pairs."""
+
+    def nearest(self, rays, centers, radii, t, index, workers=None):
+        m = len(centers)
+        ray_block = max(1, BRUTE_PAIRS // m)
+        sphere_block = min(m, BRUTE_PAIRS)
+
+        def work(rs: slice):
+            best_t = t[rs]
+            best_i = index[rs]
+            for s0 in range(0, m, sphere_block):
+                ss = slice(s0, min(s0 + sphere_block, m))
+                tt = pair_matrix(rays, rs, centers[ss], radii[ss])
+                j = np.argmin(tt, axis=1)
+                tj = tt[np.arange(len(j)), j]
+                better = tj < best_t  # earlier blocks hold smaller indices: strict keeps ties
+                best_t[better] = tj[better]
+                best_i[better] = j[better] + s0
+
+        run_chunks(work, ray_chunks(len(rays), ray_block), workers)
+
+    def occluded(self, rays, centers, radii, blocked, workers=None):
+        m = len(centers)
+        ray_block = max(1, BRUTE_PAIRS // m)
+        sphere_block = min(m, BRUTE_PAIRS)
+
+        def work(rs: slice):
+            out = blocked[rs]
+            for s0 in range(0, m, sphere_block):
+                ss = slice(s0, min(s0 + sphere_block, m))
+                out |= np.isfinite(pair_matrix(rays, rs, centers[ss], radii[ss])).any(axis=1)
+                if out.all():
+                    break
+
+        run_chunks(work, ray_chunks(len(rays), ray_block), workers)
+
+
+def pair_matrix(rays: RaySet, rs: slice, centers, radii):
+    """t (K, m) of rays[rs] against every sphere given; inf where missed or the ray is invalid."""
+    f = rays.origins[rs, None, :] - centers[None, :, :]
+    t = nearest_root(
+        f,
+        rays.unit[rs, None, :],
+        radii[None, :],
+        rays.length[rs, None],
+        rays.t_min[rs, None],
+        rays.t_max[rs, None],
+    )
+    t[~rays.ok[rs]] = np.inf
+    return t
