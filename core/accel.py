@@ -1,9 +1,201 @@
-"""Acceleration structure for arbitrary rays (placeholder)."""
+"""A uniform grid over the spheres, traversed by all rays at once (3-D DDA, vectorised over rays).
 
-from .intersect import BruteForce
+Build: each sphere is registered in every cell its (slightly padded) bounding box overlaps; cell
+lists are stored as CSR (``cell_start``, ``cell_items``). Spheres much larger than the typical one
+(they would fill many cells and stretch the grid) go to a short list every ray tests.
+
+Traversal: all rays of a chunk step cell by cell in lock-step; in each step every active ray is
+paired with the spheres of its cell, the pairs go through core.roots.nearest_root, and a ray stops
+once its best hit lies before the exit of its current cell (no untested sphere can be nearer), when
+its interval ends, or when it leaves the grid. The per-pair arithmetic and tie rule are the brute
+force's, so the result is identical to it.
+
+Memory: the grid holds O(M · cells per sphere) int64; traversal holds O(RAY_CHUNK · spheres per
+cell) per worker, independent of N.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .intersect import BruteForce, RaySet, ray_chunks
+from .nearest import merge_nearest, segment_nearest
+from .parallel import run_chunks
+from .roots import nearest_root
+
+RAY_CHUNK = 1 << 15  # rays one worker traverses together
+CELLS_PER_SPHERE = 2.0  # target grid cells per sphere
+MAX_RES = 256  # cells per axis, at most
+BIG_RADIUS = 16.0  # spheres larger than this × the median radius are tested by every ray
+MAX_CELLS_SPANNED = 4096  # ... and so are spheres that would span more cells than this
 
 
-class Grid(BruteForce):
+class Grid:
+    """Uniform grid acceleration structure over M spheres (float64 bookkeeping)."""
+
+    def __init__(self, lo, cell, res, cell_start, cell_items, big):
+        self.lo = lo  # (3,) grid corner
+        self.cell = cell  # (3,) cell size
+        self.res = res  # (3,) int cells per axis
+        self.cell_start = cell_start  # (C + 1,) int64
+        self.cell_items = cell_items  # (K,) int64 sphere indices, ascending within a cell
+        self.big = big  # (B,) int64 spheres every ray tests
+
     @classmethod
-    def build(cls, centers, radii):
-        return cls()
+    def build(cls, centers, radii) -> Grid:
+        """Grid over centers (M, 3) and radii (M,) (validated by the caller)."""
+        c = np.asarray(centers, dtype=np.float64)
+        r = np.asarray(radii, dtype=np.float64)
+        big = r > BIG_RADIUS * np.median(r)
+        small = np.flatnonzero(~big)
+        if len(small) == 0:
+            small = np.arange(len(r))
+            big[:] = False
+        lo = (c[small] - r[small, None]).min(axis=0)
+        hi = (c[small] + r[small, None]).max(axis=0)
+        extent = hi - lo
+        scale = max(float(extent.max()), float(np.abs(np.concatenate([lo, hi])).max()), 1e-300)
+        pad = scale * 1e-7
+        lo = lo - 2 * pad
+        extent = np.maximum(extent + 4 * pad, scale * 1e-3)
+        cells_wanted = CELLS_PER_SPHERE * len(small)
+        side = (np.prod(extent) / cells_wanted) ** (1 / 3)
+        res = np.clip(np.ceil(extent / side), 1, MAX_RES).astype(np.int64)
+        cell = extent / res
+
+        pad_r = r * 1e-6 + pad
+        i_lo = np.clip(np.floor((c - (r + pad_r)[:, None] - lo) / cell), 0, res - 1).astype(
+            np.int64
+        )
+        i_hi = np.clip(np.floor((c + (r + pad_r)[:, None] - lo) / cell), 0, res - 1).astype(
+            np.int64
+        )
+        span = i_hi - i_lo + 1
+        n_cells = span.prod(axis=1)
+        big |= n_cells > MAX_CELLS_SPANNED
+        keep = np.flatnonzero(~big)
+
+        # Expand each kept sphere's box of cells into (cell id, sphere) pairs.
+        counts = n_cells[keep]
+        sphere = np.repeat(keep, counts)
+        local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+        sx, sy = span[sphere, 0], span[sphere, 1]
+        ix = i_lo[sphere, 0] + local % sx
+        iy = i_lo[sphere, 1] + (local // sx) % sy
+        iz = i_lo[sphere, 2] + local // (sx * sy)
+        cell_id = (iz * res[1] + iy) * res[0] + ix
+        order = np.lexsort((sphere, cell_id))
+        cell_items = sphere[order]
+        cell_start = np.searchsorted(cell_id[order], np.arange(res.prod() + 1))
+        return cls(lo, cell, res, cell_start.astype(np.int64), cell_items, np.flatnonzero(big))
+
+    # -- queries -------------------------------------------------------------------------------
+
+    def nearest(self, rays: RaySet, centers, radii, t, index, workers=None) -> None:
+        """Fill t (N,), index (N,) with each ray's nearest hit (they start as misses)."""
+
+        def work(rs: slice):
+            self._traverse(rays, rs, centers, radii, t, index, None)
+
+        run_chunks(work, ray_chunks(len(rays), RAY_CHUNK), workers)
+
+    def occluded(self, rays: RaySet, centers, radii, blocked, workers=None) -> None:
+        """Set blocked (N,) where a ray hits any sphere in its interval."""
+
+        def work(rs: slice):
+            self._traverse(rays, rs, centers, radii, None, None, blocked)
+
+        run_chunks(work, ray_chunks(len(rays), RAY_CHUNK), workers)
+
+    def _traverse(self, rays, rs, centers, radii, t, index, blocked):
+        any_hit = blocked is not None
+        ids = np.arange(rs.start, rs.stop)
+        ids = ids[rays.ok[ids]]
+        if len(self.big):
+            sub = RaySet(*(getattr(rays, k)[ids] for k in RaySet.__dataclass_fields__))
+            bt = np.full(len(ids), np.inf, dtype=rays.origins.dtype)
+            bi = np.full(len(ids), -1, dtype=np.int64)
+            if any_hit:
+                hit = np.zeros(len(ids), dtype=bool)
+                BruteForce().occluded(sub, centers[self.big], radii[self.big], hit, 1)
+                blocked[ids[hit]] = True
+                ids = ids[~hit]
+            else:
+                BruteForce().nearest(sub, centers[self.big], radii[self.big], bt, bi, 1)
+                hit = bi >= 0
+                t[ids[hit]] = bt[hit]
+                index[ids[hit]] = self.big[bi[hit]]
+        if len(ids) == 0:
+            return
+
+        # Distances along the unit direction, in float64 for the bookkeeping.
+        o = rays.origins[ids].astype(np.float64)
+        d = rays.unit[ids].astype(np.float64)
+        length = rays.length[ids].astype(np.float64)
+        s_lo = rays.t_min[ids] * length
+        s_hi = rays.t_max[ids] * length
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / d
+            a = (self.lo - o) * inv
+            b = (self.lo + self.cell * self.res - o) * inv
+        near = np.nanmax(np.minimum(a, b), axis=1)
+        far = np.nanmin(np.maximum(a, b), axis=1)
+        s0 = np.maximum(near, s_lo)
+        live = (s0 <= far) & (s0 < s_hi)
+        ids, o, d, inv, s0, s_hi, far = (x[live] for x in (ids, o, d, inv, s0, s_hi, far))
+        s_end = np.minimum(s_hi, far)
+        p = o + s0[:, None] * d
+        cell_i = np.clip(np.floor((p - self.lo) / self.cell), 0, self.res - 1).astype(np.int64)
+        step = np.sign(d).astype(np.int64)
+        upper = (step > 0).astype(np.int64)
+
+        while len(ids):
+            cid = (cell_i[:, 2] * self.res[1] + cell_i[:, 1]) * self.res[0] + cell_i[:, 0]
+            start = self.cell_start[cid]
+            count = self.cell_start[cid + 1] - start
+            with np.errstate(invalid="ignore"):
+                bound = (self.lo + (cell_i + upper) * self.cell - o) * inv
+            bound[step == 0] = np.inf
+            exit_s = bound.min(axis=1)
+
+            has = count > 0
+            if has.any():
+                self._test_cell(
+                    rays, ids[has], start[has], count[has], centers, radii, t, index, blocked
+                )
+            if any_hit:
+                done = blocked[ids]
+            else:
+                # Stop once the best hit is before this cell's exit (conservatively).
+                best_s = t[ids] * rays.length[ids]
+                done = best_s < exit_s - 1e-9 * np.abs(exit_s)
+            done |= exit_s >= s_end
+            axis = np.argmin(bound, axis=1)
+            rows = np.arange(len(ids))
+            cell_i[rows, axis] += step[rows, axis]
+            done |= (cell_i[rows, axis] < 0) | (cell_i[rows, axis] >= self.res[axis])
+            keep = ~done
+            ids, o, d, inv, s_end, cell_i, step, upper = (
+                x[keep] for x in (ids, o, d, inv, s_end, cell_i, step, upper)
+            )
+
+    def _test_cell(self, rays, ids, start, count, centers, radii, t, index, blocked):
+        """Pair each ray ids[k] with the count[k] spheres from cell_items[start[k]:]."""
+        total = int(count.sum())
+        first = np.cumsum(count) - count
+        ray = np.repeat(ids, count)
+        sphere = self.cell_items[np.repeat(start - first, count) + np.arange(total)]
+        tt = nearest_root(
+            rays.origins[ray] - centers[sphere],
+            rays.unit[ray],
+            radii[sphere],
+            rays.length[ray],
+            rays.t_min[ray],
+            rays.t_max[ray],
+        )
+        if blocked is not None:
+            hit = np.logical_or.reduceat(np.isfinite(tt), first)
+            blocked[ids[hit]] = True
+            return
+        seg_t, seg_i = segment_nearest(tt, sphere, first)
+        merge_nearest(t, index, ids, seg_t, seg_i)

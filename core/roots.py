@@ -25,14 +25,18 @@ def nearest_root(f, d, radius, length, t_min, t_max):
     t_min, t_max are in those units too. All broadcastable to (...). Returns t (...) in the dtype
     of the inputs.
     """
-    b = np.einsum("...k,...k->...", f, d)
-    p = f - b[..., None] * d
-    l = np.sqrt(np.einsum("...k,...k->...", p, p))
+    # Component-wise products (no einsum): every strategy gets bit-identical results whatever
+    # the array layout, so the acceleration structures return exactly what brute force returns.
+    fx, fy, fz = f[..., 0], f[..., 1], f[..., 2]
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    b = fx * dx + fy * dy + fz * dz
+    px, py, pz = fx - b * dx, fy - b * dy, fz - b * dz
+    l = np.sqrt(px * px + py * py + pz * pz)
     disc = (radius - l) * (radius + l)
     hit = disc >= 0
     root = np.sqrt(np.where(hit, disc, 0))
     q = -(b + np.copysign(root, b))
-    fl = np.sqrt(np.einsum("...k,...k->...", f, f))
+    fl = np.sqrt(fx * fx + fy * fy + fz * fz)
     c = (fl - radius) * (fl + radius)
     with np.errstate(divide="ignore", invalid="ignore"):
         t0 = c / q
