@@ -1,10 +1,36 @@
-"""Coherent ray bundles: camera pixel grids, rays from one point, rays along one direction."""
+"""Coherent ray bundles: camera pixel grids, rays from one point, rays along one direction.
+
+Pinhole pixel grid (``trace_grid``): spheres are binned into screen tiles by their exact
+silhouette rectangle (core.footprint); a (sphere, tile) pair survives only if the sphere's cone
+can reach the tile's cone and no sphere nearer than it covers the whole tile. Inside a tile the
+quantities of the quadratic are affine in the pixel offset (px, py):
+    w = f × d = W0 + px·W1 + py·W2,   b = f·d = b0 + px·b1 + py·b2,   a = |d|² (per pixel),
+(f = eye - centre), so one small matrix product per pair against a fixed (3, tile pixels) table
+evaluates them; then Δ = r²·a - |w|² (the perpendicular-distance form: |w|² = a·l²) and the roots
+q = -(b + copysign(√Δ, b)), t0 = C/q, t1 = q/a with C = (|f| - r)(|f| + r).
+
+Rays from one point / along one direction (``PointBundle``, ``ParallelBundle``, chosen by
+``intersect_spheres`` automatically): rays are binned into tiles of a virtual screen (the six
+faces of a cube around the point; the plane across the direction), spheres by their footprint on
+it, and each ray is tested, with core.roots.nearest_root, only against its tile's spheres.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+from .footprint import PAD, bin_spheres
+from .nearest import NO_HIT, merge_nearest, segment_nearest
+from .parallel import run_chunks
+from .roots import choose_root, nearest_root
+from .spheres import float_dtype, validate_spheres
+
+TILE_W, TILE_H = 16, 8  # pixels per screen tile
+PAIR_BUDGET = 2048  # (sphere, tile) pairs one worker evaluates at once: ~20 MB of temporaries
+RAYS_PER_TILE = 64  # target rays per tile of a virtual screen
+_BIG = np.iinfo(np.int64).max
 
 
 @dataclass(frozen=True)
@@ -28,6 +54,10 @@ class RayGrid:
     width: int
     height: int
 
+    @property
+    def pinhole(self) -> bool:
+        return not (np.any(self.origin_dx) or np.any(self.origin_dy))
+
     def rays(self, rows: slice = slice(None)):
         """Materialised (origins (K, 3), directions (K, 3)) of the given rows, row-major."""
         ys = np.arange(self.height, dtype=np.float64)[rows]
@@ -40,18 +70,264 @@ class RayGrid:
         return o, d
 
 
+def _pixel_table(values, height: int, width: int, dtype) -> np.ndarray | None:
+    """A scalar or per-pixel (H·W,) / (H, W) bound as an (H, W) array (None for a scalar)."""
+    arr = np.asarray(values, dtype=dtype)
+    if arr.ndim == 0:
+        return None
+    if arr.size != height * width:
+        raise ValueError(f"t_min/t_max must be scalars or have {height * width} values")
+    return arr.reshape(height, width)
+
+
 def trace_grid(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, *, workers=None):
-    """Nearest hits of a pixel grid: (t (height, width), index (height, width) int64)."""
+    """Nearest hits of a pixel grid: (t (height, width), index (height, width) int64).
+
+    centers (M, 3), radii (M,) are validated as in intersect_spheres; the pixel work is done in
+    their dtype (float32 spheres: float32 pixels, about twice as fast; float64 otherwise). t_min,
+    t_max: scalars or one value per pixel. A pinhole grid with t_min >= 0 takes the tiled path;
+    other grids go through intersect_spheres. Memory: O(width·height) outputs plus about
+    PAIR_BUDGET · TILE_W · TILE_H · 80 bytes per worker.
+    """
     from .intersect import intersect_spheres
 
-    o, d = grid.rays()
-    t, i = intersect_spheres(o, d, centers, radii, t_min, t_max, workers=workers)
-    return t.reshape(grid.height, grid.width), i.reshape(grid.height, grid.width)
+    dtype = float_dtype(centers, radii)
+    centers, radii = validate_spheres(centers, radii, dtype)
+    h, w = int(grid.height), int(grid.width)
+    tmin_px = _pixel_table(t_min, h, w, dtype)
+    tmax_px = _pixel_table(t_max, h, w, dtype)
+    t_lo = float(np.min(t_min)) if np.size(t_min) else 0.0
+    if not grid.pinhole or t_lo < 0 or len(centers) == 0 or h * w == 0:
+        o, d = grid.rays()
+        tt, ii = intersect_spheres(
+            o.astype(dtype), d.astype(dtype), centers, radii, t_min, t_max, workers=workers
+        )
+        return tt.reshape(h, w), ii.reshape(h, w)
+    tracer = _PinholeTracer(grid, centers, radii, t_min, t_max, tmin_px, tmax_px, dtype)
+    n_tiles = tracer.bins.tiles_x * tracer.bins.tiles_y
+    t = np.full((n_tiles, TILE_H * TILE_W), np.inf, dtype=dtype)
+    index = np.full((n_tiles, TILE_H * TILE_W), NO_HIT, dtype=np.int64)
+    run_chunks(lambda tiles: tracer.run(tiles, t, index), tracer.chunks(), workers)
+    return tracer.to_image(t), tracer.to_image(index)
 
 
-def shared_origin(rays):
-    return None
+class _PinholeTracer:
+    """The tiled pinhole path of trace_grid (set-up in float64, pixel work in ``dtype``)."""
 
+    def __init__(self, grid, centers, radii, t_min, t_max, tmin_px, tmax_px, dtype):
+        self.grid = grid
+        self.dtype = dtype
+        self.c = centers.astype(np.float64)
+        self.r = radii.astype(np.float64)
+        self.eye = np.asarray(grid.origin, np.float64)
+        self.d0 = np.asarray(grid.direction, np.float64)
+        self.dx = np.asarray(grid.direction_dx, np.float64)
+        self.dy = np.asarray(grid.direction_dy, np.float64)
+        self.w, self.h = int(grid.width), int(grid.height)
+        self.bins = bin_spheres(
+            self.eye, self.d0, self.dx, self.dy, self.w, self.h, TILE_W, TILE_H, self.c, self.r
+        )
+        self.f = self.eye - self.c  # (M, 3) origin minus centre
+        self.dist = np.linalg.norm(self.f, axis=1)
+        self.t_min, self.t_max = t_min, t_max
+        # Largest t_min along the grid, as a distance: decides which spheres may cull others.
+        corners = [self.d0 + x * self.dx + y * self.dy for x in (0, self.w) for y in (0, self.h)]
+        self.s_min = float(np.max(t_min)) * max(np.linalg.norm(corners, axis=1).max(), 1.0)
+        # "Simple" spheres lie wholly in front of the camera plane and beyond every t_min: their
+        # hit is always the near root C/q with q = √Δ - b > 0, so they take a shorter path.
+        simple = np.zeros(len(self.r), dtype=bool)
+        simple[self.bins.items] = True
+        simple[self.bins.always] = False
+        self.simple = simple & (self.dist - self.r > self.s_min * (1 + PAD))
+        self.tmin_px, self.tmax_px = tmin_px, tmax_px
+        py, px = np.divmod(np.arange(TILE_W * TILE_H), TILE_W)
+        self.px, self.py = px, py
+        self.cx, self.cy = (TILE_W - 1) / 2, (TILE_H - 1) / 2
+        u, v = px - self.cx, py - self.cy
+        self.mono = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v]).astype(dtype)
 
-def shared_direction(rays):
-    return None
+    def chunks(self):
+        """Runs of consecutive tiles holding at most ~PAIR_BUDGET (sphere, tile) pairs."""
+        per_tile = np.diff(self.bins.start) + len(self.bins.always)
+        n = len(per_tile)
+        cum = np.cumsum(per_tile)
+        cuts = np.searchsorted(cum, np.arange(PAIR_BUDGET, cum[-1] + PAIR_BUDGET, PAIR_BUDGET))
+        edges = np.unique(np.concatenate([[0], np.minimum(cuts + 1, n), [n]]))
+        return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
+
+    def run(self, tiles, t_out, i_out):
+        """Trace tiles [tiles[0], tiles[1]) and write their pixels into t_out, i_out (H, W)."""
+        k0, k1 = tiles
+        bins = self.bins
+        tile_ids = np.arange(k0, k1)
+        n_bin = bins.start[k0 + 1 : k1 + 1] - bins.start[k0:k1]
+        count = n_bin + len(bins.always)
+        if count.sum() == 0:
+            return
+        first = np.cumsum(count) - count
+        pair_tile = np.repeat(np.arange(len(tile_ids)), count)
+        local = np.arange(count.sum()) - first[pair_tile]
+        from_bin = local < n_bin[pair_tile]
+        sphere = np.empty(len(local), dtype=np.int64)
+        sphere[from_bin] = bins.items[(bins.start[k0:k1][pair_tile] + local)[from_bin]]
+        if len(bins.always):
+            sphere[~from_bin] = bins.always[(local - n_bin[pair_tile])[~from_bin]]
+
+        tx, ty = tile_ids % bins.tiles_x, tile_ids // bins.tiles_x
+        x0, y0 = tx * TILE_W, ty * TILE_H
+        keep = self._cull(sphere, pair_tile, x0, y0)
+        sphere, pair_tile = sphere[keep], pair_tile[keep]
+        if len(bins.always):  # keep every tile's run ascending in sphere index
+            order = np.lexsort((sphere, pair_tile))
+            sphere, pair_tile = sphere[order], pair_tile[order]
+        if len(sphere) == 0:
+            return
+        simple = self.simple[sphere]
+        for part in (simple, ~simple):
+            if part.any():
+                t_seg, i_seg, seg_tile = self._evaluate(
+                    sphere[part], pair_tile[part], x0, y0, fast=part is simple
+                )
+                rows = tile_ids[seg_tile]
+                old_t, old_i = t_out[rows], i_out[rows]
+                better = (t_seg < old_t) | ((t_seg == old_t) & (i_seg < old_i) & (i_seg >= 0))
+                t_out[rows] = np.where(better, t_seg, old_t)
+                i_out[rows] = np.where(better, i_seg, old_i)
+
+    def to_image(self, tiles):
+        """(tiles, TILE_H·TILE_W) tile-major values as the (height, width) image."""
+        bins = self.bins
+        img = tiles.reshape(bins.tiles_y, bins.tiles_x, TILE_H, TILE_W).transpose(0, 2, 1, 3)
+        return np.ascontiguousarray(
+            img.reshape(bins.tiles_y * TILE_H, bins.tiles_x * TILE_W)[: self.h, : self.w]
+        )
+
+    def _tile_cones(self, x0, y0):
+        """Unit axis (T, 3) and cosine/sine of the half-angle (T,) of each tile's ray cone."""
+        xs = np.stack([x0, x0 + TILE_W - 1, x0, x0 + TILE_W - 1], axis=1)
+        ys = np.stack([y0, y0, y0 + TILE_H - 1, y0 + TILE_H - 1], axis=1)
+        d = self.d0 + xs[..., None] * self.dx + ys[..., None] * self.dy  # (T, 4, 3)
+        d /= np.linalg.norm(d, axis=2, keepdims=True)
+        axis = d.sum(axis=1)
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        cos_half = np.einsum("tk,tck->tc", axis, d).min(axis=1)
+        return axis, np.arccos(np.clip(cos_half, -1, 1))
+
+    def _cull(self, sphere, pair_tile, x0, y0):
+        """(P,) bool: pairs whose sphere can be the nearest hit of some ray in the tile."""
+        axis, half = self._tile_cones(x0, y0)
+        g = -self.f[sphere]  # eye -> centre
+        dist = self.dist[sphere]
+        r = self.r[sphere]
+        inside = dist <= r * (1 + PAD)
+        alpha = np.arcsin(np.clip(r / np.where(inside, 1, dist), 0, 1))
+        cosang = np.einsum("pk,pk->p", g, axis[pair_tile]) / np.where(dist > 0, dist, 1)
+        ang = np.arccos(np.clip(cosang, -1, 1))
+        slack = 1e-7 + PAD * (alpha + half[pair_tile])
+        reach = inside | (ang <= alpha + half[pair_tile] + slack)
+        # A sphere covering the whole tile, entered after the tile's t_min, hides everything
+        # that starts behind its silhouette distance sqrt(D² - r²).
+        covers = ~inside & (ang + half[pair_tile] < alpha - slack) & (dist - r > self.s_min)
+        cover = np.full(len(x0), np.inf)
+        np.minimum.at(
+            cover, pair_tile[covers], np.sqrt((dist - r) * (dist + r))[covers] * (1 + 1e-9)
+        )
+        hidden = ~inside & (dist - r > cover[pair_tile])
+        return reach & ~hidden
+
+    def _evaluate(self, sphere, pair_tile, x0, y0, fast):
+        """Per-pixel nearest (t, index, tile) of each tile with pairs: (S, tile pixels) each.
+
+        With (u, v) the pixel's offset from the tile centre, d = Dc + u·Dx + v·Dy, so w = f × d
+        and b = f·d are affine in (u, v) and Δ = r²|d|² - |w|² is a quadratic: one (P, 6) by
+        (6, tile pixels) product gives Δ and b for every pixel of every pair.
+        fast: every sphere is "simple", so the hit is the near root and only t_max rejects it.
+        """
+        dt = self.dtype
+        n = len(sphere)
+        f = self.f[sphere]
+        centre = self.d0 + (x0 + self.cx)[:, None] * self.dx + (y0 + self.cy)[:, None] * self.dy
+        dc = centre[pair_tile]
+        wc, w1, w2 = np.cross(f, dc), np.cross(f, self.dx), np.cross(f, self.dy)
+        a_coef = self._quadratic(dc, self.dx, self.dy)  # (P, 6): |d|²
+        w_coef = self._quadratic(wc, w1, w2)  # (P, 6): |w|²
+        r = self.r[sphere]
+        coef = np.zeros((n, 2, 6))
+        coef[:, 0] = (r * r)[:, None] * a_coef - w_coef
+        coef[:, 1, 0] = np.einsum("pk,pk->p", f, dc)
+        coef[:, 1, 1] = f @ self.dx
+        coef[:, 1, 2] = f @ self.dy
+        # einsum, not @: no BLAS threads competing with the tile workers, and deterministic.
+        vals = np.einsum("pk,kn->pn", coef.astype(dt).reshape(-1, 6), self.mono)
+        vals = vals.reshape(n, 2, -1)
+        disc, b = vals[:, 0], vals[:, 1]
+        dist = self.dist[sphere]
+        c = ((dist - r) * (dist + r)).astype(dt)[:, None]
+
+        hit = disc >= 0
+        root = np.sqrt(np.maximum(disc, 0))
+        starts = np.flatnonzero(np.r_[True, pair_tile[1:] != pair_tile[:-1]])
+        if fast:
+            root -= b  # q = √Δ - b > 0 for every hit
+            with np.errstate(divide="ignore"):
+                t = np.divide(c, root, out=root)
+            np.copyto(t, np.inf, where=~hit)
+        else:
+            a = np.einsum("pk,kn->pn", a_coef.astype(dt), self.mono)
+            q = -(b + np.copysign(root, b))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t0 = c / q
+            t0 = np.where(q == 0, 0, t0)
+            t_lo, t_hi = self._bounds(x0, y0, pair_tile)
+            t = choose_root(hit, t0, q / a, t_lo, t_hi)
+        t_seg, i_seg = self._reduce(t, sphere, starts)
+        if fast:
+            t_hi = self._bounds(x0, y0, pair_tile[starts])[1]
+            beyond = t_seg >= t_hi
+            t_seg[beyond] = np.inf
+            i_seg[beyond] = NO_HIT
+        return t_seg, i_seg, pair_tile[starts]
+
+    @staticmethod
+    def _quadratic(p0, pu, pv):
+        """Coefficients (P, 6) of |p0 + u·pu + v·pv|² on the monomials 1, u, v, u², uv, v²."""
+        out = np.empty((len(p0), 6))
+        for k, (x, y, m) in enumerate(
+            ((p0, p0, 1), (p0, pu, 2), (p0, pv, 2), (pu, pu, 1), (pu, pv, 2), (pv, pv, 1))
+        ):
+            out[:, k] = m * (x * y).sum(axis=-1)
+        return out
+
+    def _reduce(self, t, sphere, starts):
+        """Nearest (t, index) per pixel over each run of pairs: (S, tile pixels) each.
+
+        Runs are short after culling (most hold one pair) and ascending in sphere index, so the
+        k-th pair of every run longer than k is folded in at once, k = 1, 2, ..., keeping the
+        earlier pair on equal t (the smaller index wins); only the winning level is tracked.
+        """
+        lengths = np.diff(np.r_[starts, len(t)])
+        t_seg = t[starts]
+        small = np.int16 if lengths.max() < 2**15 else np.int32
+        level = np.zeros(t_seg.shape, dtype=small)
+        for k in range(1, int(lengths.max())):
+            seg = np.flatnonzero(lengths > k)
+            tk, bt = t[starts[seg] + k], t_seg[seg]
+            better = tk < bt
+            t_seg[seg] = np.minimum(tk, bt)
+            level[seg] = np.where(better, small(k), level[seg])
+        i_seg = sphere[starts[:, None] + level]
+        i_seg[~np.isfinite(t_seg)] = NO_HIT
+        return t_seg, i_seg
+
+    def _bounds(self, x0, y0, pair_tile):
+        """t_min, t_max for the pairs' pixels: scalars, or (P, tile pixels) tables."""
+        out = []
+        for scalar, table in ((self.t_min, self.tmin_px), (self.t_max, self.tmax_px)):
+            if table is None:
+                out.append(np.asarray(scalar, dtype=self.dtype))
+                continue
+            pad = np.pad(table, ((0, TILE_H), (0, TILE_W)), constant_values=np.nan)
+            rows = y0[:, None] + self.py
+            cols = x0[:, None] + self.px
+            out.append(pad[rows, cols][pair_tile])
+        return out
