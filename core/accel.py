@@ -19,11 +19,11 @@ from __future__ import annotations
 import numpy as np
 
 from .intersect import BruteForce, RaySet, ray_chunks
-from .nearest import merge_nearest, segment_nearest
+from .pairs import blocks, test_candidates
 from .parallel import run_chunks
-from .roots import nearest_root
 
 RAY_CHUNK = 1 << 15  # rays one worker traverses together
+PAIR_BLOCK = 1 << 18  # ray-sphere pairs evaluated at once
 CELLS_PER_SPHERE = 2.0  # target grid cells per sphere
 MAX_RES = 256  # cells per axis, at most
 BIG_RADIUS = 16.0  # spheres larger than this × the median radius are tested by every ray
@@ -112,7 +112,7 @@ class Grid:
         ids = np.arange(rs.start, rs.stop)
         ids = ids[rays.ok[ids]]
         if len(self.big):
-            sub = RaySet(*(getattr(rays, k)[ids] for k in RaySet.__dataclass_fields__))
+            sub = rays.subset(ids)
             bt = np.full(len(ids), np.inf, dtype=rays.origins.dtype)
             bi = np.full(len(ids), -1, dtype=np.int64)
             if any_hit:
@@ -160,9 +160,19 @@ class Grid:
 
             has = count > 0
             if has.any():
-                self._test_cell(
-                    rays, ids[has], start[has], count[has], centers, radii, t, index, blocked
-                )
+                for b in blocks(count[has], PAIR_BLOCK):
+                    test_candidates(
+                        rays,
+                        ids[has][b],
+                        start[has][b],
+                        count[has][b],
+                        self.cell_items,
+                        centers,
+                        radii,
+                        t,
+                        index,
+                        blocked,
+                    )
             if any_hit:
                 done = blocked[ids]
             else:
@@ -178,24 +188,3 @@ class Grid:
             ids, o, d, inv, s_end, cell_i, step, upper = (
                 x[keep] for x in (ids, o, d, inv, s_end, cell_i, step, upper)
             )
-
-    def _test_cell(self, rays, ids, start, count, centers, radii, t, index, blocked):
-        """Pair each ray ids[k] with the count[k] spheres from cell_items[start[k]:]."""
-        total = int(count.sum())
-        first = np.cumsum(count) - count
-        ray = np.repeat(ids, count)
-        sphere = self.cell_items[np.repeat(start - first, count) + np.arange(total)]
-        tt = nearest_root(
-            rays.origins[ray] - centers[sphere],
-            rays.unit[ray],
-            radii[sphere],
-            rays.length[ray],
-            rays.t_min[ray],
-            rays.t_max[ray],
-        )
-        if blocked is not None:
-            hit = np.logical_or.reduceat(np.isfinite(tt), first)
-            blocked[ids[hit]] = True
-            return
-        seg_t, seg_i = segment_nearest(tt, sphere, first)
-        merge_nearest(t, index, ids, seg_t, seg_i)

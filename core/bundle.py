@@ -22,14 +22,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .footprint import PAD, bin_spheres
-from .nearest import NO_HIT, merge_nearest, segment_nearest
+from .nearest import NO_HIT
+from .pairs import blocks, test_candidates
 from .parallel import run_chunks
-from .roots import choose_root, nearest_root
+from .roots import choose_root
 from .spheres import float_dtype, validate_spheres
 
 TILE_W, TILE_H = 16, 8  # pixels per screen tile
 PAIR_BUDGET = 2048  # (sphere, tile) pairs one worker evaluates at once: ~20 MB of temporaries
 RAYS_PER_TILE = 64  # target rays per tile of a virtual screen
+RAY_CHUNK = 1 << 16  # rays one worker takes at a time on a virtual screen
+PAIR_BLOCK = 1 << 18  # ray-sphere pairs evaluated at once
 _BIG = np.iinfo(np.int64).max
 
 
@@ -230,7 +233,9 @@ class _PinholeTracer:
         covers = ~inside & (ang + half[pair_tile] < alpha - slack) & (dist - r > self.s_min)
         cover = np.full(len(x0), np.inf)
         np.minimum.at(
-            cover, pair_tile[covers], np.sqrt((dist - r) * (dist + r))[covers] * (1 + 1e-9)
+            cover,
+            pair_tile[covers],
+            np.sqrt(np.maximum((dist - r) * (dist + r), 0))[covers] * (1 + 1e-9),
         )
         hidden = ~inside & (dist - r > cover[pair_tile])
         return reach & ~hidden
@@ -331,3 +336,234 @@ class _PinholeTracer:
             cols = x0[:, None] + self.px
             out.append(pad[rows, cols][pair_tile])
         return out
+
+
+def shared_origin(rays) -> np.ndarray | None:
+    """The one origin every valid ray starts at, or None. rays: core.intersect.RaySet."""
+    o = rays.origins[rays.ok]
+    if len(o) == 0 or not (o == o[0]).all():
+        return None
+    return o[0]
+
+
+def shared_direction(rays) -> np.ndarray | None:
+    """The one unit direction of every valid ray, or None."""
+    d = rays.unit[rays.ok]
+    if len(d) == 0 or not (d == d[0]).all():
+        return None
+    return d[0]
+
+
+class _CandidateBins:
+    """Rays binned into tiles of a virtual screen, spheres into the same tiles.
+
+    Each tile's spheres are sorted by ``key``, a lower bound of the distance at which a ray can
+    meet the sphere (minus the ray's own ``offset``). Rays test their candidates in rounds of
+    growing size, nearest first, and stop once their best hit (or their interval's end) lies
+    before the next candidate's bound: no later candidate can be nearer, nor tie.
+    """
+
+    def __init__(self, ray_tile, start, items, key, offset, always):
+        self.ray_tile = ray_tile  # (N,) int64 tile of each valid ray, -1 for invalid rays
+        self.start = start  # (T + 1,) CSR into items
+        self.items = items  # (K,) sphere indices, sorted by key within each tile
+        self.key = key  # (K,) float64 distance bound of each item
+        self.offset = offset  # (N,) float64 or scalar: subtracted from key for each ray
+        self.always = always  # (A,) spheres every ray tests first
+
+    @classmethod
+    def from_tiles(cls, ray_tile, tile, sphere, n_tiles, sphere_key, offset, always):
+        """Build from (tile, sphere) pairs; sphere_key (M,) is each sphere's distance bound."""
+        key = sphere_key[sphere]
+        order = np.lexsort((sphere, key, tile))
+        start = np.searchsorted(tile[order], np.arange(n_tiles + 1))
+        return cls(ray_tile, start.astype(np.int64), sphere[order], key[order], offset, always)
+
+    def _run(self, rays, centers, radii, t, index, blocked, workers):
+        valid = np.flatnonzero(self.ray_tile >= 0)
+
+        def test(ids, start, count, items):
+            for b in blocks(count, PAIR_BLOCK):
+                test_candidates(
+                    rays, ids[b], start[b], count[b], items, centers, radii, t, index, blocked
+                )
+
+        def work(ids):
+            if len(self.always):
+                test(
+                    ids,
+                    np.zeros(len(ids), np.int64),
+                    np.full(len(ids), len(self.always)),
+                    self.always,
+                )
+                if blocked is not None:
+                    ids = ids[~blocked[ids]]
+            tile = self.ray_tile[ids]
+            start = self.start[tile]
+            end = self.start[tile + 1]
+            offset = self.offset if np.ndim(self.offset) == 0 else self.offset[ids]
+            s_max = rays.t_max[ids] * rays.length[ids]
+            take = 2
+            while len(ids):
+                count = np.minimum(end - start, take)
+                has = count > 0
+                if has.any():
+                    test(ids[has], start[has], count[has], self.items)
+                start = start + count
+                more = start < end
+                bound = np.full(len(ids), np.inf)
+                bound[more] = self.key[start[more]] - (
+                    offset if np.ndim(offset) == 0 else offset[more]
+                )
+                bound[more] -= 1e-9 * np.abs(bound[more]) + 1e-300
+                if blocked is not None:
+                    done = blocked[ids]
+                else:
+                    done = t[ids] * rays.length[ids] < bound
+                done |= ~more | (bound >= s_max)
+                keep = ~done
+                ids, start, end, s_max = ids[keep], start[keep], end[keep], s_max[keep]
+                if np.ndim(offset):
+                    offset = offset[keep]
+                take *= 2
+
+        run_chunks(work, [valid[s] for s in ray_chunks_of(len(valid), RAY_CHUNK)], workers)
+
+    def nearest(self, rays, centers, radii, t, index, workers=None):
+        self._run(rays, centers, radii, t, index, None, workers)
+
+    def occluded(self, rays, centers, radii, blocked, workers=None):
+        self._run(rays, centers, radii, None, None, blocked, workers)
+
+
+def ray_chunks_of(n: int, size: int):
+    """Slices covering range(n) in pieces of at most ``size``."""
+    return [slice(s, min(s + size, n)) for s in range(0, n, size)]
+
+
+def _screen_grid(u, v, n_rays):
+    """A grid of about n_rays / RAYS_PER_TILE cells over the box of points (u, v)."""
+    u0, u1, v0, v1 = u.min(), u.max(), v.min(), v.max()
+    scale = max(u1 - u0, v1 - v0, np.abs([u0, u1, v0, v1]).max() * 1e-9, 1e-300)
+    span_u, span_v = max(u1 - u0, scale * 1e-6), max(v1 - v0, scale * 1e-6)
+    n_tiles = max(1, n_rays // RAYS_PER_TILE)
+    nx = int(np.clip(np.sqrt(n_tiles * span_u / span_v), 1, 4096))
+    ny = int(np.clip(n_tiles // nx, 1, 4096))
+    return u0, v0, span_u / nx, span_v / ny, nx, ny
+
+
+def _cells(lo, hi, origin, step, n):
+    """Cell ranges [floor((lo - origin)/step), floor((hi - origin)/step)] clipped to [0, n)."""
+    a = np.floor((lo - origin) / step)
+    b = np.floor((hi - origin) / step)
+    ok = (b >= 0) & (a <= n - 1)
+    return np.clip(a, 0, n - 1).astype(np.int64), np.clip(b, 0, n - 1).astype(np.int64), ok
+
+
+def _expand(sel, x0, x1, y0, y1, nx):
+    """(tile, sphere) pairs of the cell rectangles [x0, x1] × [y0, y1] of spheres sel."""
+    sx, sy = x1 - x0 + 1, y1 - y0 + 1
+    counts = sx * sy
+    k = np.repeat(np.arange(len(sel)), counts)
+    local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    tile = (y0[k] + local // sx[k]) * nx + x0[k] + local % sx[k]
+    return tile, sel[k]
+
+
+def _face_range(g_side, g_axis, r):
+    """Tangent range of directions (side/axis component ratio) that can meet each sphere.
+
+    g_side, g_axis: the sphere centre's components (M,) across and along a cube face's axis;
+    the directions of the face have ratio in [-1, 1]. Returns (lo, hi, ok) with ok False where
+    no direction of the face can meet the sphere.
+    """
+    rho = np.hypot(g_side, g_axis)
+    theta = np.arctan2(g_side, g_axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        beta = np.arcsin(np.clip(r / rho, 0, 1))
+    quarter = np.pi / 4
+    lo = np.maximum(theta - beta, -quarter)
+    hi = np.minimum(theta + beta, quarter)
+    full = rho <= r
+    ok = full | (lo <= hi)
+    lo = np.where(full, -1.0, np.tan(np.clip(lo, -quarter, quarter)))
+    hi = np.where(full, 1.0, np.tan(np.clip(hi, -quarter, quarter)))
+    pad = PAD * (np.abs(lo) + np.abs(hi) + 1) + 1e-7
+    return lo - pad, hi + pad, ok
+
+
+class PointBundle(_CandidateBins):
+    """Rays from one point: the six faces of a cube around it are the virtual screen."""
+
+    @classmethod
+    def for_rays(cls, rays, centers, radii):
+        eye = shared_origin(rays).astype(np.float64)
+        d = rays.unit.astype(np.float64)
+        major = np.argmax(np.abs(d), axis=1)
+        sign = np.take_along_axis(d, major[:, None], axis=1)[:, 0] >= 0
+        face = np.where(rays.ok, major * 2 + sign, -1)
+        g = centers.astype(np.float64) - eye
+        r = radii.astype(np.float64)
+        dist = np.linalg.norm(g, axis=1)
+        always = np.flatnonzero(dist <= r * (1 + PAD))
+        outside = np.ones(len(r), dtype=bool)
+        outside[always] = False
+        ray_tile = np.full(len(d), -1, dtype=np.int64)
+        tiles, spheres, offset = [], [], 0
+        for k in range(6):
+            sel = np.flatnonzero(face == k)
+            if len(sel) == 0:
+                continue
+            axis, positive = divmod(k, 2)
+            a1, a2 = (axis + 1) % 3, (axis + 2) % 3
+            s = 1.0 if positive else -1.0
+            u = d[sel, a1] / (s * d[sel, axis])
+            v = d[sel, a2] / (s * d[sel, axis])
+            u0, v0, du, dv, nx, ny = _screen_grid(u, v, len(sel))
+            ix = np.clip(np.floor((u - u0) / du), 0, nx - 1).astype(np.int64)
+            iy = np.clip(np.floor((v - v0) / dv), 0, ny - 1).astype(np.int64)
+            ray_tile[sel] = offset + iy * nx + ix
+            lo_u, hi_u, ok_u = _face_range(g[:, a1], s * g[:, axis], r)
+            lo_v, hi_v, ok_v = _face_range(g[:, a2], s * g[:, axis], r)
+            x0, x1, ok_x = _cells(lo_u, hi_u, u0, du, nx)
+            y0, y1, ok_y = _cells(lo_v, hi_v, v0, dv, ny)
+            sph = np.flatnonzero(outside & ok_u & ok_v & ok_x & ok_y)
+            tile, sphere = _expand(sph, x0[sph], x1[sph], y0[sph], y1[sph], nx)
+            tiles.append(tile + offset)
+            spheres.append(sphere)
+            offset += nx * ny
+        tile = np.concatenate(tiles) if tiles else np.zeros(0, np.int64)
+        sphere = np.concatenate(spheres) if spheres else np.zeros(0, np.int64)
+        return cls.from_tiles(ray_tile, tile, sphere, offset, dist - r, 0.0, always)
+
+
+class ParallelBundle(_CandidateBins):
+    """Rays along one direction: the plane across it is the virtual screen (2-D grid)."""
+
+    @classmethod
+    def for_rays(cls, rays, centers, radii):
+        d = shared_direction(rays).astype(np.float64)
+        e1 = np.cross(d, np.eye(3)[np.argmin(np.abs(d))])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(d, e1)
+        valid = rays.ok
+        o = np.where(valid[:, None], rays.origins, 0).astype(np.float64)
+        u, v = o @ e1, o @ e2
+        u0, v0, du, dv, nx, ny = _screen_grid(u[valid], v[valid], int(valid.sum()))
+        ix = np.clip(np.floor((u - u0) / du), 0, nx - 1).astype(np.int64)
+        iy = np.clip(np.floor((v - v0) / dv), 0, ny - 1).astype(np.int64)
+        ray_tile = np.where(valid, iy * nx + ix, -1)
+
+        c = centers.astype(np.float64)
+        r = radii.astype(np.float64)
+        scale = max(nx * du, ny * dv, np.abs(c).max(), np.abs(o[valid]).max())
+        reach = r * (1 + PAD) + PAD * scale
+        cu, cv = c @ e1, c @ e2
+        x0, x1, ok_x = _cells(cu - reach, cu + reach, u0, du, nx)
+        y0, y1, ok_y = _cells(cv - reach, cv + reach, v0, dv, ny)
+        sel = np.flatnonzero(ok_x & ok_y)
+        tile, sphere = _expand(sel, x0[sel], x1[sel], y0[sel], y1[sel], nx)
+        # Along the ray, sphere j starts no nearer than c·d - r - o·d.
+        depth = c @ d - reach
+        offset = np.where(valid, o @ d, 0.0)
+        return cls.from_tiles(ray_tile, tile, sphere, nx * ny, depth, offset, np.zeros(0, np.int64))

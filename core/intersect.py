@@ -24,7 +24,7 @@ import numpy as np
 
 from .nearest import NO_HIT
 from .parallel import run_chunks
-from .roots import nearest_root
+from .roots import nearest_root, norm3, safe_range
 from .spheres import as_interval, as_points, float_dtype, valid_rays, validate_spheres
 
 METHODS = ("auto", "brute", "grid", "point", "parallel")
@@ -47,9 +47,15 @@ class RaySet:
     t_min: np.ndarray
     t_max: np.ndarray
     ok: np.ndarray
+    scaled: bool = False  # the data leave core.roots.safe_range: use the scaled formulas
 
     def __len__(self) -> int:
         return len(self.origins)
+
+    def subset(self, ids) -> RaySet:
+        """The rays ids, as a RaySet of their own."""
+        arrays = (self.origins, self.unit, self.length, self.t_min, self.t_max, self.ok)
+        return RaySet(*(a[ids] for a in arrays), scaled=self.scaled)
 
 
 def prepare(origins, directions, centers, radii, t_min, t_max):
@@ -68,12 +74,18 @@ def prepare(origins, directions, centers, radii, t_min, t_max):
     t_max = as_interval("t_max", t_max, n, dtype)
     ok = valid_rays(origins, directions) & (t_min < t_max) & ~np.isnan(t_min)
     with np.errstate(over="ignore", invalid="ignore"):
-        length = np.sqrt(np.einsum("ij,ij->i", directions, directions))
+        dx, dy, dz = directions.T
+        length = norm3(dx, dy, dz)
         ok &= np.isfinite(length) & (length > 0)
         safe = np.where(ok, length, 1).astype(dtype)
         unit = directions / safe[:, None]
     unit[~ok] = 0
-    rays = RaySet(origins, unit, safe, t_min, t_max, ok)
+    r_lo, big = safe_range(dtype)
+    scaled = bool(len(centers)) and (
+        radii.min() < r_lo
+        or (np.abs(centers).max() + radii.max() + np.abs(origins[ok]).max(initial=0)) > big
+    )
+    rays = RaySet(origins, unit, safe, t_min, t_max, ok, scaled)
     return rays, centers, radii
 
 
@@ -151,8 +163,14 @@ def strategy(rays: RaySet, centers, radii, method: str):
     if method == "grid":
         return accel.Grid.build(centers, radii)
     if method == "point":
-        return bundle.PointBundle.for_rays(rays)
-    return bundle.ParallelBundle.for_rays(rays)
+        if bundle.shared_origin(rays) is None:
+            raise ValueError('method="point" needs rays that all start at one point')
+        if (rays.t_min[rays.ok] < 0).any():  # the cube map only sees ahead of the point
+            return accel.Grid.build(centers, radii)
+        return bundle.PointBundle.for_rays(rays, centers, radii)
+    if bundle.shared_direction(rays) is None:
+        raise ValueError('method="parallel" needs rays that all have one direction')
+    return bundle.ParallelBundle.for_rays(rays, centers, radii)
 
 
 def ray_chunks(n: int, size: int):
@@ -209,6 +227,7 @@ def pair_matrix(rays: RaySet, rs: slice, centers, radii):
         rays.length[rs, None],
         rays.t_min[rs, None],
         rays.t_max[rs, None],
+        rays.scaled,
     )
     t[~rays.ok[rs]] = np.inf
     return t

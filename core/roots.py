@@ -17,13 +17,15 @@ from __future__ import annotations
 import numpy as np
 
 
-def nearest_root(f, d, radius, length, t_min, t_max):
+def nearest_root(f, d, radius, length, t_min, t_max, scaled=False):
     """Nearest ray-sphere root inside (t_min, t_max), or inf.
 
     f: (..., 3) origin minus centre; d: (..., 3) unit directions; radius (...); length (...): the
     length of the caller's direction, so that t = distance / length is in the caller's units, and
     t_min, t_max are in those units too. All broadcastable to (...). Returns t (...) in the dtype
-    of the inputs.
+    of the inputs. scaled: use scaled norms and split products (√Δ = √(r-l)·√(r+l), t0 =
+    (|f|-r)·((|f|+r)/q)) so nothing overflows or underflows anywhere in the float range; the
+    caller asks for it when the data leave ``safe_range`` (it costs about a third more).
     """
     # Component-wise products (no einsum): every strategy gets bit-identical results whatever
     # the array layout, so the acceleration structures return exactly what brute force returns.
@@ -31,18 +33,44 @@ def nearest_root(f, d, radius, length, t_min, t_max):
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
     b = fx * dx + fy * dy + fz * dz
     px, py, pz = fx - b * dx, fy - b * dy, fz - b * dz
-    l = np.sqrt(px * px + py * py + pz * pz)
-    disc = (radius - l) * (radius + l)
-    hit = disc >= 0
-    root = np.sqrt(np.where(hit, disc, 0))
+    if scaled:
+        l = norm3(px, py, pz)
+        hit = l <= radius
+        with np.errstate(invalid="ignore"):
+            root = np.where(hit, np.sqrt(radius - l) * np.sqrt(radius + l), 0)
+        fl = norm3(fx, fy, fz)
+    else:
+        l = np.sqrt(px * px + py * py + pz * pz)
+        disc = (radius - l) * (radius + l)
+        hit = disc >= 0
+        root = np.sqrt(np.where(hit, disc, 0))
+        fl = np.sqrt(fx * fx + fy * fy + fz * fz)
     q = -(b + np.copysign(root, b))
-    fl = np.sqrt(fx * fx + fy * fy + fz * fz)
-    c = (fl - radius) * (fl + radius)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t0 = c / q
+        t0 = (fl - radius) * ((fl + radius) / q) if scaled else (fl - radius) * (fl + radius) / q
     # q = 0 only when b = 0 and Δ = 0: the origin is itself the tangent point.
     t0 = np.where(q == 0, 0, t0)
     return choose_root(hit, t0 / length, q / length, t_min, t_max)
+
+
+def safe_range(dtype) -> tuple[float, float]:
+    """(smallest radius, largest |coordinate|) for which the unscaled formulas are exact enough:
+    no square of a coordinate overflows, no square of a radius-sized length underflows."""
+    if np.dtype(dtype) == np.float32:
+        return 2.0**-55, 2.0**60
+    return 2.0**-480, 2.0**500
+
+
+def norm3(x, y, z):
+    """Euclidean length of (x, y, z), scaled so that squares neither overflow nor underflow."""
+    m = np.maximum(np.maximum(np.abs(x), np.abs(y)), np.abs(z))
+    # 1/m, capped for subnormal (or zero) m where it would overflow: a power of two that still
+    # lifts the components into the normal range.
+    cap = np.asarray(2.0**100 if m.dtype == np.float32 else 2.0**900, dtype=m.dtype)
+    with np.errstate(divide="ignore", over="ignore"):
+        inv = np.minimum(1 / m, cap)
+    x, y, z = x * inv, y * inv, z * inv
+    return np.sqrt(x * x + y * y + z * z) / inv
 
 
 def choose_root(hit, t0, t1, t_min, t_max):
