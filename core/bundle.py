@@ -340,18 +340,29 @@ class _PinholeTracer:
 
 def shared_origin(rays) -> np.ndarray | None:
     """The one origin every valid ray starts at, or None. rays: core.intersect.RaySet."""
-    o = rays.origins[rays.ok]
-    if len(o) == 0 or not (o == o[0]).all():
-        return None
-    return o[0]
+    if "origin" not in rays._shared:
+        rays._shared["origin"] = _shared_row(rays.origins, rays.ok)
+    return rays._shared["origin"]
 
 
 def shared_direction(rays) -> np.ndarray | None:
     """The one unit direction of every valid ray, or None."""
-    d = rays.unit[rays.ok]
-    if len(d) == 0 or not (d == d[0]).all():
+    if "direction" not in rays._shared:
+        rays._shared["direction"] = _shared_row(rays.unit, rays.ok)
+    return rays._shared["direction"]
+
+
+def _shared_row(a, ok):
+    """a[k] if every row a[ok] equals it, else None (a sample is checked first, for speed)."""
+    rows = a if ok.all() else a[ok]
+    if len(rows) == 0:
         return None
-    return d[0]
+    first = rows[0]
+    if not (rows[:: max(1, len(rows) // 64)] == first).all():
+        return None
+    if not ((rows.min(axis=0) == first) & (rows.max(axis=0) == first)).all():
+        return None
+    return first.copy()
 
 
 class _CandidateBins:
@@ -382,10 +393,23 @@ class _CandidateBins:
     def _run(self, rays, centers, radii, t, index, blocked, workers):
         valid = np.flatnonzero(self.ray_tile >= 0)
 
+        eye = shared_origin(rays)
+        f_of_sphere = None if eye is None else eye - centers  # exactly what each pair computes
+
         def test(ids, start, count, items):
             for b in blocks(count, PAIR_BLOCK):
                 test_candidates(
-                    rays, ids[b], start[b], count[b], items, centers, radii, t, index, blocked
+                    rays,
+                    ids[b],
+                    start[b],
+                    count[b],
+                    items,
+                    centers,
+                    radii,
+                    t,
+                    index,
+                    blocked,
+                    f_of_sphere,
                 )
 
         def work(ids):
@@ -498,10 +522,13 @@ class PointBundle(_CandidateBins):
     @classmethod
     def for_rays(cls, rays, centers, radii):
         eye = shared_origin(rays).astype(np.float64)
-        d = rays.unit.astype(np.float64)
-        major = np.argmax(np.abs(d), axis=1)
-        sign = np.take_along_axis(d, major[:, None], axis=1)[:, 0] >= 0
-        face = np.where(rays.ok, major * 2 + sign, -1)
+        d = rays.unit
+        ax, ay, az = np.abs(d[:, 0]), np.abs(d[:, 1]), np.abs(d[:, 2])
+        major = np.where(ax >= ay, np.where(ax >= az, 0, 2), np.where(ay >= az, 1, 2))
+        along = np.choose(major, (d[:, 0], d[:, 1], d[:, 2]))
+        face = np.where(rays.ok, major * 2 + (along >= 0), -1)
+        order = np.argsort(face, kind="stable")
+        bounds = np.searchsorted(face[order], np.arange(-1, 7))
         g = centers.astype(np.float64) - eye
         r = radii.astype(np.float64)
         dist = np.linalg.norm(g, axis=1)
@@ -511,14 +538,15 @@ class PointBundle(_CandidateBins):
         ray_tile = np.full(len(d), -1, dtype=np.int64)
         tiles, spheres, offset = [], [], 0
         for k in range(6):
-            sel = np.flatnonzero(face == k)
+            sel = order[bounds[k + 1] : bounds[k + 2]]
             if len(sel) == 0:
                 continue
             axis, positive = divmod(k, 2)
             a1, a2 = (axis + 1) % 3, (axis + 2) % 3
             s = 1.0 if positive else -1.0
-            u = d[sel, a1] / (s * d[sel, axis])
-            v = d[sel, a2] / (s * d[sel, axis])
+            ds = d[sel].astype(np.float64)
+            u = ds[:, a1] / (s * ds[:, axis])
+            v = ds[:, a2] / (s * ds[:, axis])
             u0, v0, du, dv, nx, ny = _screen_grid(u, v, len(sel))
             ix = np.clip(np.floor((u - u0) / du), 0, nx - 1).astype(np.int64)
             iy = np.clip(np.floor((v - v0) / dv), 0, ny - 1).astype(np.int64)

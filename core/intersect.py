@@ -18,7 +18,7 @@ copy of the normalised directions, each worker holds O(chunk) temporaries, indep
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -48,6 +48,7 @@ class RaySet:
     t_max: np.ndarray
     ok: np.ndarray
     scaled: bool = False  # the data leave core.roots.safe_range: use the scaled formulas
+    _shared: dict = field(default_factory=dict, repr=False)  # cached bundle detection
 
     def __len__(self) -> int:
         return len(self.origins)
@@ -75,15 +76,25 @@ def prepare(origins, directions, centers, radii, t_min, t_max):
     ok = valid_rays(origins, directions) & (t_min < t_max) & ~np.isnan(t_min)
     with np.errstate(over="ignore", invalid="ignore"):
         dx, dy, dz = directions.T
-        length = norm3(dx, dy, dz)
+        r_lo, big = safe_range(dtype)
+        # The largest component of each direction decides whether its square is safe.
+        mag = np.maximum(np.maximum(np.abs(dx), np.abs(dy)), np.abs(dz))[ok]
+        if len(mag) and (mag.max() > big or mag.min() < r_lo):
+            length = norm3(dx, dy, dz)  # squares would overflow or underflow
+        else:
+            length = np.sqrt(dx * dx + dy * dy + dz * dz)
         ok &= np.isfinite(length) & (length > 0)
         safe = np.where(ok, length, 1).astype(dtype)
         unit = directions / safe[:, None]
     unit[~ok] = 0
-    r_lo, big = safe_range(dtype)
     scaled = bool(len(centers)) and (
         radii.min() < r_lo
-        or (np.abs(centers).max() + radii.max() + np.abs(origins[ok]).max(initial=0)) > big
+        or (
+            np.abs(centers).max()
+            + radii.max()
+            + np.abs(origins if ok.all() else origins[ok]).max(initial=0)
+        )
+        > big
     )
     rays = RaySet(origins, unit, safe, t_min, t_max, ok, scaled)
     return rays, centers, radii

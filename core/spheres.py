@@ -74,6 +74,9 @@ def validate_spheres(centers, radii, dtype=None) -> tuple[np.ndarray, np.ndarray
 
 def valid_rays(origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
     """(N,) bool: rays with a finite origin and a finite, non-zero direction (others miss)."""
-    ok = np.isfinite(origins).all(axis=1) & np.isfinite(directions).all(axis=1)
-    ok &= (directions != 0).any(axis=1)
+    # Column by column: much faster than .all(axis=1) over rows of three.
+    ok = np.isfinite(origins[:, 0]) & np.isfinite(origins[:, 1]) & np.isfinite(origins[:, 2])
+    ok &= np.isfinite(directions[:, 0]) & np.isfinite(directions[:, 1])
+    ok &= np.isfinite(directions[:, 2])
+    ok &= (directions[:, 0] != 0) | (directions[:, 1] != 0) | (directions[:, 2] != 0)
     return ok
