@@ -147,44 +147,57 @@ class Grid:
         p = o + s0[:, None] * d
         cell_i = np.clip(np.floor((p - self.lo) / self.cell), 0, self.res - 1).astype(np.int64)
         step = np.sign(d).astype(np.int64)
-        upper = (step > 0).astype(np.int64)
+        # 3-D DDA, one column per axis: the cell, the step, the distance at which the ray
+        # leaves the cell along that axis, and the distance one cell takes.
+        with np.errstate(invalid="ignore"):
+            t_next = (self.lo + (cell_i + (step > 0)) * self.cell - o) * inv
+            t_step = np.abs(self.cell * inv)
+        t_next[step == 0] = np.inf
+        t_step[step == 0] = np.inf
+        cx, cy, cz = (np.ascontiguousarray(cell_i[:, k]) for k in range(3))
+        sx, sy, sz = (np.ascontiguousarray(step[:, k]) for k in range(3))
+        tx, ty, tz = (np.ascontiguousarray(t_next[:, k]) for k in range(3))
+        dx, dy, dz = (np.ascontiguousarray(t_step[:, k]) for k in range(3))
+        rx, ry, rz = (int(v) for v in self.res)
+        state = [ids, s_end, cx, cy, cz, sx, sy, sz, tx, ty, tz, dx, dy, dz]
 
-        while len(ids):
-            cid = (cell_i[:, 2] * self.res[1] + cell_i[:, 1]) * self.res[0] + cell_i[:, 0]
+        while len(state[0]):
+            ids, s_end, cx, cy, cz, sx, sy, sz, tx, ty, tz, dx, dy, dz = state
+            cid = (cz * ry + cy) * rx + cx
             start = self.cell_start[cid]
             count = self.cell_start[cid + 1] - start
-            with np.errstate(invalid="ignore"):
-                bound = (self.lo + (cell_i + upper) * self.cell - o) * inv
-            bound[step == 0] = np.inf
-            exit_s = bound.min(axis=1)
-
-            has = count > 0
-            if has.any():
-                for b in blocks(count[has], PAIR_BLOCK):
-                    test_candidates(
-                        rays,
-                        ids[has][b],
-                        start[has][b],
-                        count[has][b],
-                        self.cell_items,
-                        centers,
-                        radii,
-                        t,
-                        index,
-                        blocked,
-                    )
+            has = np.flatnonzero(count)
+            for b in blocks(count[has], PAIR_BLOCK):
+                k = has[b]
+                test_candidates(
+                    rays,
+                    ids[k],
+                    start[k],
+                    count[k],
+                    self.cell_items,
+                    centers,
+                    radii,
+                    t,
+                    index,
+                    blocked,
+                )
+            exit_s = np.minimum(np.minimum(tx, ty), tz)
             if any_hit:
                 done = blocked[ids]
             else:
                 # Stop once the best hit is before this cell's exit (conservatively).
-                best_s = t[ids] * rays.length[ids]
-                done = best_s < exit_s - 1e-9 * np.abs(exit_s)
+                done = t[ids] * rays.length[ids] < exit_s - 1e-9 * np.abs(exit_s)
             done |= exit_s >= s_end
-            axis = np.argmin(bound, axis=1)
-            rows = np.arange(len(ids))
-            cell_i[rows, axis] += step[rows, axis]
-            done |= (cell_i[rows, axis] < 0) | (cell_i[rows, axis] >= self.res[axis])
-            keep = ~done
-            ids, o, d, inv, s_end, cell_i, step, upper = (
-                x[keep] for x in (ids, o, d, inv, s_end, cell_i, step, upper)
-            )
+            mx = (tx <= ty) & (tx <= tz)
+            my = ~mx & (ty <= tz)
+            mz = ~(mx | my)
+            cx += sx * mx
+            cy += sy * my
+            cz += sz * mz
+            np.copyto(tx, tx + dx, where=mx)
+            np.copyto(ty, ty + dy, where=my)
+            np.copyto(tz, tz + dz, where=mz)
+            done |= (cx < 0) | (cx >= rx) | (cy < 0) | (cy >= ry) | (cz < 0) | (cz >= rz)
+            if done.any():
+                keep = ~done
+                state = [a[keep] for a in state]
