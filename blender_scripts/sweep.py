@@ -1,0 +1,307 @@
+"""Tessellation sweep: how wrong, and how fast, Blender's UV spheres are against exact spheres.
+
+    python blender_scripts/sweep.py -o sweep/ [options]                     (PyPI bpy / python)
+    blender -b -P blender_scripts/sweep.py -- -o sweep/ [options]
+
+For segments x rings from 8x4 to 256x128 (rings = segments / 2, doubling), the same view of the
+same spheres is traced twice: analytically (core.analytic) and as Blender UV-sphere meshes through
+embreex (core.mesh); core.compare measures the difference. Writes
+
+* ``sweep.csv``: one row per tessellation: the bound and the measured radial, depth and normal
+  errors, the silhouette IoU, and the time of every stage of both paths;
+* ``sweep.png``: error vs segments on log axes with the theoretical bounds drawn, and time vs
+  segments (matplotlib, headless Agg backend);
+* ``sweep.json``: every comparison report.
+
+The scene: ``--spheres`` random spheres (radius 0.5-1.5, seeded) in a 10-unit box, seen from
+outside by a 50 mm camera at ``--resolution``. Needs embreex (pip install embreex==4.4.0.post1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+if __package__ in (None, ""):  # run as a script: make `blender_scripts` importable
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from blender_scripts import cli  # noqa: E402
+
+PROG = "sweep.py"
+COLUMNS = [
+    "segments",
+    "rings",
+    "triangles",
+    "radial_bound_rel",
+    "radial_max_rel",
+    "depth_max_rel",
+    "depth_p95_rel",
+    "depth_mean_rel",
+    "depth_bound_rel",
+    "depth_interior_max_rel",
+    "depth_interior_bound_rel",
+    "normal_max_deg",
+    "normal_mean_deg",
+    "normal_bound_deg",
+    "iou",
+    "radial_violations",
+    "depth_violations",
+    "analytic_build_s",
+    "analytic_trace_s",
+    "mesh_generate_s",
+    "mesh_build_s",
+    "mesh_trace_s",
+    "speed_ratio",
+]
+
+
+def tessellations(smallest: int, largest: int) -> list[tuple[int, int]]:
+    """(segments, segments // 2) for segments = smallest, 2*smallest, ... <= largest."""
+    if smallest < 6 or largest < smallest:
+        raise cli.ScriptError(
+            f"need 6 <= --min-segments <= --max-segments; got {smallest}, {largest}"
+        )
+    out, s = [], smallest
+    while s <= largest:
+        out.append((s, s // 2))
+        s *= 2
+    return out
+
+
+def look_at(eye, target) -> np.ndarray:
+    """4x4 world matrix of a Blender camera at ``eye`` looking at ``target`` (+Z world up)."""
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    back = eye - target
+    back /= np.linalg.norm(back)
+    right = np.cross([0.0, 0.0, 1.0], back)
+    right /= np.linalg.norm(right)
+    up = np.cross(back, right)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = right, up, back, eye
+    return m
+
+
+def sweep_scene(core, count: int, width: int, height: int, seed: int = 0):
+    """(centers (M, 3), radii (M,), core.scene.Camera) of the sweep's view."""
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform(-5, 5, (count, 3))
+    radii = rng.uniform(0.5, 1.5, count)
+    camera = core.scene.Camera(
+        matrix_world=look_at((4.0, -24.0, 9.0), (0.0, 0.0, 0.0)),
+        lens=50,
+        resolution_x=width,
+        resolution_y=height,
+    )
+    return centers, radii, camera
+
+
+def row_of(segments: int, rings: int, report: dict, core) -> dict:
+    """One CSV row from a comparison report."""
+    depth, normal, radial = report["depth_error"], report["normal_error_deg"], report["radial"]
+    t = report["timings"]
+    h = float(core.uvsphere.inscribed_ratio(segments, rings))
+    return {
+        "segments": segments,
+        "rings": rings,
+        "triangles": core.uvsphere.uv_sphere_counts(segments, rings)[1],
+        "radial_bound_rel": float(core.uvsphere.radial_gap_bound(segments, rings)),
+        "radial_max_rel": radial["max_rel"],
+        "depth_max_rel": depth["rel_radius"]["max"],
+        "depth_p95_rel": depth["rel_radius"]["p95"],
+        "depth_mean_rel": depth["rel_radius"]["mean"],
+        "depth_bound_rel": depth["bound_rel_max"],
+        "depth_interior_max_rel": depth["interior_rel_radius"]["max"],
+        "depth_interior_bound_rel": float(np.sqrt(1 - h * h)),  # bound at b -> h_min, over r
+        "normal_max_deg": normal["max"],
+        "normal_mean_deg": normal["mean"],
+        "normal_bound_deg": normal["flat_bound_deg"],
+        "iou": report["silhouette"]["iou"],
+        "radial_violations": radial["violations"],
+        "depth_violations": depth["bound_violations"],
+        "analytic_build_s": t["analytic"]["build"],
+        "analytic_trace_s": t["analytic"]["trace"],
+        "mesh_generate_s": t["mesh"]["mesh"],
+        "mesh_build_s": t["mesh"]["build"],
+        "mesh_trace_s": t["mesh"]["trace"],
+        "speed_ratio": t["speed_ratio"],
+    }
+
+
+def plot(rows: list[dict], path: Path, title: str) -> None:
+    """Error vs segments (log-log, with the bounds) and time vs segments, into a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    seg = np.array([r["segments"] for r in rows], float)
+    labels = [f"{r['segments']}x{r['rings']}" for r in rows]
+
+    def col(name):
+        return np.array([np.nan if r[name] is None else r[name] for r in rows], float)
+
+    fig, (ax_err, ax_normal, ax_time) = plt.subplots(1, 3, figsize=(16, 4.8))
+    ax_err.loglog(seg, col("radial_bound_rel"), "k--", label="radial gap bound 1-h_min/r")
+    ax_err.loglog(seg, col("radial_max_rel"), "ko-", label="radial error, max")
+    ax_err.loglog(
+        seg,
+        col("depth_interior_bound_rel"),
+        "C0--",
+        label="depth bound, b < h_min: sqrt(1-(h/r)^2)",
+    )
+    ax_err.loglog(seg, col("depth_interior_max_rel"), "C0o-", label="depth error, max, b < h_min")
+    ax_err.loglog(seg, col("depth_p95_rel"), "C0s:", label="depth error, p95, all pixels")
+    ax_err.loglog(seg, col("depth_bound_rel"), "C1--", label="depth bound at silhouette pixels")
+    ax_err.loglog(seg, col("depth_max_rel"), "C1o-", label="depth error, max, all pixels")
+    ax_err.set_ylabel("error / radius")
+    ax_err.set_title("position and depth: mesh vs exact sphere")
+    ax_normal.loglog(seg, col("normal_bound_deg"), "C3--", label="flat-normal bound 2 arccos(h/r)")
+    ax_normal.loglog(seg, col("normal_max_deg"), "C3o-", label="normal error, max")
+    ax_normal.loglog(seg, col("normal_mean_deg"), "C3s:", label="normal error, mean")
+    ax_normal.set_ylabel("degrees")
+    ax_normal.set_title("normals: mesh vs exact sphere")
+
+    analytic = col("analytic_build_s") + col("analytic_trace_s")
+    mesh_total = col("mesh_generate_s") + col("mesh_build_s") + col("mesh_trace_s")
+    ax_time.loglog(seg, analytic, "C2o-", label="analytic: build + trace")
+    ax_time.loglog(seg, col("mesh_build_s"), "C1s:", label="mesh: embree build")
+    ax_time.loglog(seg, col("mesh_trace_s"), "C1^:", label="mesh: trace")
+    ax_time.loglog(seg, mesh_total, "C1o-", label="mesh: generate + build + trace")
+    ax_time.set_ylabel("seconds")
+    ax_time.set_title("time, same view")
+    for ax in (ax_err, ax_normal, ax_time):
+        ax.set_xlabel("segments (rings = segments / 2)")
+        ax.set_xticks(seg, labels, rotation=30)
+        ax.minorticks_off()
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    _write(path, lambda p: fig.savefig(p, dpi=110, format="png"))
+    plt.close(fig)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit code 2 (argparse's convention for usage errors)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH, e.g. 480x270; got {text!r}") from None
+    if not (1 <= w <= 65536 and 1 <= h <= 65536):
+        raise argparse.ArgumentTypeError(f"width and height must be 1..65536; got {text!r}")
+    return w, h
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}")
+    return value
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    parser.add_argument("--spheres", type=_count, default=20, help="sphere count (default 20)")
+    parser.add_argument("--resolution", type=_size, default=(480, 270), metavar="WxH")
+    parser.add_argument("--min-segments", type=_count, default=8)
+    parser.add_argument("--max-segments", type=_count, default=256)
+    parser.add_argument("--smooth", action="store_true", help="smooth-shaded meshes")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random spheres")
+    parser.add_argument("--workers", type=_count, help="threads (default: all cores)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    return parser
+
+
+def _write(path: Path, write) -> None:
+    """Write a file through a temporary name in the same folder, then rename (never half files)."""
+    temp = path.with_name(f".{path.name}.part")
+    try:
+        write(temp)
+        os.replace(temp, path)
+    finally:
+        if temp.exists():
+            temp.unlink()
+
+
+def main(argv=None) -> int:
+    args = make_parser().parse_args(argv)
+    quiet = args.quiet
+    width, height = args.resolution
+    pairs = tessellations(args.min_segments, args.max_segments)
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise cli.ScriptError(f"--output {out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    project = cli.load_project()
+    for name in ("scene", "compare", "uvsphere", "mesh"):
+        importlib.import_module(f"{project.__name__}.core.{name}")
+    core = importlib.import_module(f"{project.__name__}.core")
+    if not core.mesh.embreex_available():
+        raise cli.ScriptError(core.mesh.INSTALL_HINT)
+    centers, radii, camera = sweep_scene(core, args.spheres, width, height, args.seed)
+    rows, reports = [], []
+    warm = sweep_scene(core, 2, 16, 9, args.seed)  # first calls pay one-off costs: not timed
+    core.compare.compare_spheres(*warm, pairs[0][0], pairs[0][1], workers=args.workers)
+    for segments, rings in pairs:
+        report = core.compare.compare_spheres(
+            centers, radii, camera, segments, rings, smooth=args.smooth, workers=args.workers
+        )
+        rows.append(row_of(segments, rings, report, core))
+        reports.append(report)
+        r = rows[-1]
+        if not quiet:
+            print(
+                f"{segments:4d}x{rings:<4d} radial {r['radial_max_rel']:.2e} (bound "
+                f"{r['radial_bound_rel']:.2e})  depth max {r['depth_max_rel']:.2e}  normal max "
+                f"{r['normal_max_deg']:.2f} deg  IoU {r['iou']:.4f}  analytic "
+                f"{r['analytic_build_s'] + r['analytic_trace_s']:.3f} s  mesh "
+                f"{r['mesh_generate_s'] + r['mesh_build_s'] + r['mesh_trace_s']:.3f} s",
+                flush=True,
+            )
+
+    def write_csv(path):
+        with open(path, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=COLUMNS)
+            writer.writeheader()
+            writer.writerows(rows)
+
+    _write(out / "sweep.csv", write_csv)
+    info = scene_info(args, width, height)
+    _write(out / "sweep.json", lambda p: p.write_text(json.dumps({"scene": info, "runs": reports})))
+    shading = "smooth" if args.smooth else "flat"
+    title = f"{args.spheres} spheres, {width}x{height} px, {shading} shading, seed {args.seed}"
+    plot(rows, out / "sweep.png", title)
+    bad = sum(r["radial_violations"] + r["depth_violations"] for r in rows)
+    if not quiet:
+        print(f"wrote {out / 'sweep.csv'}, {out / 'sweep.png'}, {out / 'sweep.json'}")
+    if bad:
+        raise cli.ScriptError(f"{bad} pixels broke the theoretical error bounds (see sweep.json)")
+    return 0
+
+
+def scene_info(args, width, height) -> dict:
+    return {
+        "spheres": args.spheres,
+        "resolution": [width, height],
+        "seed": args.seed,
+        "smooth": bool(args.smooth),
+    }
+
+
+if __name__ == "__main__":
+    cli.run_main(lambda: main(cli.script_argv()), PROG)
