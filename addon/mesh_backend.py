@@ -1,0 +1,50 @@
+"""The Mesh (embreex) backend for the panel: the analytic objects' real triangles, traced by
+core.mesh.MeshBackend, with the same colours, pass indices and instance ids as the spheres."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .core.mesh import MeshBackend, embreex_available, instance_mesh
+
+
+def read_triangles(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A bpy Mesh's vertices (V, 3), loop triangles (T, 3) and their corner split normals
+    (T, 3, 3), local space, with foreach_get."""
+    vertices = np.empty(len(mesh.vertices) * 3, np.float32)
+    mesh.vertices.foreach_get("co", vertices)
+    triangles = mesh.loop_triangles
+    tris = np.empty(len(triangles) * 3, np.int32)
+    triangles.foreach_get("vertices", tris)
+    normals = np.empty(len(triangles) * 9, np.float32)
+    triangles.foreach_get("split_normals", normals)
+    return vertices.reshape(-1, 3), tris.reshape(-1, 3), normals.reshape(-1, 3, 3)
+
+
+def mesh_backend(extraction) -> MeshBackend:
+    """One MeshBackend for every analytic object instance of ``extraction`` that came from a
+    mesh. Raises ValueError when embreex is missing or there are no triangles."""
+    if not embreex_available():
+        raise ValueError("The mesh backend needs embreex, which is not installed")
+    vertices, triangles, objects, normals, colors, pass_index = [], [], [], [], [], []
+    offset = 0
+    for mesh, matrices, color, passes, ids in extraction.triangles():
+        v, t, n = read_triangles(mesh)
+        world, tris, instance, corner = instance_mesh(v, t, matrices, n)
+        vertices.append(world)
+        triangles.append(tris + offset)
+        offset += len(world)
+        objects.append(ids[instance])
+        normals.append(corner)
+        colors.append(color[instance])
+        pass_index.append(passes[instance])
+    if not vertices:
+        raise ValueError("No mesh spheres to trace with the mesh backend (point clouds only)")
+    return MeshBackend(
+        np.concatenate(vertices),
+        np.concatenate(triangles),
+        objects=np.concatenate(objects),
+        corner_normals=np.concatenate(normals),
+        colors=np.concatenate(colors),
+        pass_index=np.concatenate(pass_index),
+    )

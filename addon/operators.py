@@ -1,0 +1,197 @@
+"""The sidebar's Render button: extract, render tile by tile, show the image.
+
+``invoke`` (interactive) runs modally: a timer event renders tiles for ~0.1 s at a time, so
+Blender stays responsive; Esc cancels. ``execute`` (scripts, headless Blender, which has no event
+loop) runs the same ``_start`` / ``_step`` / ``_finish`` / ``_cancel`` methods in a loop.
+"""
+
+import time
+
+import bpy
+from bpy.props import IntProperty
+
+from .extract import ExtractionError, extract
+from .image import (
+    COMPARE_IMAGE_NAME,
+    IMAGE_NAME,
+    compare_jobs,
+    frame_to_image,
+    restore_image,
+    show_image,
+    snapshot_image,
+)
+from .mesh_backend import mesh_backend
+from .render_job import TileJob, settings_from_props
+
+STEP_SECONDS = 0.1  # render tiles for this long per timer event
+IMAGE_REFRESH_SECONDS = 0.5  # copy the partial frame into the image this often
+
+
+class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
+    """Render the scene's spheres exactly, into the image "Analytic Spheres\""""
+
+    bl_idname = "analytic_spheres.render"
+    bl_label = "Render Spheres"
+    bl_options = {"REGISTER"}
+
+    cancel_after_tiles: IntProperty(
+        name="Cancel After Tiles",
+        description="For scripts: stop after this many tiles as if Esc was pressed (0: never)",
+        default=0,
+        min=0,
+        options={"HIDDEN", "SKIP_SAVE"},
+    )
+
+    _job = None
+    _timer = None
+
+    # --- the steps, shared by execute() and modal() -------------------------------------------
+
+    def _start(self, context) -> bool:
+        props = context.scene.analytic_spheres
+        percentage = props.resolution_percentage if props.resolution_mode == "PERCENTAGE" else None
+        started = time.perf_counter()
+        try:
+            depsgraph = context.evaluated_depsgraph_get()
+            self._extraction = extract(depsgraph, props.tolerance, percentage)
+            passes = ("combined", "depth", "normal", "index_ob", "sphere_id")
+            settings = settings_from_props(props, passes=passes)
+            scene = self._extraction.scene
+            self._jobs = []
+            if props.backend in {"ANALYTIC", "COMPARE"}:
+                self._jobs.append(("analytic", TileJob(scene, settings)))
+            if props.backend in {"MESH", "COMPARE"}:
+                backend = mesh_backend(self._extraction)
+                self._jobs.append(("mesh", TileJob(scene, settings, backend=backend)))
+        except (ExtractionError, ValueError, ImportError) as error:
+            self.report({"ERROR"}, str(error))
+            return False
+        self._job = self._jobs[0][1]
+        self._started = started
+        self._tiles_done = 0
+        return True
+
+    def _step(self) -> bool:
+        """One tile; True while tiles remain (in any of the jobs)."""
+        more = self._job.step()
+        self._tiles_done += 1
+        if not more:
+            remaining = [job for _, job in self._jobs if not job.done]
+            if remaining:
+                self._job = remaining[0]
+                return True
+        return more
+
+    @property
+    def _fraction(self) -> float:
+        return sum(job.fraction for _, job in self._jobs) / len(self._jobs)
+
+    def _should_cancel(self) -> bool:
+        return 0 < self.cancel_after_tiles <= self._tiles_done
+
+    def _finish(self, context) -> None:
+        jobs, extraction = dict(self._jobs), self._extraction
+        first = jobs.get("analytic") or jobs["mesh"]
+        image = frame_to_image(first.frame, IMAGE_NAME)
+        seconds = time.perf_counter() - self._started
+        props = context.scene.analytic_spheres
+        props.last_spheres = extraction.primitive_count
+        props.last_skipped = len(extraction.skipped)
+        props.last_skipped_names = ", ".join(extraction.skipped[:3])
+        props.last_seconds = seconds
+        rays = sum(job.camera_rays for job in jobs.values())
+        props.last_rays_per_second = rays / max(sum(j.seconds for j in jobs.values()), 1e-9)
+        summary = f"{extraction.primitive_count} spheres, {seconds:.2f} s"
+        if len(jobs) == 2:
+            report = compare_jobs(jobs["analytic"], jobs["mesh"])
+            image = frame_to_image(report.pop("heatmap"), COMPARE_IMAGE_NAME)
+            summary += "; " + ", ".join(f"{k} {v}" for k, v in report.items())
+        show_image(context, image)
+        if extraction.skipped:
+            summary += f"; {extraction.skipped_summary()}"
+        self.report({"INFO"}, summary)
+        self._job = None
+
+    def _cancel(self, context) -> None:
+        """Esc: drop the partial frame; the image keeps its previous content."""
+        self._job = None
+        self._jobs = []
+        self.report({"WARNING"}, "Render cancelled")
+
+    # --- blocking ---------------------------------------------------------------------------
+
+    def execute(self, context):
+        if not self._start(context):
+            return {"CANCELLED"}
+        try:
+            while self._step():
+                if self._should_cancel():
+                    self._cancel(context)
+                    return {"CANCELLED"}
+        except (ValueError, MemoryError) as error:
+            self.report({"ERROR"}, f"Render failed: {error}")
+            return {"CANCELLED"}
+        self._finish(context)
+        return {"FINISHED"}
+
+    # --- modal ------------------------------------------------------------------------------
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        if not self._start(context):
+            return {"CANCELLED"}
+        self._previous = snapshot_image(IMAGE_NAME)  # restored if Esc comes after a preview
+        window_manager = context.window_manager
+        self._timer = window_manager.event_timer_add(0.01, window=context.window)
+        self._refreshed = time.perf_counter()
+        window_manager.progress_begin(0.0, 1.0)
+        window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _stop_modal(self, context) -> None:
+        window_manager = context.window_manager
+        window_manager.progress_end()
+        if self._timer is not None:
+            window_manager.event_timer_remove(self._timer)
+            self._timer = None
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._stop_modal(context)
+            self._cancel(context)
+            restore_image(IMAGE_NAME, self._previous)
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        deadline = time.perf_counter() + STEP_SECONDS
+        more = True
+        try:
+            while more and time.perf_counter() < deadline:
+                more = self._step()
+        except (ValueError, MemoryError) as error:
+            self._stop_modal(context)
+            self.report({"ERROR"}, f"Render failed: {error}")
+            return {"CANCELLED"}
+        context.window_manager.progress_update(self._fraction)
+        if not more:
+            self._stop_modal(context)
+            self._finish(context)
+            return {"FINISHED"}
+        if time.perf_counter() - self._refreshed > IMAGE_REFRESH_SECONDS:
+            show_image(context, frame_to_image(self._job.frame, IMAGE_NAME))
+            self._refreshed = time.perf_counter()
+        return {"RUNNING_MODAL"}
+
+
+CLASSES = (ANALYTIC_SPHERES_OT_render,)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

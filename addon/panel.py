@@ -1,0 +1,99 @@
+"""3D View > Sidebar > "Spheres": settings, the Render button, the last render's figures."""
+
+import bpy
+
+from .extract import OVERRIDE_PROPERTY
+from .props import embreex_available
+
+
+class VIEW3D_PT_analytic_spheres(bpy.types.Panel):
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Spheres"
+    bl_label = "Analytic Spheres"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        props = context.scene.analytic_spheres
+        layout.prop(props, "resolution_mode")
+        if props.resolution_mode == "PERCENTAGE":
+            layout.prop(props, "resolution_percentage")
+        layout.prop(props, "samples")
+        layout.prop(props, "shading")
+        layout.prop(props, "shadows")
+        row = layout.row()
+        has_embreex = embreex_available()
+        row.enabled = has_embreex
+        row.prop(props, "backend")
+        if not has_embreex:
+            layout.label(text="Mesh / Compare need embreex (not installed)", icon="INFO")
+        layout.prop(props, "tolerance")
+        obj = context.object
+        if obj is not None and obj.type in {"MESH", "POINTCLOUD"}:
+            layout.prop(obj, OVERRIDE_PROPERTY, text=f"{obj.name}")
+        layout.operator("analytic_spheres.render", icon="RENDER_STILL")
+        if props.last_spheres >= 0:
+            box = layout.box()
+            box.label(text=f"Spheres found: {props.last_spheres}")
+            skipped = f"Objects skipped: {props.last_skipped}"
+            if props.last_skipped:
+                skipped += (
+                    f" ({props.last_skipped_names}{', ...' if props.last_skipped > 3 else ''})"
+                )
+            box.label(text=skipped)
+            box.label(text=f"Time: {props.last_seconds:.3f} s")
+            box.label(text=f"Rays/s: {props.last_rays_per_second:,.0f}")
+
+
+class _EnginePanel:
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    COMPAT_ENGINES = {"ANALYTIC_SPHERES"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine in cls.COMPAT_ENGINES
+
+
+class RENDER_PT_analytic_spheres(_EnginePanel, bpy.types.Panel):
+    bl_context = "render"
+    bl_label = "Analytic Spheres"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        props = context.scene.analytic_spheres
+        for name in ("samples", "shading", "shadows", "tolerance"):
+            layout.prop(props, name)
+
+
+class VIEWLAYER_PT_analytic_spheres_passes(_EnginePanel, bpy.types.Panel):
+    bl_context = "view_layer"
+    bl_label = "Passes"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        view_layer = context.view_layer
+        layout.prop(view_layer, "use_pass_z")
+        layout.prop(view_layer, "use_pass_normal")
+        layout.prop(view_layer, "use_pass_object_index")
+
+
+CLASSES = (
+    VIEW3D_PT_analytic_spheres,
+    RENDER_PT_analytic_spheres,
+    VIEWLAYER_PT_analytic_spheres_passes,
+)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,90 @@
+"""Settings on the scene (``scene.analytic_spheres``) and the per-object analytic override."""
+
+import bpy
+from bpy.props import EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+from .extract import OVERRIDE_ITEMS, OVERRIDE_PROPERTY
+
+
+def embreex_available() -> bool:
+    """Whether the mesh backend can run (embreex importable: bundled wheel or installed)."""
+    from .core.mesh import embreex_available as available
+
+    return available()
+
+
+class AnalyticSpheresSettings(bpy.types.PropertyGroup):
+    """What the sidebar's Render button and the render engine use."""
+
+    resolution_mode: EnumProperty(
+        name="Resolution",
+        items=(
+            ("SCENE", "Scene", "The scene's resolution and percentage"),
+            ("PERCENTAGE", "Percentage", "The scene's resolution at this add-on's percentage"),
+        ),
+        default="SCENE",
+    )
+    resolution_percentage: IntProperty(
+        name="Percentage", default=50, min=1, max=1000, soft_max=100, subtype="PERCENTAGE"
+    )
+    samples: IntProperty(name="Samples", default=1, min=1, max=4096, soft_max=64)
+    shading: EnumProperty(
+        name="Shading",
+        items=(
+            ("SHADED", "Shaded", "Lambert surfaces lit by the scene's lights"),
+            ("NORMAL", "Normal", "World-space normals as colours"),
+            ("DEPTH", "Depth", "Distance along the view axis, near = bright"),
+            ("INDEX", "Object Index", "A colour per object instance"),
+        ),
+        default="SHADED",
+    )
+    shadows: bpy.props.BoolProperty(name="Shadows", default=True)
+    backend: EnumProperty(
+        name="Backend",
+        items=(
+            ("ANALYTIC", "Analytic", "Exact spheres and ellipsoids"),
+            ("MESH", "Mesh (embreex)", "The objects' real triangles through Intel Embree"),
+            ("COMPARE", "Compare", "Both, and a per-pixel difference report"),
+        ),
+        default="ANALYTIC",
+    )
+    tolerance: FloatProperty(
+        name="Detection Tolerance",
+        description="How far vertices may lie off the fitted sphere, relative to its radius",
+        default=1e-4,
+        min=1e-7,
+        max=0.1,
+        precision=6,
+    )
+    # The last render, shown below the button.
+    last_spheres: IntProperty(name="Spheres Found", default=-1)
+    last_skipped: IntProperty(name="Objects Skipped", default=0)
+    last_skipped_names: StringProperty(name="Skipped")
+    last_seconds: FloatProperty(name="Time", default=0.0)
+    last_rays_per_second: FloatProperty(name="Rays/s", default=0.0)
+
+
+CLASSES = (AnalyticSpheresSettings,)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.analytic_spheres = PointerProperty(type=AnalyticSpheresSettings)
+    setattr(
+        bpy.types.Object,
+        OVERRIDE_PROPERTY,
+        EnumProperty(
+            name="Analytic Sphere",
+            description="Whether this object renders as an analytic sphere",
+            items=OVERRIDE_ITEMS,
+            default="AUTO",
+        ),
+    )
+
+
+def unregister():
+    delattr(bpy.types.Object, OVERRIDE_PROPERTY)
+    del bpy.types.Scene.analytic_spheres
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,62 @@
+"""Small scene builders for the add-on tests (real bpy)."""
+
+import bpy
+import numpy as np
+
+
+def add_camera(location=(0.0, -10.0, 0.0), rotation=(np.pi / 2, 0.0, 0.0), **data):
+    cam_data = bpy.data.cameras.new("Camera")
+    for key, value in data.items():
+        setattr(cam_data, key, value)
+    cam = bpy.data.objects.new("Camera", cam_data)
+    bpy.context.scene.collection.objects.link(cam)
+    cam.location = location
+    cam.rotation_euler = rotation
+    bpy.context.scene.camera = cam
+    return cam
+
+
+def add_uv_sphere(name="Sphere", segments=32, rings=16, radius=1.0, location=(0, 0, 0)):
+    bpy.ops.mesh.primitive_uv_sphere_add(
+        segments=segments, ring_count=rings, radius=radius, location=location
+    )
+    obj = bpy.context.object
+    obj.name = name
+    return obj
+
+
+def add_light(kind="POINT", location=(0, -5, 5), energy=1000.0):
+    data = bpy.data.lights.new(kind.title(), kind)
+    data.energy = energy
+    obj = bpy.data.objects.new(kind.title(), data)
+    bpy.context.scene.collection.objects.link(obj)
+    obj.location = location
+    return obj
+
+
+def geometry_nodes_points_to_instances(host, instance_object, count, as_points=False):
+    """Geometry nodes on ``host``: ``count`` points at (i, 0, 0) each instancing
+    ``instance_object`` (or, with as_points, Mesh to Points spheres of radius 0.25)."""
+    modifier = host.modifiers.new("GN", "NODES")
+    tree = bpy.data.node_groups.new("instances", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    modifier.node_group = tree
+    nodes, links = tree.nodes, tree.links
+    points = nodes.new("GeometryNodePoints")
+    points.inputs["Count"].default_value = count
+    index = nodes.new("GeometryNodeInputIndex")
+    combine = nodes.new("ShaderNodeCombineXYZ")
+    links.new(index.outputs[0], combine.inputs[0])
+    links.new(combine.outputs[0], points.inputs["Position"])
+    output = nodes.new("NodeGroupOutput")
+    if as_points:
+        points.inputs["Radius"].default_value = 0.25
+        links.new(points.outputs[0], output.inputs[0])
+        return modifier
+    on_points = nodes.new("GeometryNodeInstanceOnPoints")
+    info = nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = instance_object
+    links.new(points.outputs[0], on_points.inputs["Points"])
+    links.new(info.outputs["Geometry"], on_points.inputs["Instance"])
+    links.new(on_points.outputs[0], output.inputs[0])
+    return modifier

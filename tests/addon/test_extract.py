@@ -1,0 +1,422 @@
+"""Extraction of spheres from scenes built here, against the parameters they were built with."""
+
+import bpy
+import numpy as np
+import pytest
+from helpers import add_camera, add_uv_sphere, geometry_nodes_points_to_instances
+from mathutils import Matrix
+
+
+def extract(addon, **kwargs):
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    return addon.module("extract").extract(depsgraph, **kwargs)
+
+
+@pytest.mark.parametrize("segments,rings", [(8, 4), (12, 6), (32, 16), (64, 32), (7, 5)])
+def test_uv_spheres_of_several_tessellations(addon, fresh_scene, segments, rings):
+    add_camera()
+    add_uv_sphere(segments=segments, rings=rings, radius=1.5, location=(1, 2, 3))
+    found = extract(addon)
+    s = found.scene.spheres
+    assert len(s) == 1 and len(found.scene.ellipsoids) == 0
+    np.testing.assert_allclose(s.centers[0], (1, 2, 3), atol=1e-6)
+    np.testing.assert_allclose(s.radii[0], 1.5, rtol=1e-6)
+    assert found.skipped == []
+
+
+@pytest.mark.parametrize("subdivisions", [1, 2, 4])
+def test_ico_spheres(addon, fresh_scene, subdivisions):
+    add_camera()
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=subdivisions, radius=0.7)
+    s = extract(addon).scene.spheres
+    assert len(s) == 1
+    np.testing.assert_allclose(s.radii, [0.7], rtol=1e-5)
+
+
+def test_rotation_parent_and_uniform_scale(addon, fresh_scene):
+    add_camera()
+    parent = bpy.data.objects.new("Parent", None)
+    bpy.context.scene.collection.objects.link(parent)
+    parent.location = (5, 0, 0)
+    parent.rotation_euler = (0, 0, np.pi / 2)
+    parent.scale = (2, 2, 2)
+    ball = add_uv_sphere(radius=0.5, location=(1, 0, 0))
+    ball.rotation_euler = (0.3, 0.7, 1.1)
+    ball.parent = parent
+    s = extract(addon).scene.spheres
+    # parent: rotate (1, 0, 0) by 90 degrees about z -> (0, 1, 0), scale 2, translate (5, 0, 0).
+    np.testing.assert_allclose(s.centers[0], (5, 2, 0), atol=1e-6)
+    np.testing.assert_allclose(s.radii[0], 1.0, rtol=1e-6)
+
+
+def test_non_uniform_scale_gives_an_exact_ellipsoid(addon, fresh_scene):
+    add_camera()
+    ball = add_uv_sphere(radius=0.5, location=(1, 2, 3))
+    ball.scale = (1, 2, 3)
+    ball.rotation_euler = (0.2, 0, 0)
+    found = extract(addon)
+    assert len(found.scene.spheres) == 0
+    (matrix,) = found.scene.ellipsoids.matrices
+    bpy.context.view_layer.update()
+    expected = np.array(ball.matrix_world) @ np.diag([0.5, 0.5, 0.5, 1.0])
+    np.testing.assert_allclose(matrix, expected, atol=1e-6)
+
+
+def test_array_modifier_copies_are_spheres(addon, fresh_scene):
+    add_camera()
+    ball = add_uv_sphere(radius=0.5)
+    array = ball.modifiers.new("Array", "ARRAY")
+    array.count = 4
+    array.relative_offset_displace = (3, 0, 0)  # 3 diameters apart
+    s = extract(addon).scene.spheres
+    order = np.argsort(s.centers[:, 0])
+    np.testing.assert_allclose(s.centers[order, 0], [0, 3, 6, 9], atol=1e-4)  # float32 bounds
+    np.testing.assert_allclose(s.radii, 0.5, rtol=1e-6)
+
+
+def test_linked_duplicates_share_one_fit(addon, fresh_scene):
+    add_camera()
+    ball = add_uv_sphere(radius=0.25)
+    for i in range(1, 5):
+        dup = ball.copy()  # linked duplicate: same mesh datablock
+        dup.location = (i, 0, 0)
+        bpy.context.scene.collection.objects.link(dup)
+    extract_module = addon.module("extract")
+    calls = []
+    original = extract_module.detect.detect_spheres
+    extract_module.detect.detect_spheres = lambda *a: calls.append(1) or original(*a)
+    try:
+        s = extract(addon).scene.spheres
+    finally:
+        extract_module.detect.detect_spheres = original
+    assert len(calls) == 1
+    np.testing.assert_allclose(np.sort(s.centers[:, 0]), [0, 1, 2, 3, 4], atol=1e-6)
+
+
+def test_collection_instance(addon, fresh_scene):
+    add_camera()
+    group = bpy.data.collections.new("Balls")
+    bpy.context.scene.collection.children.link(group)
+    ball = add_uv_sphere(radius=0.3, location=(1, 0, 0))
+    for c in ball.users_collection:
+        c.objects.unlink(ball)
+    group.objects.link(ball)
+    bpy.context.view_layer.layer_collection.children["Balls"].exclude = True
+    for location in ((0, 0, 5), (0, 0, -5)):
+        empty = bpy.data.objects.new("Instance", None)
+        empty.instance_type = "COLLECTION"
+        empty.instance_collection = group
+        empty.location = location
+        bpy.context.scene.collection.objects.link(empty)
+    s = extract(addon).scene.spheres
+    got = s.centers[np.argsort(s.centers[:, 2])]
+    np.testing.assert_allclose(got, [[1, 0, -5], [1, 0, 5]], atol=1e-6)
+
+
+def test_particles_instance_a_sphere(addon, fresh_scene):
+    add_camera()
+    ball = add_uv_sphere(name="Ball", radius=0.1, location=(0, 0, -50))
+    ball.hide_render = True  # only its particle instances render
+    bpy.ops.mesh.primitive_plane_add(size=2)
+    emitter = bpy.context.object
+    emitter.modifiers.new("Particles", "PARTICLE_SYSTEM")
+    settings = emitter.particle_systems[0].settings
+    settings.count = 7
+    settings.frame_start = settings.frame_end = 1
+    settings.physics_type = "NO"
+    settings.render_type = "OBJECT"
+    settings.instance_object = ball
+    settings.particle_size = 2.0
+    emitter.show_instancer_for_render = False
+    bpy.context.scene.frame_set(1)
+    found = extract(addon)
+    s = found.scene.spheres
+    assert len(s) == 7
+    np.testing.assert_allclose(s.radii, 0.2, rtol=1e-5)  # radius 0.1 x particle size 2
+    assert np.all(np.abs(s.centers[:, :2]) <= 1 + 1e-6) and np.allclose(s.centers[:, 2], 0)
+    assert "Ball" not in found.skipped and found.skipped == []
+
+
+def test_geometry_nodes_instances(addon, fresh_scene):
+    add_camera()
+    ball = add_uv_sphere(name="Ball", radius=0.2, location=(0, 0, -50))
+    ball.hide_render = True
+    host = bpy.data.objects.new("Host", bpy.data.meshes.new("Host"))
+    bpy.context.scene.collection.objects.link(host)
+    host.location = (0, 0, 1)
+    geometry_nodes_points_to_instances(host, ball, 50)
+    found = extract(addon)
+    s = found.scene.spheres
+    assert len(s) == 50
+    got = s.centers[np.argsort(s.centers[:, 0])]
+    np.testing.assert_allclose(got, np.c_[np.arange(50), np.zeros(50), np.ones(50)], atol=1e-6)
+    np.testing.assert_allclose(s.radii, 0.2, rtol=1e-6)
+
+
+def test_point_cloud_from_geometry_nodes(addon, fresh_scene):
+    add_camera()
+    host = bpy.data.objects.new("Points", bpy.data.meshes.new("Points"))
+    bpy.context.scene.collection.objects.link(host)
+    host.scale = (2, 2, 2)
+    geometry_nodes_points_to_instances(host, None, 5, as_points=True)
+    s = extract(addon).scene.spheres
+    got = s.centers[np.argsort(s.centers[:, 0])]
+    np.testing.assert_allclose(got, np.c_[2 * np.arange(5), np.zeros((5, 2))], atol=1e-6)
+    np.testing.assert_allclose(s.radii, 0.5, rtol=1e-6)  # 0.25 x scale 2
+
+
+def _mesh_object(name, build):
+    import bmesh
+
+    bm = bmesh.new()
+    build(bm)
+    mesh = bpy.data.meshes.new(name)
+    bm.to_mesh(mesh)
+    bm.free()
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def _hemisphere(bm):
+    import bmesh
+
+    bmesh.ops.create_uvsphere(bm, u_segments=16, v_segments=8, radius=1)
+    bmesh.ops.delete(bm, geom=[v for v in bm.verts if v.co.z < -1e-6], context="VERTS")
+
+
+def _capped_hemisphere(bm):
+    import bmesh
+
+    _hemisphere(bm)
+    bmesh.ops.holes_fill(bm, edges=bm.edges, sides=0)
+
+
+def _holed(bm):
+    import bmesh
+
+    bmesh.ops.create_uvsphere(bm, u_segments=16, v_segments=8, radius=1)
+    bm.faces.ensure_lookup_table()
+    bmesh.ops.delete(bm, geom=[bm.faces[20]], context="FACES_ONLY")
+
+
+def _single_vertex(bm):
+    bm.verts.new((0, 0, 0))
+
+
+def _cube(bm):
+    import bmesh
+
+    bmesh.ops.create_cube(bm, size=2)
+
+
+@pytest.mark.parametrize(
+    "build",
+    [_hemisphere, _capped_hemisphere, _holed, _single_vertex, _cube],
+    ids=lambda f: f.__name__,
+)
+def test_not_spheres_are_skipped_by_name(addon, fresh_scene, build):
+    add_camera()
+    add_uv_sphere(name="Real", radius=0.5, location=(0, 0, 3))
+    _mesh_object("NotASphere", build)
+    found = extract(addon)
+    assert len(found.scene.spheres) == 1
+    assert found.skipped == ["NotASphere"]
+    assert "1 object skipped (NotASphere)" == found.skipped_summary()
+
+
+def test_subdivided_sphere_is_rejected(addon, fresh_scene):
+    add_camera()
+    ball = add_uv_sphere(name="Smooth", segments=12, rings=6)
+    ball.modifiers.new("Subdivision", "SUBSURF")
+    extract_module = addon.module("extract")
+    with pytest.raises(extract_module.ExtractionError, match="No spheres.*Smooth"):
+        extract(addon)
+
+
+def test_override_always_and_never(addon, fresh_scene):
+    add_camera()
+    bpy.ops.mesh.primitive_cube_add(size=2, location=(0, 0, 0))
+    cube = bpy.context.object
+    cube.analytic_spheres_mode = "ALWAYS"
+    ball = add_uv_sphere(name="Ball", location=(5, 0, 0))
+    ball.analytic_spheres_mode = "NEVER"
+    found = extract(addon)
+    s = found.scene.spheres
+    assert len(s) == 1 and found.skipped == []
+    np.testing.assert_allclose(s.centers[0], 0, atol=1e-6)
+    np.testing.assert_allclose(s.radii[0], np.sqrt(3), rtol=1e-6)  # encloses the corners
+
+
+def test_visibility_as_in_a_render(addon, fresh_scene):
+    add_camera()
+    add_uv_sphere(name="Shown", location=(0, 0, 0))
+    add_uv_sphere(name="HiddenInRender", location=(3, 0, 0)).hide_render = True
+    hidden = bpy.data.collections.new("HiddenCollection")
+    excluded = bpy.data.collections.new("Excluded")
+    for collection, x in ((hidden, 6), (excluded, 9)):
+        bpy.context.scene.collection.children.link(collection)
+        obj = add_uv_sphere(name=f"In{collection.name}", location=(x, 0, 0))
+        for c in obj.users_collection:
+            c.objects.unlink(obj)
+        collection.objects.link(obj)
+    hidden.hide_render = True
+    bpy.context.view_layer.layer_collection.children["Excluded"].exclude = True
+    s = extract(addon).scene.spheres
+    np.testing.assert_allclose(s.centers, [[0, 0, 0]], atol=1e-6)
+
+
+def test_colors_and_pass_index(addon, fresh_scene):
+    add_camera()
+    a = add_uv_sphere(name="A", location=(0, 0, 0))
+    material = bpy.data.materials.new("Red")
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+    material.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (
+        0.9, 0.1, 0.2, 1.0,
+    )  # fmt: skip
+    a.data.materials.append(material)
+    a.pass_index = 7
+    b = add_uv_sphere(name="B", location=(3, 0, 0))
+    b.color = (0.1, 0.5, 0.3, 1.0)
+    add_uv_sphere(name="C", location=(6, 0, 0))
+    s = extract(addon).scene.spheres
+    order = np.argsort(s.centers[:, 0])
+    np.testing.assert_allclose(
+        s.colors[order], [[0.9, 0.1, 0.2], [0.1, 0.5, 0.3], [0.8, 0.8, 0.8]], atol=1e-6
+    )
+    np.testing.assert_array_equal(s.pass_index[order], [7, 0, 0])
+
+
+def test_camera_lights_world(addon, fresh_scene):
+    cam = add_camera(location=(1, -8, 2), lens=35.0, shift_x=0.1, sensor_fit="VERTICAL")
+    add_uv_sphere()
+    for kind in ("POINT", "SUN", "SPOT", "AREA"):
+        light = bpy.data.lights.new(kind, kind)
+        light.energy = 123.0
+        obj = bpy.data.objects.new(kind, light)
+        bpy.context.scene.collection.objects.link(obj)
+    bpy.data.lights["SPOT"].spot_size = 0.5
+    bpy.data.lights["AREA"].shape = "DISK"
+    bpy.data.lights["AREA"].size = 0.3
+    world = bpy.data.worlds.new("World")
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.1, 0.2, 0.3, 1)
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 2.0
+    bpy.context.scene.world = world
+    found = extract(addon).scene
+    core_scene = addon.module("core.scene")
+    assert found.camera.lens == 35.0 and found.camera.shift_x == pytest.approx(0.1)
+    assert found.camera.sensor_fit == "VERTICAL"
+    np.testing.assert_allclose(found.camera.matrix_world, np.array(cam.matrix_world), atol=1e-6)
+    kinds = sorted(type(light).__name__ for light in found.lights)
+    assert kinds == ["AreaLight", "PointLight", "SpotLight", "SunLight"]
+    assert all(light.energy == 123.0 for light in found.lights)
+    spot = next(li for li in found.lights if isinstance(li, core_scene.SpotLight))
+    area = next(li for li in found.lights if isinstance(li, core_scene.AreaLight))
+    assert spot.spot_size == pytest.approx(0.5) and area.shape == "DISK"
+    np.testing.assert_allclose(found.world.color, (0.1, 0.2, 0.3), atol=1e-6)
+    assert found.world.strength == 2.0
+
+
+def test_no_camera_and_no_spheres_are_clear_errors(addon, fresh_scene):
+    error = addon.module("extract").ExtractionError
+    add_uv_sphere()
+    with pytest.raises(error, match="no camera"):
+        extract(addon)
+    add_camera()
+    bpy.data.objects.remove(bpy.data.objects["Sphere"])
+    with pytest.raises(error, match="No spheres found"):
+        extract(addon)
+
+
+def test_instances_transform_matches_matrix(addon, fresh_scene):
+    add_camera()
+    ball = add_uv_sphere(radius=1.0)
+    ball.matrix_world = Matrix.Translation((1, 1, 1)) @ Matrix.Rotation(0.4, 4, "X")
+    np.testing.assert_allclose(extract(addon).scene.spheres.centers, [[1, 1, 1]], atol=1e-6)
+
+
+def test_bulk_geometry_nodes_path_equals_the_instance_iterator(addon, fresh_scene):
+    """Both extraction paths (bulk evaluated-geometry read, depsgraph.object_instances loop)
+    give the same spheres, colours and pass indices on a mixed scene."""
+    add_camera()
+    ball = add_uv_sphere(name="Ball", radius=0.2, location=(0, 0, -50))
+    ball.hide_render = True
+    host = bpy.data.objects.new("Host", bpy.data.meshes.new("Host"))
+    bpy.context.scene.collection.objects.link(host)
+    host.rotation_euler = (0.3, 0.2, 0.1)
+    host.pass_index = 4
+    geometry_nodes_points_to_instances(host, ball, 20)
+    stretched = add_uv_sphere(name="Stretched", location=(0, 3, 0))
+    stretched.scale = (1, 1, 2)
+    add_uv_sphere(name="Plain", location=(0, -3, 0))
+    extract_module = addon.module("extract")
+    bulk = extract(addon)
+    # Blender 4.5+ reads the instances in bulk; older versions iterate.
+    assert bulk.bulk_instances == (20 if hasattr(bpy.types.Object, "evaluated_geometry") else 0)
+    original = extract_module._collect_bulk
+    extract_module._collect_bulk = lambda *args: False
+    try:
+        loop = extract(addon)
+    finally:
+        extract_module._collect_bulk = original
+    assert loop.bulk_instances == 0
+
+    def rows(found):
+        s = found.scene.spheres
+        table = np.c_[s.centers, s.radii, s.colors, s.pass_index]
+        return table[np.lexsort(table.T[::-1])]
+
+    np.testing.assert_allclose(rows(bulk), rows(loop), atol=1e-9)
+    assert len(rows(bulk)) == 21
+    np.testing.assert_allclose(
+        bulk.scene.ellipsoids.matrices, loop.scene.ellipsoids.matrices, atol=1e-9
+    )
+
+
+def test_two_geometry_nodes_hosts_keep_their_own_spheres(addon, fresh_scene):
+    add_camera()
+    for i, radius in enumerate((0.2, 0.3)):
+        ball = add_uv_sphere(name=f"Ball{i}", radius=radius, location=(0, 0, -50 - i))
+        ball.hide_render = True
+        host = bpy.data.objects.new(f"Host{i}", bpy.data.meshes.new(f"Host{i}"))
+        bpy.context.scene.collection.objects.link(host)
+        host.location = (0, 5 * i, 0)
+        geometry_nodes_points_to_instances(host, ball, 3 + i)
+    s = extract(addon).scene.spheres
+    assert len(s) == 7
+    np.testing.assert_allclose(s.radii[s.centers[:, 1] < 1], 0.2, rtol=1e-6)
+    np.testing.assert_allclose(s.radii[s.centers[:, 1] > 1], 0.3, rtol=1e-6)
+
+
+def test_point_cloud_radius_and_colour_attributes(addon, fresh_scene):
+    """Per-point radius (the `radius` attribute) and a point colour attribute."""
+    add_camera()
+    host = bpy.data.objects.new("Cloud", bpy.data.meshes.new("Cloud"))
+    bpy.context.scene.collection.objects.link(host)
+    modifier = geometry_nodes_points_to_instances(host, None, 4, as_points=True)
+    tree = modifier.node_group
+    nodes, links = tree.nodes, tree.links
+    points = next(n for n in nodes if n.bl_idname == "GeometryNodePoints")
+    index = next(n for n in nodes if n.bl_idname == "GeometryNodeInputIndex")
+    radius = nodes.new("ShaderNodeMath")
+    radius.operation = "MULTIPLY_ADD"
+    radius.inputs[1].default_value = 0.1
+    radius.inputs[2].default_value = 0.1
+    links.new(index.outputs[0], radius.inputs[0])
+    links.new(radius.outputs[0], points.inputs["Radius"])
+    store = nodes.new("GeometryNodeStoreNamedAttribute")
+    store.data_type = "FLOAT_COLOR"
+    store.domain = "POINT"
+    store.inputs["Name"].default_value = "Col"
+    value = next(s for s in store.inputs if s.name == "Value" and s.type == "RGBA")
+    value.default_value = (0.2, 0.4, 0.6, 1.0)
+    output = next(n for n in nodes if n.bl_idname == "NodeGroupOutput")
+    links.new(points.outputs[0], store.inputs["Geometry"])
+    links.new(store.outputs[0], output.inputs[0])
+    s = extract(addon).scene.spheres
+    order = np.argsort(s.centers[:, 0])
+    np.testing.assert_allclose(s.radii[order], [0.1, 0.2, 0.3, 0.4], rtol=1e-6)
+    np.testing.assert_allclose(s.colors, np.tile([0.2, 0.4, 0.6], (4, 1)), atol=1e-6)

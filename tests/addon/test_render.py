@@ -1,0 +1,395 @@
+"""Rendering through the operator and the render engine, against core.render of the extracted
+scene, Blender's own camera projection and the multilayer EXR Blender writes."""
+
+import bpy
+import numpy as np
+import pytest
+from bpy_extras.object_utils import world_to_camera_view
+from exr import read_exr
+from helpers import add_camera, add_light, add_uv_sphere
+from mathutils import Vector
+
+
+def small_scene():
+    add_camera(location=(0.0, -8.0, 0.5), rotation=(np.pi / 2, 0.0, 0.0), lens=40.0)
+    add_uv_sphere(name="Big", radius=1.0, location=(0.0, 0.0, 0.0)).pass_index = 3
+    add_uv_sphere(name="Small", radius=0.4, location=(1.5, -1.0, 0.8), segments=16, rings=8)
+    add_light("POINT", location=(2.0, -4.0, 4.0), energy=800.0)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 40, 30
+    return scene
+
+
+def core_reference(addon, scene, passes=("combined", "depth", "normal", "index_ob")):
+    """core.render of the extracted scene with the panel's settings."""
+    extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
+    render_job = addon.module("render_job")
+    settings = render_job.settings_from_props(scene.analytic_spheres, passes=passes)
+    render = addon.module("core.render").render
+    return render(extracted.scene, settings, workers=1), extracted
+
+
+def test_operator_execute_matches_core_render(addon, fresh_scene):
+    scene = small_scene()
+    assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
+    image = bpy.data.images["Analytic Spheres"]
+    assert tuple(image.size) == (40, 30)
+    pixels = np.empty(40 * 30 * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    got = addon.module("core.frame").from_blender(pixels, 40, 30, 4)
+    reference, extracted = core_reference(addon, scene)
+    np.testing.assert_allclose(got, reference.combined, atol=1e-6)
+    assert got[:, :, :3].max() > 0.05  # lit
+    props = scene.analytic_spheres
+    assert props.last_spheres == 2 and props.last_skipped == 0
+    assert props.last_seconds > 0 and props.last_rays_per_second > 0
+
+
+def test_percentage_resolution_and_shading_modes(addon, fresh_scene):
+    scene = small_scene()
+    props = scene.analytic_spheres
+    props.resolution_mode, props.resolution_percentage = "PERCENTAGE", 50
+    props.shading = "NORMAL"
+    assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
+    image = bpy.data.images["Analytic Spheres"]
+    assert tuple(image.size) == (20, 15)
+
+
+def test_camera_agrees_with_world_to_camera_view(addon, fresh_scene):
+    """The pixel where a sphere's centre projects (Blender's own projection) is covered, and the
+    Depth pass there is the distance along the view axis minus the radius."""
+    scene = small_scene()
+    cam = scene.camera
+    reference, extracted = core_reference(addon, scene)
+    view_axis = -np.array(cam.matrix_world.to_3x3().col[2])
+    for name in ("Big", "Small"):
+        obj = bpy.data.objects[name]
+        ndc = world_to_camera_view(scene, cam, obj.matrix_world.translation)
+        x = int(ndc.x * 40)
+        y = int((1 - ndc.y) * 30)  # frame rows are top-first
+        radius = obj.dimensions.x / 2
+        depth = float((np.array(obj.matrix_world.translation) - np.array(cam.location)) @ view_axis)
+        assert reference.depth[y, x] == pytest.approx(depth - radius, abs=0.05 * radius)
+    # A point just outside the big sphere's silhouette misses (background depth).
+    edge = world_to_camera_view(scene, cam, Vector((0.0, 0.0, 1.6)))
+    assert reference.depth[int((1 - edge.y) * 30), int(edge.x * 40)] >= 1e9
+
+
+def _render_engine_exr(tmp_path, scene):
+    scene.render.engine = "ANALYTIC_SPHERES"
+    layer = scene.view_layers[0]
+    layer.use_pass_z = layer.use_pass_normal = layer.use_pass_object_index = True
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):  # Blender 5.0
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    settings.exr_codec = "NONE"
+    scene.render.filepath = str(tmp_path / "frame")
+    scene.render.use_file_extension = True
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    (path,) = tmp_path.glob("frame*.exr")
+    return path
+
+
+def test_engine_render_writes_passes_matching_core(addon, fresh_scene, tmp_path):
+    scene = small_scene()
+    path = _render_engine_exr(tmp_path, scene)
+    reference, _ = core_reference(addon, scene)
+    result = bpy.data.images["Render Result"]
+    assert result is not None
+    channels = read_exr(path)
+    prefix = scene.view_layers[0].name + "."
+    combined = np.stack([channels[prefix + "Combined." + c] for c in "RGBA"], axis=-1)
+    np.testing.assert_allclose(combined, reference.combined, atol=1e-6)
+    np.testing.assert_allclose(channels[prefix + "Depth.Z"], reference.depth, rtol=1e-6)
+    normal = np.stack([channels[prefix + "Normal." + c] for c in "XYZ"], axis=-1)
+    np.testing.assert_allclose(normal, reference.normal, atol=1e-6)
+    index = "Object Index" if bpy.app.version >= (5, 0, 0) else "IndexOB"
+    np.testing.assert_array_equal(channels[f"{prefix}{index}.X"], reference.index_ob)
+    assert set(np.unique(reference.index_ob)) == {0.0, 3.0}  # background / Small, Big
+
+
+def test_engine_reports_missing_camera(addon, fresh_scene):
+    add_uv_sphere()
+    scene = bpy.context.scene
+    scene.render.engine = "ANALYTIC_SPHERES"
+    with pytest.raises(RuntimeError, match="no camera"):
+        bpy.ops.render.render()
+
+
+def test_cancel_leaves_previous_image_and_figures(addon, fresh_scene):
+    scene = small_scene()
+    scene.analytic_spheres.samples = 1
+    assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
+    image = bpy.data.images["Analytic Spheres"]
+    before = np.empty(40 * 30 * 4, np.float32)
+    image.pixels.foreach_get(before)
+    figures = scene.analytic_spheres.last_seconds
+    bpy.data.objects["Big"].location.x += 0.5  # a new render would differ
+    scene.render.resolution_x = 400  # 7 x 1 tiles of 64 px
+    assert bpy.ops.analytic_spheres.render(cancel_after_tiles=2) == {"CANCELLED"}
+    after = np.empty(40 * 30 * 4, np.float32)
+    image.pixels.foreach_get(after)
+    assert tuple(image.size) == (40, 30)
+    np.testing.assert_array_equal(before, after)
+    assert scene.analytic_spheres.last_seconds == figures
+
+
+def _snapshot():
+    """Everything the user's .blend holds except our image and settings."""
+    bpy.context.view_layer.update()
+    state = {}
+    for obj in bpy.data.objects:
+        state[("object", obj.name)] = (
+            tuple(map(tuple, obj.matrix_world)),
+            obj.hide_render,
+            obj.pass_index,
+            tuple(obj.color),
+            len(obj.modifiers),
+        )
+    for mesh in bpy.data.meshes:
+        co = np.empty(len(mesh.vertices) * 3, np.float32)
+        mesh.vertices.foreach_get("co", co)
+        state[("mesh", mesh.name)] = co.tobytes()
+    for attr in ("cameras", "lights", "materials", "worlds", "collections", "node_groups"):
+        state[attr] = sorted(x.name for x in getattr(bpy.data, attr))
+    render = bpy.context.scene.render
+    state["render"] = (render.resolution_x, render.resolution_y, render.resolution_percentage)
+    state["images"] = sorted(i.name for i in bpy.data.images if i.name != "Analytic Spheres")
+    state["frame"] = bpy.context.scene.frame_current
+    return state
+
+
+def test_render_leaves_the_blend_data_unchanged(addon, fresh_scene):
+    small_scene()
+    before = _snapshot()
+    assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
+    assert _snapshot() == before
+    bpy.context.scene.render.engine = "ANALYTIC_SPHERES"
+    bpy.ops.render.render()
+    after = _snapshot()
+    after["images"] = [name for name in after["images"] if name != "Render Result"]
+    assert after == before
+
+
+def test_ellipsoid_renders_as_its_exact_silhouette(addon, fresh_scene):
+    """A sphere scaled (3, 1, 1) seen from the front: an ellipse 3 times wider than high."""
+    scene = fresh_scene
+    add_camera(location=(0.0, -20.0, 0.0), type="ORTHO", ortho_scale=8.0)
+    ball = add_uv_sphere(name="Egg", radius=1.0, segments=64, rings=32)
+    ball.scale = (3.0, 1.0, 1.0)
+    scene.render.resolution_x, scene.render.resolution_y = 80, 80
+    scene.analytic_spheres.shading = "NORMAL"
+    reference, extracted = core_reference(addon, scene)
+    assert len(extracted.scene.ellipsoids) == 1
+    covered = reference.depth < 1e9
+    pixel = 8.0 / 80
+    columns = np.flatnonzero(covered.any(axis=0))
+    rows = np.flatnonzero(covered.any(axis=1))
+    assert (columns[-1] - columns[0] + 1) * pixel == pytest.approx(6.0, abs=2 * pixel)
+    assert (rows[-1] - rows[0] + 1) * pixel == pytest.approx(2.0, abs=2 * pixel)
+    # Pixel (40, 40) looks along -y through x = z = +-half a pixel: the surface of
+    # (x/3)^2 + y^2 + z^2 = 1 is at |y| = sqrt(1 - (x/3)^2 - z^2) in front of the centre.
+    half = pixel / 2
+    expected = 20.0 - np.sqrt(1.0 - (half / 3) ** 2 - half**2)
+    assert reference.depth[40, 40] == pytest.approx(expected, abs=1e-5)
+
+
+def test_engine_renders_animation_frames(addon, fresh_scene, tmp_path):
+    """bpy.ops.render.render(animation=True) (what `blender -b file.blend -a` runs) writes one
+    correct file per frame: a keyframed sphere moves across the image."""
+    scene = small_scene()
+    big = bpy.data.objects["Big"]
+    for frame, x in ((1, -1.0), (3, 1.0)):
+        big.location.x = x
+        big.keyframe_insert("location", index=0, frame=frame)
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.render.engine = "ANALYTIC_SPHERES"
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    settings.exr_codec = "NONE"
+    scene.view_layers[0].use_pass_z = True
+    scene.render.filepath = str(tmp_path / "anim_")
+    assert bpy.ops.render.render(animation=True) == {"FINISHED"}
+    paths = sorted(tmp_path.glob("anim_*.exr"))
+    assert [p.name for p in paths] == ["anim_0001.exr", "anim_0002.exr", "anim_0003.exr"]
+    prefix = scene.view_layers[0].name + "."
+    centroids = []
+    for path in paths:
+        depth = read_exr(path)[prefix + "Depth.Z"]
+        big_pixels = np.argwhere((depth < 1e9) & (np.abs(depth - 7.0) < 1.0))
+        centroids.append(big_pixels[:, 1].mean())
+    assert centroids[0] < centroids[1] < centroids[2]
+
+
+@pytest.mark.parametrize("kind", ["PERSP", "ORTHO"])
+def test_viewport_projection_gives_the_same_camera(addon, fresh_scene, kind):
+    """The Rendered viewport rebuilds a camera from a view and projection matrix; fed the
+    matrices Blender computes for the scene camera (calc_matrix_camera), it renders the same
+    Depth as the camera itself."""
+    scene = small_scene()
+    cam = scene.camera
+    cam.data.type = kind
+    cam.data.shift_x, cam.data.shift_y = 0.1, -0.05
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    extract_module = addon.module("extract")
+    found = extract_module.extract(depsgraph)
+    projection = cam.calc_matrix_camera(depsgraph, x=40, y=30)
+    viewport = extract_module.camera_from_projection(
+        cam.matrix_world.inverted(), projection, 40, 30
+    )
+    render = addon.module("core.render").render
+    settings = addon.module("core.scene").RenderSettings(passes=("combined", "depth"))
+    ours = render(found.scene, settings, workers=1).depth
+    found.scene.camera = viewport
+    theirs = render(found.scene, settings, workers=1).depth
+    np.testing.assert_allclose(theirs, ours, rtol=1e-6)
+    assert (ours < 1e9).sum() > 50
+
+
+def test_mesh_and_compare_backends(addon, fresh_scene):
+    """The Mesh backend traces the objects' own triangles: inscribed in the analytic spheres, so
+    its depth is never nearer, and at most the UV sphere's radial gap farther on interiors."""
+    pytest.importorskip("embreex")
+    scene = small_scene()
+    props = scene.analytic_spheres
+    props.shading = "NORMAL"
+    props.backend = "MESH"
+    assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
+    image = bpy.data.images["Analytic Spheres"]
+    mesh_rgba = np.empty(40 * 30 * 4, np.float32)
+    image.pixels.foreach_get(mesh_rgba)
+    analytic, _ = core_reference(addon, scene)
+    assert not np.array_equal(
+        addon.module("core.frame").from_blender(mesh_rgba, 40, 30, 4), analytic.combined
+    )
+    props.backend = "COMPARE"
+    assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
+    heatmap = bpy.data.images["Analytic Spheres Compare"]
+    assert heatmap.size[0] == 40 and heatmap.size[1] > 30  # image + colour bar
+    # Depth: mesh farther than the sphere by at most r (1 - cos(pi/32) cos(pi/32)) / cos(angle).
+    job = addon.module("render_job")
+    extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
+    settings = job.settings_from_props(props, passes=("combined", "depth"))
+    backend = addon.module("mesh_backend").mesh_backend(extracted)
+    mesh = addon.module("core.render").render(extracted.scene, settings, workers=1, backend=backend)
+    both = (mesh.depth < 1e9) & (analytic.depth < 1e9)
+    gap = mesh.depth[both] - analytic.depth[both]
+    assert both.sum() > 100
+    assert gap.min() >= -1e-5
+    assert np.median(gap) < 1.0 * (1 - np.cos(np.pi / 32) * np.cos(np.pi / 32)) * 3
+
+
+def test_animation_follows_camera_markers(addon, fresh_scene, tmp_path):
+    """Markers bound to cameras switch the render camera per frame, as in Blender's pipeline."""
+    scene = small_scene()
+    near = scene.camera
+    far = add_camera(location=(0.0, -16.0, 0.5), rotation=(np.pi / 2, 0.0, 0.0), lens=40.0)
+    scene.camera = near
+    for frame, cam in ((1, near), (2, far)):
+        scene.timeline_markers.new(f"F{frame}", frame=frame).camera = cam
+    scene.frame_start, scene.frame_end = 1, 2
+    scene.render.engine = "ANALYTIC_SPHERES"
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    settings.exr_codec = "NONE"
+    scene.view_layers[0].use_pass_z = True
+    scene.render.filepath = str(tmp_path / "cams_")
+    assert bpy.ops.render.render(animation=True) == {"FINISHED"}
+    prefix = scene.view_layers[0].name + "."
+    nearest = [read_exr(tmp_path / f"cams_000{f}.exr")[prefix + "Depth.Z"].min() for f in (1, 2)]
+    # The nearest surface is the small sphere's front (centre at y = -1, radius 0.4): 8 - 1 - 0.4
+    # from the near camera, 8 more from the far one.
+    assert nearest[0] == pytest.approx(8.0 - 1.0 - 0.4, abs=0.05)
+    assert nearest[1] == pytest.approx(nearest[0] + 8.0, abs=0.05)
+
+
+def test_engine_visibility_matches_the_panel_extraction(addon, fresh_scene, tmp_path):
+    """F12 (a render depsgraph) and the panel (viewport depsgraph + render rules) leave out the
+    same objects: hidden in render, in a render-disabled or excluded collection, or invisible to
+    camera rays."""
+    scene = small_scene()
+    add_uv_sphere(name="HiddenInRender", radius=0.5, location=(-1.5, -1.0, 0.0)).hide_render = True
+    add_uv_sphere(name="NoCamera", radius=0.5, location=(-1.5, -1.0, 1.0)).visible_camera = False
+    for name, x in (("Disabled", 1.5), ("Excluded", 0.0)):
+        collection = bpy.data.collections.new(name)
+        scene.collection.children.link(collection)
+        obj = add_uv_sphere(name=f"In{name}", radius=0.5, location=(x, -1.0, -1.2))
+        for c in obj.users_collection:
+            c.objects.unlink(obj)
+        collection.objects.link(obj)
+    bpy.data.collections["Disabled"].hide_render = True
+    bpy.context.view_layer.layer_collection.children["Excluded"].exclude = True
+    reference, extracted = core_reference(addon, scene)
+    assert len(extracted.scene.spheres) == 2  # Big and Small only
+    path = _render_engine_exr(tmp_path, scene)
+    depth = read_exr(path)[scene.view_layers[0].name + ".Depth.Z"]
+    np.testing.assert_allclose(depth, reference.depth, rtol=1e-6)
+
+
+def test_engine_resolution_percentage_and_film_transparent(addon, fresh_scene, tmp_path):
+    scene = small_scene()
+    scene.render.resolution_percentage = 50
+    scene.render.film_transparent = True
+    path = _render_engine_exr(tmp_path, scene)
+    channels = read_exr(path)
+    prefix = scene.view_layers[0].name + "."
+    alpha = channels[prefix + "Combined.A"]
+    assert alpha.shape == (15, 20)
+    covered = channels[prefix + "Depth.Z"] < 1e9
+    assert covered.any() and not covered.all()
+    np.testing.assert_array_equal(alpha[~covered], 0.0)
+    assert alpha[covered].min() > 0.0
+
+
+def test_operator_reports_a_scene_without_spheres(addon, fresh_scene):
+    add_camera()
+    bpy.ops.mesh.primitive_cube_add()
+    with pytest.raises(
+        RuntimeError, match=r"No spheres found in the scene: 1 object skipped \(Cube\)"
+    ):
+        bpy.ops.analytic_spheres.render()
+    assert "Analytic Spheres" not in bpy.data.images
+
+
+def test_image_snapshot_and_restore(addon, fresh_scene):
+    """What the modal path's Esc uses after it has shown partial frames."""
+    image_module = addon.module("image")
+    assert image_module.snapshot_image("Analytic Spheres") is None
+    rgba = np.random.default_rng(1).random((6, 5, 4)).astype(np.float32)
+    image_module.frame_to_image(rgba, "Analytic Spheres")
+    saved = image_module.snapshot_image("Analytic Spheres")
+    np.testing.assert_array_equal(saved, rgba)
+    image_module.frame_to_image(np.zeros((3, 3, 4), np.float32), "Analytic Spheres")
+    image_module.restore_image("Analytic Spheres", saved)
+    np.testing.assert_array_equal(image_module.snapshot_image("Analytic Spheres"), rgba)
+    image_module.restore_image("Analytic Spheres", None)
+    assert "Analytic Spheres" not in bpy.data.images
+
+
+@pytest.mark.parametrize("crop", [True, False])
+def test_engine_render_border(addon, fresh_scene, tmp_path, crop):
+    """Render farms split frames with borders: the border's pixels equal the full frame's."""
+    scene = small_scene()
+    render = scene.render
+    render.use_border, render.use_crop_to_border = True, crop
+    render.border_min_x, render.border_max_x = 0.25, 0.75
+    render.border_min_y, render.border_max_y = 0.1, 0.6
+    path = _render_engine_exr(tmp_path, scene)
+    reference, _ = core_reference(addon, scene)
+    depth = read_exr(path)[scene.view_layers[0].name + ".Depth.Z"]
+    # x: 10..30 of 40; y (from the bottom): 3..18 of 30 -> rows 12..27 from the top.
+    expected = reference.depth[12:27, 10:30]
+    if crop:
+        np.testing.assert_allclose(depth, expected, rtol=1e-6)
+    else:
+        assert depth.shape == (30, 40)
+        np.testing.assert_allclose(depth[12:27, 10:30], expected, rtol=1e-6)
+    assert (expected < 1e9).any()
