@@ -1,0 +1,88 @@
+"""Shared helpers of the script tests (a uniquely named module: other test folders have their
+own conftest.py, so tests import these by this name)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SCRIPTS = REPO / "blender_scripts"
+
+
+def run_script(name: str, *args, timeout: float = 240, cwd=None) -> subprocess.CompletedProcess:
+    """``python blender_scripts/<name> args...`` with the interpreter running the tests."""
+    env = dict(os.environ)
+    env.pop("ANALYTIC_SPHERES_DEBUG", None)
+    return subprocess.run(
+        [sys.executable, str(SCRIPTS / name), *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd or REPO,
+        env=env,
+    )
+
+
+HAS_EXTRACT = (REPO / "addon" / "extract.py").exists()
+needs_extract = pytest.mark.skipif(
+    not HAS_EXTRACT, reason="addon/extract.py (issue 4, add-on engineer) is not there yet"
+)
+
+
+def make_sphere_blend(path, *, animate=False, sphere=True, resolution=(33, 33), pass_index=5):
+    """Save a small .blend: a radius-1 UV sphere (32×16) at the origin (moving +1 in x per frame
+    over frames 1..3 with ``animate``; a cube instead with ``sphere=False``), a camera at
+    (0, -10, 0) looking along +Y (50 mm, 36 mm sensor), a point light. Leaves an empty file."""
+    import bpy  # before bmesh: Blender 4.2's bmesh needs bpy loaded
+
+    # isort: split
+    import bmesh
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    mesh = bpy.data.meshes.new("Ball")
+    bm = bmesh.new()
+    if sphere:
+        bmesh.ops.create_uvsphere(bm, u_segments=32, v_segments=16, radius=1.0)
+    else:
+        bmesh.ops.create_cube(bm, size=2.0)
+    bm.to_mesh(mesh)
+    bm.free()
+    ball = bpy.data.objects.new("Ball", mesh)
+    ball.pass_index = pass_index
+    scene.collection.objects.link(ball)
+    if animate:
+        for frame in (1, 3):
+            ball.location.x = float(frame - 1)
+            ball.keyframe_insert("location", frame=frame)
+        for fcurve in _fcurves(ball):
+            for key in fcurve.keyframe_points:
+                key.interpolation = "LINEAR"
+        scene.frame_start, scene.frame_end = 1, 3
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    camera.data.lens, camera.data.sensor_width = 50.0, 36.0
+    camera.location = (0.0, -10.0, 0.0)
+    camera.rotation_euler = (1.5707963267948966, 0.0, 0.0)  # look along +Y, +Z up
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    light = bpy.data.objects.new("Light", bpy.data.lights.new("Light", "POINT"))
+    light.data.energy = 1000.0
+    light.location = (3.0, -6.0, 4.0)
+    scene.collection.objects.link(light)
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    scene.frame_set(1)
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    return path
+
+
+def _fcurves(obj):
+    from blender_scripts.demo_scene import _fcurves as fcurves
+
+    return fcurves(obj)

@@ -1,0 +1,102 @@
+"""compare.py's building blocks: UV meshes of the primitives, tessellation inference, the hybrid
+backend (checked against core's own references)."""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+import core.analytic
+import core.uvsphere
+from blender_scripts.compare import HybridBackend, uv_meshes, uv_tessellation
+from core.scene import Ellipsoids, Spheres
+
+CORE = types.SimpleNamespace(uvsphere=core.uvsphere)
+
+
+def test_uv_meshes_of_spheres_equal_core_uv_spheres():
+    rng = np.random.default_rng(0)
+    centers, radii = rng.normal(size=(5, 3)), rng.uniform(0.5, 2, 5)
+    meshes = uv_meshes(CORE, Spheres(centers, radii), Ellipsoids.empty(), [12] * 5, [6] * 5, False)
+    v, t, sphere = core.uvsphere.uv_spheres(centers, radii, 12, 6)
+    np.testing.assert_allclose(meshes.vertices, v, atol=1e-12)
+    np.testing.assert_array_equal(meshes.triangles, t)
+    np.testing.assert_array_equal(meshes.primitive, sphere)
+    assert meshes.corner_normals is None
+
+
+def test_uv_meshes_mixed_tessellations_and_ellipsoids_lie_on_their_surfaces():
+    spheres = Spheres([[0, 0, 0], [5, 0, 0]], [1.0, 2.0])
+    m = np.diag([1.0, 2.0, 0.5, 1.0])
+    m[:3, 3] = (0, 5, 0)
+    ellipsoids = Ellipsoids([m])
+    meshes = uv_meshes(CORE, spheres, ellipsoids, [8, 16, 32], [4, 8, 16], True)
+    counts = np.bincount(meshes.primitive)
+    np.testing.assert_array_equal(counts, [2 * 8 * 3, 2 * 16 * 7, 2 * 32 * 15])
+    for p, (c, r) in enumerate([((0, 0, 0), 1.0), ((5, 0, 0), 2.0)]):
+        corners = meshes.vertices[meshes.triangles[meshes.primitive == p]]
+        np.testing.assert_allclose(np.linalg.norm(corners - c, axis=-1), r, rtol=1e-12)
+    corners = meshes.vertices[meshes.triangles[meshes.primitive == 2]]
+    local = (corners - (0, 5, 0)) / (1.0, 2.0, 0.5)
+    np.testing.assert_allclose(np.linalg.norm(local, axis=-1), 1.0, rtol=1e-12)
+    # smooth normals: the ellipsoid's exact normals (gradient of the implicit function)
+    normals = meshes.corner_normals[meshes.primitive == 2]
+    gradient = local / (1.0, 2.0, 0.5)
+    gradient /= np.linalg.norm(gradient, axis=-1, keepdims=True)
+    np.testing.assert_allclose(normals, gradient, atol=1e-12)
+    assert meshes.segments.tolist() == [8, 16] and meshes.rings.tolist() == [4, 8]
+
+
+def test_hybrid_backend_is_the_nearest_of_its_parts():
+    rng = np.random.default_rng(1)
+    centers, radii = rng.uniform(-3, 3, (40, 3)), rng.uniform(0.2, 0.8, 40)
+    whole = core.analytic.AnalyticBackend(Spheres(centers, radii))
+    parts = HybridBackend(
+        [
+            core.analytic.AnalyticBackend(Spheres(centers[:25], radii[:25])),
+            core.analytic.AnalyticBackend(
+                Spheres(centers[25:], radii[25:], object_id=range(25, 40))
+            ),
+        ]
+    )
+    assert len(parts) == 40
+    origins = np.tile([0.0, 0.0, 10.0], (500, 1))
+    directions = np.column_stack([rng.uniform(-0.4, 0.4, (500, 2)), -np.ones(500)])
+    lo, hi = np.zeros(500), np.full(500, np.inf)
+    a = whole.nearest(origins, directions, lo, hi)
+    b = parts.nearest(origins, directions, lo, hi)
+    assert a.hit.sum() > 100
+    np.testing.assert_array_equal(a.primitive, b.primitive)
+    np.testing.assert_allclose(b.t[b.hit], a.t[a.hit], rtol=1e-12)
+    np.testing.assert_array_equal(a.object, b.object)
+    np.testing.assert_array_equal(
+        whole.occluded(origins, directions, lo, hi), parts.occluded(origins, directions, lo, hi)
+    )
+    np.testing.assert_array_equal(whole.surface(a).object_id, parts.surface(b).object_id)
+
+
+def test_tessellation_is_read_from_blender_uv_and_not_ico_spheres():
+    bpy = pytest.importorskip("bpy")
+    import bmesh
+
+    def mesh(make):
+        m = bpy.data.meshes.new("probe")
+        bm = bmesh.new()
+        make(bm)
+        bm.to_mesh(m)
+        bm.free()
+        return m
+
+    for s, r in [(3, 2), (8, 4), (32, 16), (7, 13)]:
+        uv = mesh(
+            lambda bm, s=s, r=r: bmesh.ops.create_uvsphere(bm, u_segments=s, v_segments=r, radius=1)
+        )
+        assert uv_tessellation(uv) == (s, r)
+    for subdivisions in (1, 2, 3):
+        ico = mesh(
+            lambda bm, n=subdivisions: bmesh.ops.create_icosphere(bm, subdivisions=n, radius=1)
+        )
+        assert uv_tessellation(ico) is None
+    assert uv_tessellation(mesh(lambda bm: bmesh.ops.create_cube(bm, size=1))) is None

@@ -1,0 +1,61 @@
+"""An animation rendered through our render engine, the way a farm runs ``blender -b f.blend -a``
+(PyPI bpy equivalent: ``bpy.ops.render.render(animation=True)``), writes three correct frames."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from exr_reader import read_exr
+from script_helpers import REPO, make_sphere_blend, needs_extract
+from test_render_end_to_end import expected_mask
+
+pytest.importorskip("bpy")
+
+needs_engine = pytest.mark.skipif(
+    not (REPO / "addon" / "engine.py").exists(),
+    reason="addon/engine.py (issue 4, add-on engineer) is not there yet",
+)
+
+ANIMATE = textwrap.dedent(
+    """
+    import sys
+    sys.path.insert(0, {repo!r})
+    import bpy
+    from blender_scripts import cli
+
+    package = cli.load_project()
+    package.register()
+    bpy.ops.wm.open_mainfile(filepath={blend!r})
+    scene = bpy.context.scene
+    scene.render.engine = "ANALYTIC_SPHERES"
+    bpy.context.view_layer.use_pass_z = True
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    scene.render.filepath = {pattern!r}
+    bpy.ops.render.render(animation=True)
+    package.unregister()  # Blender 4.2 crashes at exit with a Python engine still registered
+    """
+)
+
+
+@needs_extract
+@needs_engine
+def test_engine_renders_three_frames(tmp_path):
+    blend = make_sphere_blend(tmp_path / "anim.blend", animate=True)
+    code = ANIMATE.format(repo=str(REPO), blend=str(blend), pattern=str(tmp_path / "frame_###"))
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=240
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    names = sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".exr")
+    assert names == ["frame_001.exr", "frame_002.exr", "frame_003.exr"]
+    for frame in (1, 2, 3):
+        images = read_exr(tmp_path / f"frame_{frame:03d}.exr")
+        depth = images["ViewLayer.Depth.Z"]
+        np.testing.assert_array_equal(depth < 1e9, expected_mask(float(frame - 1)))
