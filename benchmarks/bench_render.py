@@ -1,0 +1,178 @@
+"""Render speed: core.render against Cycles (PyPI bpy, CPU) on the same scene, same run.
+
+    python benchmarks/bench_render.py              # 1000 spheres vs Cycles, then 1 M spheres
+    python benchmarks/bench_render.py --no-cycles  # ours only
+    python benchmarks/bench_render.py --case million
+
+1920×1080, one point light with hard shadows, 1 sample per pixel. Cycles renders the same
+spheres as 32×16 UV-sphere meshes (linked duplicates of one mesh), 1 sample, direct light only;
+its time is the render call only (scene sync + BVH build + rendering; Blender start-up and scene
+construction excluded). Each case runs in its own process, so peak memory (max RSS) is its own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)  # run from a checkout
+
+WIDTH, HEIGHT = 1920, 1080
+
+
+def scene_arrays(count: int, seed: int = 0):
+    """count spheres in a slab in front of the camera (sizes so that the frame is well covered)."""
+    rng = np.random.default_rng(seed)
+    extent = 6.0 * (count / 1000) ** (1 / 3)
+    centers = rng.uniform(
+        [-extent * 1.6, -extent, -extent], [extent * 1.6, extent, extent], (count, 3)
+    )
+    radii = rng.uniform(0.15, 0.45, count)  # the same density at any count: the box grows
+    colors = rng.uniform(0.2, 0.9, (count, 3))
+    return centers, radii, colors, extent
+
+
+def core_scene(count: int):
+    from core.scene import Camera, PointLight, Scene, Spheres, World
+
+    centers, radii, colors, extent = scene_arrays(count)
+    cam = np.eye(4)
+    cam[:3, 3] = (0.0, 0.0, 4.0 * extent)
+    light = np.eye(4)
+    light[:3, 3] = (extent, 2 * extent, 3 * extent)
+    return Scene(
+        Camera(cam, lens=35, resolution_x=WIDTH, resolution_y=HEIGHT, clip_end=1e5),
+        Spheres(centers, radii, colors),
+        lights=[PointLight(light, energy=2000.0 * extent**2)],
+        world=World((0.05, 0.05, 0.05)),
+    )
+
+
+def run_ours(count: int, repeat: int, workers) -> dict:
+    from core.render import render
+    from core.scene import RenderSettings
+
+    scene = core_scene(count)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        frame = render(scene, RenderSettings(samples=1, shadows=True), workers=workers)
+        times.append(time.perf_counter() - t0)
+    return {
+        "seconds": min(times),
+        "coverage": float((frame.sphere_id >= 0).mean()),
+        "mean_rgb": float(frame.combined[..., :3].mean()),
+    }
+
+
+def run_cycles(count: int) -> dict:
+    import bpy
+    from mathutils import Matrix
+
+    scene = core_scene(count)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bs = bpy.context.scene
+    bs.render.engine = "CYCLES"
+    c = bs.cycles
+    c.device, c.samples, c.use_denoising, c.use_adaptive_sampling = "CPU", 1, False, False
+    c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 0
+    c.volume_bounces = c.transparent_max_bounces = 0
+    bs.render.resolution_x, bs.render.resolution_y = WIDTH, HEIGHT
+    bs.render.resolution_percentage = 100
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=1.0)
+    proto = bpy.context.active_object
+    mesh = proto.data
+    bpy.data.objects.remove(proto)
+    mat = bpy.data.materials.new("grey")
+    mesh.materials.append(mat)
+    for i, (ctr, r) in enumerate(zip(scene.spheres.centers, scene.spheres.radii, strict=True)):
+        obj = bpy.data.objects.new(f"s{i}", mesh)
+        obj.location, obj.scale = tuple(ctr), (r, r, r)
+        bs.collection.objects.link(obj)
+    cd = bpy.data.cameras.new("cam")
+    cd.lens, cd.clip_end = scene.camera.lens, scene.camera.clip_end
+    cam = bpy.data.objects.new("cam", cd)
+    cam.matrix_world = Matrix(scene.camera.matrix_world.tolist())
+    bs.collection.objects.link(cam)
+    bs.camera = cam
+    ld = bpy.data.lights.new("light", "POINT")
+    ld.energy, ld.shadow_soft_size = scene.lights[0].energy, 0.0
+    lo = bpy.data.objects.new("light", ld)
+    lo.matrix_world = Matrix(scene.lights[0].matrix_world.tolist())
+    bs.collection.objects.link(lo)
+    bs.render.filepath = os.path.join("/tmp", "bench_render_cycles.png")
+    t0 = time.perf_counter()
+    bpy.ops.render.render(write_still=False)
+    return {"seconds": time.perf_counter() - t0}
+
+
+def child(case: str, count: int, repeat: int, workers) -> dict:
+    """Run one case in a fresh process; returns its result plus peak RSS in MB."""
+    cmd = [
+        sys.executable,
+        os.path.abspath(__file__),
+        "--child",
+        case,
+        "--spheres",
+        str(count),
+        "--repeat",
+        str(repeat),
+    ]
+    if workers is not None:
+        cmd += ["--workers", str(workers)]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        last = (out.stderr.strip().splitlines() or ["no output"])[-1]
+        hint = " (no bpy? try --no-cycles)" if case == "cycles" else ""
+        raise SystemExit(f"bench_render: {case} run failed: {last}{hint}")
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--case", choices=["all", "thousand", "million"], default="all")
+    ap.add_argument("--no-cycles", action="store_true", help="skip the Cycles render")
+    ap.add_argument("--spheres", type=int, default=1000)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--child", choices=["ours", "cycles"], help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        res = (
+            run_ours(args.spheres, args.repeat, args.workers)
+            if args.child == "ours"
+            else (run_cycles(args.spheres))
+        )
+        res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(json.dumps(res))
+        return
+    print(f"{WIDTH}x{HEIGHT}, 1 sample, one point light, hard shadows; cores: {os.cpu_count()}")
+    if args.case in ("all", "thousand"):
+        ours = child("ours", 1000, args.repeat, args.workers)
+        print(
+            f"ours   1000 spheres: {ours['seconds']:.3f} s  (peak {ours['peak_rss_mb']:.0f} MB,"
+            f" coverage {ours['coverage']:.2f})"
+        )
+        if not args.no_cycles:
+            cyc = child("cycles", 1000, 1, None)
+            print(f"Cycles 1000 UV spheres 32x16: {cyc['seconds']:.3f} s")
+            print(f"ratio Cycles/ours: {cyc['seconds'] / ours['seconds']:.1f}x (target >= 20x)")
+    if args.case in ("all", "million"):
+        big = child("ours", 1_000_000, 1, args.workers)
+        print(
+            f"ours   1 M spheres: {big['seconds']:.3f} s  (peak {big['peak_rss_mb']:.0f} MB,"
+            f" coverage {big['coverage']:.2f}; target < 5 s and < 4096 MB)"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,238 @@
+"""The analytic backend: exact spheres and ellipsoids behind the renderer's Backend protocol.
+
+Primitive numbering (Hits.primitive): spheres 0..M-1, then ellipsoids M..M+K-1. Hits.object is the
+primitive's ``object_id`` (the instance / sphere id of core.scene). Hit points are reprojected onto
+the surface (p = c + r·normalize(p - c); ellipsoids likewise in their unit-sphere frame) and
+normals are the exact outward unit normals.
+
+Besides the protocol (``nearest``, ``occluded``, ``nearest_grid``) a backend may offer
+``surface(hits) -> Surface`` (per-hit base colour, pass index, object id); the renderer uses it for
+shading and the IndexOB pass.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import ellipsoids as ell
+from .bundle import RayGrid, trace_grid
+from .hits import Hits
+from .intersect import intersect_spheres, occluded_spheres
+from .scene import DEFAULT_COLOR, Ellipsoids, Scene, Spheres
+
+
+@dataclass
+class Surface:
+    """Per-hit material data: color (N, 3) linear base colour, pass_index (N,) int64 (IndexOB),
+    object_id (N,) int64; scale (N,) or None: the magnitude of the coordinates that produced the
+    hit point (|centre| + radius for a sphere), which bounds its rounding error; the renderer
+    lifts shadow rays off the surface by ``backend.shadow_epsilon`` × (scale + |light|)
+    (None: scale = |hit point|). Misses: zeros / 0 / -1 / 0."""
+
+    color: np.ndarray
+    pass_index: np.ndarray
+    object_id: np.ndarray
+    scale: np.ndarray | None = None
+
+
+def default_surface(hits: Hits) -> Surface:
+    """Surface data for a backend without ``surface``: Blender's default grey, pass index 0, the
+    hit's object as id."""
+    n = len(hits.t)
+    color = np.where(hits.hit[:, None], np.array(DEFAULT_COLOR), 0.0)
+    scale = np.linalg.norm(hits.position, axis=1)
+    return Surface(color, np.zeros(n, np.int64), np.where(hits.hit, hits.object, -1), scale)
+
+
+class AnalyticBackend:
+    """Spheres (core.scene.Spheres) and ellipsoids (core.scene.Ellipsoids), traced exactly."""
+
+    shadow_epsilon = 2.0**-40  # relative shadow-ray offset for float64 hits (core.shading)
+
+    def __init__(self, spheres: Spheres, ellipsoids: Ellipsoids | None = None):
+        self.spheres = spheres
+        self.ellipsoids = Ellipsoids.empty() if ellipsoids is None else ellipsoids
+        self.m = len(spheres)
+        self.k = len(self.ellipsoids)
+        cat = np.concatenate
+        self.colors = cat([spheres.colors, self.ellipsoids.colors]).reshape(-1, 3)
+        self.pass_index = cat([spheres.pass_index, self.ellipsoids.pass_index]).astype(np.int64)
+        self.object_id = cat([spheres.object_id, self.ellipsoids.object_id]).astype(np.int64)
+        m = self.ellipsoids.matrices
+        self.maps = ell.inverse_maps(m)
+        self.scale = cat(
+            [
+                np.linalg.norm(spheres.centers, axis=1) + spheres.radii,
+                np.linalg.norm(m[:, :3, 3], axis=1) + np.linalg.norm(m[:, :3, :3], axis=(1, 2)),
+            ]
+        )
+        self.active = None  # sphere indices this view traces (None: all); see ``restricted``
+
+    def restricted(self, spheres: np.ndarray) -> AnalyticBackend:
+        """The same backend tracing only the given spheres (sorted indices; ellipsoids all):
+        the renderer's per-tile culling. Primitive ids stay global, so hits are unchanged for
+        rays that can only meet those spheres."""
+        view = copy.copy(self)
+        view.active = np.asarray(spheres, dtype=np.int64)
+        return view
+
+    def _spheres(self):
+        """(centers, radii, global ids or None) of the active spheres."""
+        if self.active is None:
+            return self.spheres.centers, self.spheres.radii, None
+        a = self.active
+        return np.take(self.spheres.centers, a, axis=0), np.take(self.spheres.radii, a), a
+
+    @classmethod
+    def from_scene(cls, scene: Scene) -> AnalyticBackend:
+        return cls(scene.spheres, scene.ellipsoids)
+
+    def __len__(self) -> int:
+        return self.m + self.k
+
+    # -- the Backend protocol ---------------------------------------------------------------
+
+    def nearest(self, origins, directions, t_min, t_max, workers=None) -> Hits:
+        """Nearest hits of rays (N, 3) with t in (t_min, t_max) ((N,) or scalars)."""
+        o = np.asarray(origins, dtype=np.float64)
+        d = np.asarray(directions, dtype=np.float64)
+        n = len(o)
+        t = np.full(n, np.inf)
+        prim = np.full(n, -1, dtype=np.int64)
+        centers, radii, ids = self._spheres()
+        if len(centers):
+            t, prim = intersect_spheres(o, d, centers, radii, t_min, t_max, workers=workers)
+            t = t.astype(np.float64)
+            prim = _globalize(prim, ids)
+        self._merge_ellipsoids(o, d, t, prim, t_min, t_max, workers)
+        h = np.flatnonzero(prim >= 0)
+        return self._hits(h, o[h], d[h], t, prim)
+
+    def nearest_grid(self, grid: RayGrid, t_min, t_max, workers=None) -> Hits:
+        """Nearest hits of a camera grid, flattened row-major (grid row 0 first)."""
+        n = grid.width * grid.height
+        t = np.full(n, np.inf)
+        prim = np.full(n, -1, dtype=np.int64)
+        centers, radii, ids = self._spheres()
+        if len(centers):
+            tg, ig = trace_grid(grid, centers, radii, t_min, t_max, workers=workers)
+            t = np.asarray(tg, dtype=np.float64).reshape(-1)
+            prim = _globalize(np.asarray(ig, dtype=np.int64).reshape(-1), ids)
+        if self.k:
+            o, d = grid.rays()
+            self._merge_ellipsoids(o, d, t, prim, t_min, t_max, workers)
+            h = np.flatnonzero(prim >= 0)
+            return self._hits(h, o[h], d[h], t, prim)
+        h = np.flatnonzero(prim >= 0)
+        o, d = grid_rays(grid, h)
+        return self._hits(h, o, d, t, prim)
+
+    def occluded(self, origins, directions, t_min, t_max, workers=None) -> np.ndarray:
+        """(N,) bool: something lies on the ray with t in (t_min, t_max)."""
+        o = np.asarray(origins, dtype=np.float64)
+        d = np.asarray(directions, dtype=np.float64)
+        blocked = np.zeros(len(o), dtype=bool)
+        centers, radii, _ = self._spheres()
+        if len(centers):
+            blocked = occluded_spheres(o, d, centers, radii, t_min, t_max, workers=workers)
+        if self.k and not blocked.all():
+            free = np.flatnonzero(~blocked)
+            lo = np.broadcast_to(np.asarray(t_min, np.float64), (len(o),))[free]
+            hi = np.broadcast_to(np.asarray(t_max, np.float64), (len(o),))[free]
+            _, j = ell.intersect_ellipsoids(
+                o[free], d[free], self.ellipsoids.matrices, lo, hi, maps=self.maps
+            )
+            blocked[free] = j >= 0
+        return blocked
+
+    def surface(self, hits: Hits) -> Surface:
+        """Base colour, pass index and object id of each hit (misses: 0, 0, -1)."""
+        if len(self) == 0:
+            return default_surface(hits)
+        h = hits.primitive >= 0
+        p = np.where(h, hits.primitive, 0)
+        color = np.take(self.colors, p, axis=0)
+        color[~h] = 0.0
+        return Surface(
+            color=color,
+            pass_index=np.where(h, np.take(self.pass_index, p), 0),
+            object_id=np.where(h, np.take(self.object_id, p), -1),
+            scale=np.where(h, np.take(self.scale, p), 0.0),
+        )
+
+    # -- helpers ------------------------------------------------------------------------------
+
+    def _merge_ellipsoids(self, o, d, t, prim, t_min, t_max, workers):
+        """Fold ellipsoid hits into (t, prim) in place; spheres win exact ties."""
+        if not self.k:
+            return
+        n = len(o)
+        lo = np.broadcast_to(np.asarray(t_min, np.float64), (n,))
+        hi = np.minimum(np.broadcast_to(np.asarray(t_max, np.float64), (n,)), t)  # prune
+        te, je = ell.intersect_ellipsoids(
+            o, d, self.ellipsoids.matrices, lo, hi, workers, maps=self.maps
+        )
+        better = je >= 0
+        t[better] = te[better]
+        prim[better] = je[better] + self.m
+
+    def _hits(self, h, o, d, t, prim) -> Hits:
+        """The Hits record of N rays given their nearest (t, prim) and the rays o, d (K, 3) of the
+        K hits h (indices into N)."""
+        n = len(t)
+        position = np.zeros((n, 3))
+        normal = np.zeros((n, 3))
+        ph = prim[h]
+        sph = ph < self.m
+        if sph.all():
+            s, os_, ds, ps = h, o, d, ph
+        else:
+            s, os_, ds, ps = h[sph], o[sph], d[sph], ph[sph]
+        if len(s):
+            c = np.take(self.spheres.centers, ps, axis=0)
+            v = os_ - c
+            v += np.take(t, s)[:, None] * ds
+            length = np.sqrt(np.einsum("ij,ij->i", v, v))
+            v /= np.where(length > 0, length, 1.0)[:, None]
+            normal[s] = v
+            v *= np.take(self.spheres.radii, ps)[:, None]
+            v += c
+            position[s] = v
+        if not sph.all():
+            e = ~sph
+            pe, ne = ell.surface(
+                o[e], d[e], t[h[e]], ph[e] - self.m, self.ellipsoids.matrices, self.maps
+            )
+            position[h[e]] = pe
+            normal[h[e]] = ne
+        obj = np.full(n, -1, dtype=np.int64)
+        obj[h] = np.take(self.object_id, ph)
+        return Hits(t=t, primitive=prim, object=obj, position=position, normal=normal)
+
+
+def _globalize(prim: np.ndarray, ids) -> np.ndarray:
+    """Local sphere indices of a restricted view → global ones (-1 stays -1)."""
+    if ids is None:
+        return prim
+    return np.where(prim >= 0, np.take(ids, np.maximum(prim, 0)), -1)
+
+
+def grid_rays(grid: RayGrid, index: np.ndarray):
+    """(origins (K, 3), directions (K, 3)) of the grid rays with the given flat indices (K,)."""
+    d = _grid_field(grid.direction, grid.direction_dx, grid.direction_dy, grid)
+    d = np.take(d, index, axis=0)
+    if not (np.any(grid.origin_dx) or np.any(grid.origin_dy)):  # pinhole: one origin
+        return np.broadcast_to(grid.origin, (len(index), 3)), d
+    o = _grid_field(grid.origin, grid.origin_dx, grid.origin_dy, grid)
+    return np.take(o, index, axis=0), d
+
+
+def _grid_field(base, dx, dy, grid: RayGrid) -> np.ndarray:
+    """base + x·dx + y·dy for every pixel, (width·height, 3) row-major."""
+    ys = np.arange(grid.height, dtype=np.float64)[:, None, None]
+    xs = np.arange(grid.width, dtype=np.float64)[None, :, None]
+    rows = base + ys * dy  # (H, 1, 3)
+    return (rows + xs * dx).reshape(-1, 3)

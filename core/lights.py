@@ -1,0 +1,241 @@
+"""Blender's lights in Cycles' units: where a shading point sees each light, and how strongly.
+
+For a shading point p with unit normal n, a light sample gives the unit direction ω towards the
+light, the sample's position on the light (or none, for the sun) and a weight w such that the
+sample's estimate of the irradiance at p is  E = color · power · w  (W/m²), cos θ = n·ω included;
+averaging the weights of the samples estimates the light's full irradiance. A Lambert surface of
+albedo ρ then returns radiance ρ/π · E. Conventions, from Cycles' ``scene/light.cpp`` and
+``kernel/light/{point,spot,distant,area}.h`` (Blender 4.x / 5.0):
+
+* point / spot, radius 0: intensity power/(4π) W/sr (``eval_fac = invarea/π`` with
+  invarea = 1/4; 1 without Normalize), irradiance power·cos θ/(4π d²);
+* point / spot with radius r: radiance power/(4π² r²) (invarea = 1/(4π r²)), emitted by a disk of
+  radius r facing p (use_soft_falloff, Blender's default) or by the sphere of radius r;
+* spot cone: smoothstep((cos φ - cos(spot_size/2)) / ((1 - cos(spot_size/2))·spot_blend)), φ the
+  angle between the spot axis (local -Z) and the direction from the light to p (in the light's
+  local frame, so a non-uniformly scaled spot has an elliptic cone);
+* sun, strength S, angle α: radiance S/(π sin²(α/2)) over a cone of half-angle α/2 around the
+  sun's local +Z (the light travels along -Z); α = 0: irradiance S·cos θ;
+* area, power P, area A: one-sided Lambertian emitter of radiance P/(πA) from the local XY
+  rectangle / ellipse (size × size_y, scaled by matrix_world) towards local -Z, times the spread
+  (soft-box) attenuation. (The kernel source reads ``eval_fac = 0.25·invarea``; the Cycles of
+  Blender 4.2 and 5.0 renders 4/π times that — measured in tests/cycles — and we follow it.)
+Not modelled: custom cutoff distance, light textures / node trees, temperature (fold it into
+color), IES profiles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .scene import AreaLight, PointLight, SpotLight, SunLight
+
+
+@dataclass
+class LightSample:
+    """One sample of a light at N shading points.
+
+    direction (N, 3): unit vector from the point towards the light sample; position (N, 3): the
+    sample's point on the light, None for the sun (infinitely far); weight (N,) >= 0 (see the
+    module docstring), 0 where the light does not reach the point.
+    """
+
+    direction: np.ndarray
+    position: np.ndarray | None
+    weight: np.ndarray
+
+
+def is_delta(light) -> bool:
+    """True for lights without extent (one exact sample, hard shadows)."""
+    if isinstance(light, PointLight | SpotLight):
+        return light.radius == 0
+    if isinstance(light, SunLight):
+        return light.angle == 0
+    return False
+
+
+def radiant_scale(light) -> np.ndarray:
+    """(3,) color · power."""
+    return light.color * light.power
+
+
+def orthonormal_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (N, 3) completing unit ``axis`` (N, 3) to an orthonormal basis."""
+    a = np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+    e1 = np.cross(axis, a)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    return e1, np.cross(axis, e1)
+
+
+def cone_directions(axis: np.ndarray, cos_max, u: np.ndarray) -> np.ndarray:
+    """Directions (N, 3) uniform in solid angle within the cone of unit ``axis`` and half-angle
+    arccos(cos_max), from u (N, 2) in [0, 1)."""
+    cos_t = 1.0 - u[:, 0] * (1.0 - cos_max)
+    sin_t = np.sqrt(np.maximum(0.0, 1.0 - cos_t * cos_t))
+    phi = 2.0 * np.pi * u[:, 1]
+    e1, e2 = orthonormal_basis(axis)
+    return (
+        e1 * (sin_t * np.cos(phi))[:, None]
+        + e2 * (sin_t * np.sin(phi))[:, None]
+        + axis * cos_t[:, None]
+    )
+
+
+def one_minus_cos(sin_sq):
+    """1 - sqrt(1 - sin²) without cancellation for small angles."""
+    sin_sq = np.minimum(sin_sq, 1.0)
+    return sin_sq / (1.0 + np.sqrt(1.0 - sin_sq))
+
+
+def sample(light, points, normals, u=None) -> LightSample:
+    """A sample of ``light`` at points (N, 3) with unit normals (N, 3); u (N, 2) in [0, 1) picks
+    the point on a light with extent (ignored, may be None, for delta lights)."""
+    p = np.asarray(points, dtype=np.float64)
+    n = np.asarray(normals, dtype=np.float64)
+    if u is None:
+        u = np.full((len(p), 2), 0.5)
+    if isinstance(light, SunLight):
+        return _sun(light, p, n, u)
+    if isinstance(light, AreaLight):
+        return _area(light, p, n, u)
+    if isinstance(light, PointLight | SpotLight):
+        s = _sphere_or_disk(light, p, n, u)
+        if isinstance(light, SpotLight):
+            s.weight *= spot_attenuation(light, s.position, p)
+        return s
+    raise ValueError(f"not a light: {type(light).__name__}")
+
+
+def _cos(n, direction):
+    return np.maximum(np.einsum("ij,ij->i", n, direction), 0.0)
+
+
+def _sun(light: SunLight, p, n, u) -> LightSample:
+    to_sun = light.matrix_world[:3, 2] / np.linalg.norm(light.matrix_world[:3, 2])
+    half = light.angle / 2
+    if half == 0:
+        d = np.broadcast_to(to_sun, p.shape).copy()
+        return LightSample(d, None, _cos(n, d))  # normalize: area 1
+    area = np.pi * np.sin(half) ** 2
+    radiance = 1.0 / area if light.normalize else 1.0
+    omc = one_minus_cos(np.sin(half) ** 2)
+    d = cone_directions(np.broadcast_to(to_sun, p.shape), 1.0 - omc, u)
+    return LightSample(d, None, radiance * 2 * np.pi * omc * _cos(n, d))
+
+
+def _sphere_or_disk(light, p, n, u) -> LightSample:
+    """Point and spot lights (Cycles' point.h): a point, a disk facing p, or a sphere."""
+    c = light.position
+    v = c - p
+    d2 = np.einsum("ij,ij->i", v, v)
+    r = light.radius
+    if r == 0:
+        with np.errstate(divide="ignore"):
+            inv_d = np.where(d2 > 0, 1.0 / np.sqrt(d2), 0.0)
+        v *= inv_d[:, None]  # now the unit direction
+        cos = np.maximum(np.einsum("ij,ij->i", n, v), 0.0)
+        inv_area = 0.25 if light.normalize else 1.0
+        w = (inv_area / np.pi) * cos * inv_d * inv_d
+        return LightSample(v, np.broadcast_to(c, p.shape), w)
+    dist = np.sqrt(d2)
+    inv_area = 1.0 / (4 * np.pi * r * r) if light.normalize else 1.0
+    radiance = inv_area / np.pi
+    axis = -v / np.where(dist > 0, dist, 1.0)[:, None]  # from the light towards p
+    if light.soft_falloff:  # disk of radius r facing p
+        e1, e2 = orthonormal_basis(axis)
+        rho = r * np.sqrt(u[:, 0])
+        phi = 2 * np.pi * u[:, 1]
+        q = c + e1 * (rho * np.cos(phi))[:, None] + e2 * (rho * np.sin(phi))[:, None]
+        w_vec = q - p
+        t = np.linalg.norm(w_vec, axis=1)
+        t = np.where(t > 0, t, np.inf)
+        direction = w_vec / t[:, None]
+        cos_l = np.abs(np.einsum("ij,ij->i", axis, direction))
+        w = radiance * _cos(n, direction) * cos_l * (np.pi * r * r) / (t * t)
+        return LightSample(direction, q, w)
+    # sphere light
+    outside = d2 > r * r
+    omc = one_minus_cos(np.where(outside, r * r / np.where(outside, d2, 1.0), 1.0))
+    cone = cone_directions(-axis, 1.0 - omc, u)
+    # inside the sphere: cosine-weighted hemisphere around n (Cycles does the same)
+    e1, e2 = orthonormal_basis(n)
+    rr = np.sqrt(u[:, 0])
+    phi = 2 * np.pi * u[:, 1]
+    hemi = (
+        e1 * (rr * np.cos(phi))[:, None]
+        + e2 * (rr * np.sin(phi))[:, None]
+        + n * np.sqrt(np.maximum(0, 1 - u[:, 0]))[:, None]
+    )
+    direction = np.where(outside[:, None], cone, hemi)
+    w = np.where(outside, radiance * 2 * np.pi * omc * _cos(n, direction), radiance * np.pi)
+    # the sample's point on the sphere (law of cosines)
+    cos_t = np.einsum("ij,ij->i", direction, v) / np.where(dist > 0, dist, 1.0)
+    root = np.sqrt(np.maximum(0.0, r * r - d2 + d2 * cos_t * cos_t))
+    t = dist * cos_t - np.copysign(root, d2 - r * r)
+    q = p + direction * t[:, None]
+    g = q - c
+    q = c + r * g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
+    return LightSample(direction, q, w)
+
+
+def spot_attenuation(light: SpotLight, sources, points) -> np.ndarray:
+    """(N,) Cycles' spot cone factor for light leaving ``sources`` (N, 3) towards points (N, 3)."""
+    m = light.matrix_world[:3, :3]
+    ray = np.asarray(points) - sources
+    local = ray @ (m / np.einsum("ij,ij->j", m, m))  # components in the light's own frame
+    local[:, 2] *= -1  # the spot points along local -Z
+    z = local[:, 2] / np.maximum(np.linalg.norm(local, axis=1), 1e-300)
+    cos_half = np.cos(light.spot_size / 2)
+    x = z - cos_half
+    if light.spot_blend == 0:
+        return (x > 0).astype(np.float64)
+    x = np.clip(x / ((1.0 - cos_half) * light.spot_blend), 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def area_extent(light: AreaLight):
+    """(axis_u (3,), len_u, axis_v (3,), len_v, area): the light's world extent."""
+    m = light.matrix_world[:3, :3]
+    size_v = light.size_y if light.shape in ("RECTANGLE", "ELLIPSE") else light.size
+    len_u = np.linalg.norm(m[:, 0]) * light.size
+    len_v = np.linalg.norm(m[:, 1]) * size_v
+    area = len_u * len_v * (np.pi / 4 if light.shape in ("DISK", "ELLIPSE") else 1.0)
+    return m[:, 0] / np.linalg.norm(m[:, 0]), len_u, m[:, 1] / np.linalg.norm(m[:, 1]), len_v, area
+
+
+def spread_attenuation(light: AreaLight, cos_a: np.ndarray) -> np.ndarray:
+    """Cycles' soft-box attenuation of an area light at emission angle arccos(cos_a)."""
+    if light.spread >= np.pi:
+        return np.ones_like(cos_a)
+    half = 0.5 * light.spread
+    if half == 0:
+        return np.where(cos_a > 0.9999997, np.pi, 0.0)
+    tan_half = np.tan(half)
+    norm = 1.0 / (tan_half - half) if half > 0.05 else 3.0 / half**3
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tan_a = np.sqrt(np.maximum(0, 1 - cos_a * cos_a)) / cos_a
+    return np.maximum((tan_half - tan_a) * norm, 0.0)
+
+
+def _area(light: AreaLight, p, n, u) -> LightSample:
+    axis_u, len_u, axis_v, len_v, area = area_extent(light)
+    ng = light.direction  # emission side: local -Z
+    if light.shape in ("DISK", "ELLIPSE"):
+        rho = np.sqrt(u[:, 0]) * 0.5
+        phi = 2 * np.pi * u[:, 1]
+        su, sv = rho * np.cos(phi), rho * np.sin(phi)
+    else:
+        su, sv = u[:, 0] - 0.5, u[:, 1] - 0.5
+    q = light.position + np.outer(su * len_u, axis_u) + np.outer(sv * len_v, axis_v)
+    v = q - p
+    t = np.linalg.norm(v, axis=1)
+    t = np.where(t > 0, t, np.inf)
+    direction = v / t[:, None]
+    cos_l = -direction @ ng  # > 0 where p is on the emitting side
+    front = (light.position - p) @ ng <= 0
+    inv_area = 1.0 / area if light.normalize else 1.0
+    w = inv_area / np.pi * spread_attenuation(light, cos_l)
+    w = w * _cos(n, direction) * np.maximum(cos_l, 0) * area / (t * t)
+    return LightSample(direction, q, np.where(front, w, 0.0))

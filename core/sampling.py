@@ -1,0 +1,100 @@
+"""Deterministic sampling: stratified seeded sample sets, per-point hashing, pixel filters.
+
+* ``stratified(n, seed)``: n points in [0, 1)², one per cell of a near-square jittered grid.
+* ``hash_uniform(keys, stream)``: per-key pseudo-random (N, 2) in [0, 1), a pure function of the
+  key (e.g. the global pixel index), so results never depend on tiling or thread count.
+* ``rotated(base, shift)``: Cranley-Patterson rotation: each point gets its own stratified set.
+* ``filter_offsets(n, filter_type, width, seed)``: the camera's sub-pixel sample offsets, drawn by
+  importance sampling the pixel filter as Cycles does (separable 1-D filter table; every sample
+  weighs the same). n = 1 is the pixel centre.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+def splitmix64(x: np.ndarray) -> np.ndarray:
+    """The splitmix64 finaliser, elementwise on uint64 (wrapping arithmetic)."""
+    x = np.asarray(x, dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        z = x + _GOLDEN
+        z = (z ^ (z >> np.uint64(30))) * _M1
+        z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+def to_unit(bits: np.ndarray) -> np.ndarray:
+    """uint64 → float64 in [0, 1) from the top 53 bits."""
+    return (bits >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+
+
+def hash_uniform(keys, stream: int) -> np.ndarray:
+    """(N,) integer keys → (N, 2) uniform numbers in [0, 1), independent per ``stream``."""
+    k = np.asarray(keys).astype(np.uint64)
+    with np.errstate(over="ignore"):
+        s = splitmix64(np.uint64(stream & 0xFFFFFFFFFFFFFFFF))
+        a = splitmix64(k ^ s)
+        b = splitmix64(a + np.uint64(1))
+    return np.stack([to_unit(a), to_unit(b)], axis=1)
+
+
+def grid_shape(n: int) -> tuple[int, int]:
+    """(nx, ny) with nx·ny = n, as square as possible."""
+    ny = int(np.floor(np.sqrt(n)))
+    while n % ny:
+        ny -= 1
+    return n // ny, ny
+
+
+def stratified(n: int, seed: int) -> np.ndarray:
+    """(n, 2) jittered-grid samples in [0, 1)²: one per cell of an nx × ny grid (nx·ny = n)."""
+    if n < 1:
+        raise ValueError(f"number of samples must be >= 1; got {n}")
+    nx, ny = grid_shape(n)
+    j = hash_uniform(np.arange(n), seed * 7919 + 17)
+    i = np.arange(n)
+    x = (i % nx + j[:, 0]) / nx
+    y = (i // nx + j[:, 1]) / ny
+    return np.stack([x, y], axis=1)
+
+
+def rotated(base: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """Cranley-Patterson rotation: base (S, 2), shift (N, 2) → (N, S, 2) in [0, 1)."""
+    u = base[None, :, :] + shift[:, None, :]
+    return u - np.floor(u)
+
+
+def blackman_harris(x: np.ndarray, width: float) -> np.ndarray:
+    """Cycles' Blackman-Harris pixel filter at offset x (px) from the pixel centre, for |x| <=
+    width/2 (0 outside)."""
+    v = 2.0 * np.pi * (np.asarray(x) / width + 0.5)
+    f = 0.35875 - 0.48829 * np.cos(v) + 0.14128 * np.cos(2 * v) - 0.01168 * np.cos(3 * v)
+    return np.where(np.abs(x) <= width / 2, f, 0.0)
+
+
+def filter_inverse_cdf(u: np.ndarray, filter_type: str, width: float) -> np.ndarray:
+    """Offsets (px, from the pixel centre) distributed as the 1-D filter, for u in [0, 1)."""
+    u = np.asarray(u, dtype=np.float64)
+    if filter_type == "BOX":
+        return (u - 0.5) * width
+    if filter_type != "BLACKMAN_HARRIS":
+        raise ValueError(f"filter_type must be 'BLACKMAN_HARRIS' or 'BOX'; got {filter_type!r}")
+    x = np.linspace(-width / 2, width / 2, 4097)
+    f = blackman_harris(x, width)
+    cdf = np.concatenate([[0.0], np.cumsum((f[1:] + f[:-1]) / 2)])
+    cdf /= cdf[-1]
+    return np.interp(u, cdf, x)
+
+
+def filter_offsets(n: int, filter_type: str, width: float, seed: int) -> np.ndarray:
+    """(n, 2) sub-pixel offsets (ox, oy) in px from the pixel's left/top edges, stratified and
+    distributed as the pixel filter; n = 1 → the pixel centre (0.5, 0.5)."""
+    if n == 1:
+        return np.array([[0.5, 0.5]])
+    u = stratified(n, seed)
+    return 0.5 + filter_inverse_cdf(u, filter_type, width)

@@ -1,0 +1,152 @@
+"""Render a core.scene.Scene with the real Cycles (PyPI bpy): the independent reference.
+
+Spheres become exact Cycles spheres (a mesh of centre vertices with a ``radius`` attribute through
+a geometry-nodes Mesh to Points node, DESIGN.md), coloured by a point attribute read by an
+Attribute node into a Diffuse BSDF (pure Lambert). Camera, lights and world are set from the same
+parameters our renderer reads. Direct light only (max bounces 0), no denoising, no adaptive
+sampling, CPU.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from core.frame import from_blender
+from core.scene import AreaLight, PointLight, Scene, SpotLight, SunLight
+
+
+def _spheres_object(spheres):
+    mesh = bpy.data.meshes.new("spheres")
+    mesh.from_pydata([tuple(c) for c in spheres.centers], [], [])
+    mesh.attributes.new("radius", "FLOAT", "POINT").data.foreach_set(
+        "value", spheres.radii.astype(np.float32)
+    )
+    rgba = np.concatenate([spheres.colors, np.ones((len(spheres), 1))], axis=1)
+    mesh.attributes.new("col", "FLOAT_COLOR", "POINT").data.foreach_set(
+        "color", rgba.astype(np.float32).ravel()
+    )
+    obj = bpy.data.objects.new("spheres", mesh)
+    mat = bpy.data.materials.new("lambert")
+    with warnings.catch_warnings():  # use_nodes is deprecated in 5.0, needed in 4.2
+        warnings.simplefilter("ignore", DeprecationWarning)
+        mat.use_nodes = True
+    nt = mat.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    attr = nt.nodes.new("ShaderNodeAttribute")
+    attr.attribute_name, attr.attribute_type = "col", "GEOMETRY"
+    nt.links.new(attr.outputs["Color"], bsdf.inputs["Color"])
+    nt.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    ng = bpy.data.node_groups.new("to_points", "GeometryNodeTree")
+    ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    gin, gout = ng.nodes.new("NodeGroupInput"), ng.nodes.new("NodeGroupOutput")
+    to_points = ng.nodes.new("GeometryNodeMeshToPoints")
+    radius = ng.nodes.new("GeometryNodeInputNamedAttribute")
+    radius.data_type = "FLOAT"
+    radius.inputs["Name"].default_value = "radius"
+    set_mat = ng.nodes.new("GeometryNodeSetMaterial")
+    set_mat.inputs["Material"].default_value = mat
+    ng.links.new(gin.outputs[0], to_points.inputs["Mesh"])
+    ng.links.new(radius.outputs["Attribute"], to_points.inputs["Radius"])
+    ng.links.new(to_points.outputs["Points"], set_mat.inputs["Geometry"])
+    ng.links.new(set_mat.outputs["Geometry"], gout.inputs[0])
+    obj.modifiers.new("to_points", "NODES").node_group = ng
+    return obj
+
+
+def _light_object(light, i):
+    kind = {PointLight: "POINT", SunLight: "SUN", SpotLight: "SPOT", AreaLight: "AREA"}
+    data = bpy.data.lights.new(f"light{i}", kind[type(light)])
+    data.color = tuple(light.color)
+    data.energy = light.energy
+    data.use_shadow = light.cast_shadow
+    for name in ("exposure", "normalize"):  # Blender 4.2 has neither (exposure 0, normalized)
+        if hasattr(data, name):
+            setattr(data, name, getattr(light, name))
+        elif getattr(light, name) != {"exposure": 0.0, "normalize": True}[name]:
+            raise ValueError(f"this Blender has no light.{name}")
+    if isinstance(light, PointLight | SpotLight):
+        data.shadow_soft_size = light.radius
+        data.use_soft_falloff = light.soft_falloff
+    if isinstance(light, SpotLight):
+        data.spot_size, data.spot_blend = light.spot_size, light.spot_blend
+    if isinstance(light, SunLight):
+        data.angle = light.angle
+    if isinstance(light, AreaLight):
+        data.shape, data.size, data.size_y = light.shape, light.size, light.size_y
+        data.spread = light.spread
+    obj = bpy.data.objects.new(f"light{i}", data)
+    obj.matrix_world = Matrix(light.matrix_world.tolist())
+    return obj
+
+
+def render_cycles(
+    scene: Scene, samples=16, filter_type="BLACKMAN_HARRIS", filter_width=1.5, seed=0
+) -> np.ndarray:
+    """Cycles' Combined pass of ``scene`` as an (H, W, 4) float32 image, top row first."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bs = bpy.context.scene
+    bs.render.engine = "CYCLES"
+    c = bs.cycles
+    c.device = "CPU"
+    c.samples = samples
+    c.use_denoising = False
+    c.use_adaptive_sampling = False
+    c.seed = seed
+    c.max_bounces = 0
+    c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 0
+    c.volume_bounces = c.transparent_max_bounces = 0
+    c.pixel_filter_type = filter_type
+    c.filter_width = filter_width
+    cam = scene.camera
+    r = bs.render
+    r.resolution_x, r.resolution_y = cam.resolution_x, cam.resolution_y
+    r.resolution_percentage = cam.resolution_percentage
+    r.pixel_aspect_x, r.pixel_aspect_y = cam.pixel_aspect_x, cam.pixel_aspect_y
+    r.film_transparent = scene.world.film_transparent
+    bs.view_settings.view_transform = "Standard"
+    world = bpy.data.worlds.new("world")
+    bs.world = world
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        world.use_nodes = True
+    background = world.node_tree.nodes["Background"]
+    background.inputs[0].default_value = (*scene.world.color, 1.0)
+    background.inputs[1].default_value = scene.world.strength
+    cd = bpy.data.cameras.new("camera")
+    cd.type, cd.lens = cam.type, cam.lens
+    cd.sensor_width, cd.sensor_height, cd.sensor_fit = (
+        cam.sensor_width,
+        cam.sensor_height,
+        cam.sensor_fit,
+    )
+    cd.ortho_scale, cd.shift_x, cd.shift_y = cam.ortho_scale, cam.shift_x, cam.shift_y
+    cd.clip_start, cd.clip_end = cam.clip_start, cam.clip_end
+    cam_obj = bpy.data.objects.new("camera", cd)
+    cam_obj.matrix_world = Matrix(cam.matrix_world.tolist())
+    bs.collection.objects.link(cam_obj)
+    bs.camera = cam_obj
+    if len(scene.spheres):
+        bs.collection.objects.link(_spheres_object(scene.spheres))
+    for i, light in enumerate(scene.lights):
+        bs.collection.objects.link(_light_object(light, i))
+    r.image_settings.file_format = "OPEN_EXR"
+    r.image_settings.color_depth = "32"
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "cycles.exr")
+        r.filepath = path
+        bpy.ops.render.render(write_still=True)
+        image = bpy.data.images.load(path)
+        w, h = image.size
+        pixels = np.empty(w * h * 4, dtype=np.float32)
+        image.pixels.foreach_get(pixels)
+        bpy.data.images.remove(image)
+    return from_blender(pixels, w, h, 4)
