@@ -31,6 +31,7 @@ from .spheres import float_dtype, validate_spheres
 TILE_W, TILE_H = 16, 8  # pixels per screen tile
 PAIR_BUDGET = 2048  # (sphere, tile) pairs one worker evaluates at once: ~20 MB of temporaries
 RAYS_PER_TILE = 64  # target rays per tile of a virtual screen
+LEVEL_RUNS = 8  # tiles with at most this many pairs are reduced pair by pair
 RAY_CHUNK = 1 << 16  # rays one worker takes at a time on a virtual screen
 PAIR_BLOCK = 1 << 18  # ray-sphere pairs evaluated at once
 _BIG = np.iinfo(np.int64).max
@@ -311,6 +312,14 @@ class _PinholeTracer:
         earlier pair on equal t (the smaller index wins); only the winning level is tracked.
         """
         lengths = np.diff(np.r_[starts, len(t)])
+        if lengths.max() > LEVEL_RUNS:  # long runs (dense scenes): reduce them at once
+            t_seg = np.minimum.reduceat(t, starts, axis=0)
+            seg = np.repeat(np.arange(len(starts)), lengths)
+            big = np.iinfo(np.int64).max
+            cand = np.where(t == t_seg[seg], sphere[:, None], big)
+            i_seg = np.minimum.reduceat(cand, starts, axis=0)
+            i_seg[~np.isfinite(t_seg)] = NO_HIT
+            return t_seg, i_seg
         t_seg = t[starts]
         small = np.int16 if lengths.max() < 2**15 else np.int32
         level = np.zeros(t_seg.shape, dtype=small)
