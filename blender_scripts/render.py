@@ -195,7 +195,7 @@ def render_frame(project, extracted: Extracted, settings, backend, args, label: 
     address = getattr(args, "dask", None)
     start = time.perf_counter()
     if address is None:
-        frame = project.core.render.render(
+        frame = project.core.render(
             extracted.scene, settings, progress=progress, workers=args.workers, backend=backend
         )
         return frame, time.perf_counter() - start
@@ -205,9 +205,7 @@ def render_frame(project, extracted: Extracted, settings, backend, args, label: 
         )
     with dask_executor(address, args.workers) as executor:
         start = time.perf_counter()
-        frame = project.core.render.render(
-            extracted.scene, settings, progress=progress, executor=executor
-        )
+        frame = project.core.render(extracted.scene, settings, progress=progress, executor=executor)
     return frame, time.perf_counter() - start
 
 
