@@ -256,3 +256,29 @@ def enclosing_spheres(m: MeshArrays) -> SphereFit:
     if not keep.any():
         return SphereFit(np.zeros((0, 3)), np.zeros(0), "all vertices in one point")
     return SphereFit(centers[keep], radii[keep])
+
+
+def uv_tessellation(m: MeshArrays, k: int = 1) -> tuple[int, int] | None:
+    """(segments, rings) when a mesh is k equal UV spheres (Blender's primitive), else None.
+
+    A UV sphere has F = s·r faces (2s triangles at the poles, s(r - 2) quads) and
+    V = s(r - 1) + 2 vertices, so s = (F - V)/k + 2; its two poles have s edges each, every other
+    vertex 4.
+    """
+    v, f = len(m.vertices), len(m.loop_total)
+    if k < 1 or v % k or f % k:
+        return None
+    v, f = v // k, f // k
+    s = f - v + 2
+    if s < 3 or f % s or f // s < 2:
+        return None
+    r = f // s
+    sides = np.asarray(m.loop_total)
+    if np.count_nonzero(sides == 3) != 2 * s * k or np.count_nonzero(sides == 4) != s * (r - 2) * k:
+        return None
+    valence = np.bincount(np.asarray(m.edges, np.int64).ravel(), minlength=len(m.vertices))
+    poles = np.count_nonzero(valence == s)
+    others = np.count_nonzero(valence == 4)
+    if (s != 4 and (poles != 2 * k or others != (v - 2) * k)) or (s == 4 and others != v * k):
+        return None
+    return s, r

@@ -11,7 +11,7 @@ import numpy as np
 
 from .core.frame import BLENDER_PASSES
 from .extract import ExtractionError, camera_from_projection, extract
-from .mesh_backend import mesh_backend
+from .hybrid import scene_backend
 from .render_job import TileJob, settings_from_props
 
 INDEX_PASS = "Object Index" if bpy.app.version >= (5, 0, 0) else "IndexOB"
@@ -68,7 +68,10 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
             settings = settings_from_props(props, passes=frame_passes)
             # F12 renders the analytic spheres, or their meshes with the Mesh backend (Compare
             # is a panel tool: its second image has no place in a Render Result).
-            backend = mesh_backend(extraction) if props.backend == "MESH" else None
+            found = scene_backend(
+                extraction, "MESH" if props.backend == "MESH" else "ANALYTIC", props.trace_meshes
+            )
+            backend = found.backend
             camera = extraction.scene.camera
             if (camera.width, camera.height) != (self.resolution_x, self.resolution_y):
                 raise ValueError(
@@ -110,9 +113,14 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
                 render_pass.rect.foreach_set(flat)
         self.end_result(result)
         summary = f"{extraction.primitive_count} spheres"
-        if extraction.skipped:
+        if found.traced:
+            summary += f", {found.traced} other mesh objects traced"
+        elif extraction.skipped:
             summary += f"; {extraction.skipped_summary()}"
-        self.report({"INFO"}, summary)
+        if found.left_out:
+            self.report({"WARNING"}, f"{summary}; {found.left_out}")
+        else:
+            self.report({"INFO"}, summary)
 
     # --- viewport "Rendered" shading ------------------------------------------------------------
 
@@ -130,7 +138,8 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
                 )
             settings = settings_from_props(props, passes=["combined"])
             settings.samples = 1
-            job = TileJob(scene, settings)
+            backend = scene_backend(extraction, "ANALYTIC", props.trace_meshes).backend
+            job = TileJob(scene, settings, backend=backend)
             while job.step():
                 if self.test_break():
                     return

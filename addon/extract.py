@@ -13,6 +13,11 @@ render, in disabled or excluded collections are absent from it. For the viewport
 sidebar's Render button) the same rules are applied here: ``hide_render``, collections'
 ``hide_render``, view-layer exclusion, instancers' ``show_instancer_for_render``; objects that are
 invisible to camera rays (``visible_camera`` off) are left out in both cases.
+
+Mesh objects that are not analytic (not spheres, or overridden "Never") are kept per instance as
+(evaluated mesh, world matrices, colour, pass index) in ``Extraction.others()`` for hybrid renders
+(``hybrid.py`` reads their loop triangles in bulk). UV spheres also record their segments x rings
+(``sphere_tessellation``, 0 where unknown) for the Compare backend's bounds.
 """
 
 from __future__ import annotations
@@ -60,12 +65,24 @@ class Extraction:
     seconds: float = 0.0
     bulk_instances: int = 0
     mesh_instances: list = field(default_factory=list)
+    other_meshes: list = field(default_factory=list)
+    sphere_tessellation: tuple = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+
+    def other_names(self) -> list[str]:
+        """Names of the mesh objects that are not spheres (unique, in scene order)."""
+        return list(dict.fromkeys(item[4] for item in self.other_meshes))
 
     def triangles(self):
         """The analytic objects' own triangles, for the mesh backend: a list of
         (mesh, matrices (k, 4, 4), colors (k, 3), pass_index (k,), instance ids (k,)) per mesh
         datablock; point-cloud spheres have no triangles and are absent."""
         return self.mesh_instances
+
+    def others(self):
+        """The mesh objects that are not analytic (not spheres, or override Never), for hybrid
+        renders: a list of (mesh, matrices (k, 4, 4), colour (3,), pass index, name, object ids
+        (k,)) per (mesh datablock, object); ids follow the analytic instances' ids."""
+        return self.other_meshes
 
     @property
     def primitive_count(self) -> int:
@@ -265,6 +282,7 @@ class _Entry:
     radii: np.ndarray
     colors: np.ndarray | None = None
     mesh: object = None  # the bpy Mesh the spheres were found in (for the mesh backend)
+    tessellation: tuple[int, int] = (0, 0)  # UV sphere (segments, rings); (0, 0): not one
 
 
 def _pointcloud_entry(pointcloud) -> _Entry:
@@ -319,6 +337,7 @@ class _Collector:
         self.batches: list[tuple] = []
         self.bulk_instances = 0
         self.color_cache: dict[tuple, tuple] = {}
+        self.others: dict[tuple, tuple] = {}  # (mesh, original) pointers -> add_other's item
         # Geometry sets read in bulk stay referenced until the extraction ends, so the pointers
         # the caches are keyed on cannot be reused by a later geometry set.
         self.keep_alive: list = []
@@ -345,7 +364,8 @@ class _Collector:
                     fit = detect.detect_spheres(arrays, self.tolerance)
                 if fit.ok:
                     found = len(self.entries)
-                    self.entries.append(_Entry(fit.centers, fit.radii, mesh=mesh))
+                    uv = detect.uv_tessellation(arrays, len(fit.radii)) or (0, 0)
+                    self.entries.append(_Entry(fit.centers, fit.radii, mesh=mesh, tessellation=uv))
                 else:
                     found = fit.reason
                 self.entry_cache[content] = found
@@ -399,6 +419,16 @@ class _Collector:
 
     def skip(self, name: str, reason: str) -> None:
         self.skipped.setdefault(name, reason)
+
+    def add_other(self, mesh, original, matrix, name: str) -> None:
+        """One instance of a mesh object that is not analytic (its triangles are traced in hybrid
+        renders); matrix (4, 4) copied now."""
+        key = (mesh.as_pointer(), original.as_pointer())
+        item = self.others.get(key)
+        if item is None:
+            color, pass_index = self.object_style(original, mesh)
+            item = self.others[key] = (mesh, [], color, pass_index, name)
+        item[1].append(np.array(matrix, dtype=np.float64))
 
     def add(self, matrix, entry: int, color, pass_index: int, name: str) -> None:
         """One instance: matrix (4, 4) (array or mathutils Matrix, copied now)."""
@@ -535,10 +565,16 @@ def _resolve(collector, obj, data, original, name: str, mode: str):
 
 
 def _add_datablock(collector, obj, matrix, name: str, mode: str) -> None:
-    """One object instance of a MESH or POINTCLOUD object."""
-    resolved = _resolve(collector, obj, obj.data, obj.original, name, mode)
-    if resolved is not None:
-        collector.add_resolved(matrix, resolved)
+    """One object instance of a MESH or POINTCLOUD object (a mesh that is not a sphere, or is
+    overridden Never: kept as triangles for hybrid renders)."""
+    if mode != "NEVER":
+        resolved = _resolve(collector, obj, obj.data, obj.original, name, mode)
+        if resolved is not None:
+            collector.add_resolved(matrix, resolved)
+            return
+    not_analytic = mode == "NEVER" or name in collector.skipped
+    if obj.type == "MESH" and len(obj.data.vertices) and not_analytic:
+        collector.add_other(obj.data, obj.original, matrix, name)
 
 
 def _bulk_references(collector, host, geometry) -> list[int | str] | None:
@@ -652,13 +688,21 @@ def _collect_bulk(collector, depsgraph, visibility, lights) -> bool:
         if obj.type == "MESH" and _has_geometry_nodes(original):
             if not _bulk_geometry_nodes(collector, obj):
                 return False  # the caller starts over with a fresh collector
-        if mode != "NEVER":
-            _add_datablock(collector, obj, _matrix(obj.matrix_world), original.name, mode)
+        _add_datablock(collector, obj, _matrix(obj.matrix_world), original.name, mode)
     return True
 
 
 _SKIP = object()
 _LIGHT = object()
+
+
+@dataclass
+class _OtherMesh:
+    """Decision for a mesh object that is not analytic: its triangles go to hybrid renders."""
+
+    mesh: object
+    original: object
+    name: str
 
 
 def _collect_iterating(collector, depsgraph, visibility, lights) -> None:
@@ -685,6 +729,9 @@ def _collect_iterating(collector, depsgraph, visibility, lights) -> None:
         if decision is _LIGHT:
             lights.append(light_from_blender(data, _matrix(inst.matrix_world)))
             continue
+        if isinstance(decision, _OtherMesh):
+            collector.add_other(decision.mesh, decision.original, inst.matrix_world, decision.name)
+            continue
         collector.add_resolved(inst.matrix_world, decision)  # copied now: the iterator reuses it
 
 
@@ -698,10 +745,17 @@ def _decide(collector, obj, data, original, top_level: bool, visibility):
     if kind == "LIGHT":
         return _LIGHT
     mode = _mode(original)
-    if mode == "NEVER":
-        return _SKIP
-    resolved = _resolve(collector, obj, data, original, original.name, mode)
-    return _SKIP if resolved is None else resolved
+    if mode != "NEVER":
+        resolved = _resolve(collector, obj, data, original, original.name, mode)
+        if resolved is not None:
+            return resolved
+    if (
+        kind == "MESH"
+        and len(data.vertices)
+        and (mode == "NEVER" or original.name in collector.skipped)
+    ):
+        return _OtherMesh(data, original, original.name)
+    return _SKIP
 
 
 def extract(
@@ -731,14 +785,25 @@ def extract(
     spheres, ellipsoids, instance_names = collector.build()
     mesh_instances = []
     table = getattr(collector, "instance_table", None)
+    n_instances = 0
+    tessellation = (np.zeros(0, np.int64), np.zeros(0, np.int64))
     if table is not None:
         mats, ent, col, pas = table
+        n_instances = len(ent)
+        uv = np.array([e.tessellation for e in collector.entries], np.int64).reshape(-1, 2)
+        entry_of_sphere = ent[spheres.object_id]
+        tessellation = (uv[entry_of_sphere, 0], uv[entry_of_sphere, 1])
         for entry_id, entry in enumerate(collector.entries):
             if entry.mesh is None:
                 continue
             chosen = np.flatnonzero(ent == entry_id)
             if len(chosen):
                 mesh_instances.append((entry.mesh, mats[chosen], col[chosen], pas[chosen], chosen))
+    other_meshes = []
+    for mesh, matrices, color, pass_index, name in collector.others.values():
+        ids = np.arange(n_instances, n_instances + len(matrices), dtype=np.int64)
+        n_instances += len(matrices)
+        other_meshes.append((mesh, np.stack(matrices), color, pass_index, name, ids))
     world = world_from_blender(scene.world, scene.render.film_transparent)
     core = core_scene.Scene(camera, spheres, ellipsoids, lights, world)
     skipped = list(collector.skipped)
@@ -751,6 +816,8 @@ def extract(
         time.perf_counter() - start,
         collector.bulk_instances,
         mesh_instances,
+        other_meshes,
+        tessellation,
     )
     if require_spheres and result.primitive_count == 0:
         detail = result.skipped_summary()

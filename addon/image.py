@@ -4,10 +4,8 @@ import bpy
 import numpy as np
 
 from .core.frame import to_blender
-from .core.heatmap import error_heatmap
 
 IMAGE_NAME = "Analytic Spheres"
-COMPARE_IMAGE_NAME = "Analytic Spheres Compare"
 
 
 def frame_to_image(frame, name: str = IMAGE_NAME):
@@ -67,19 +65,3 @@ def show_image(context, image) -> bool:
             area.spaces.active.image = image
             return True
     return False
-
-
-def compare_jobs(analytic, mesh) -> dict:
-    """Mesh vs analytic frames of one camera: a heatmap of |depth difference| where both hit
-    (RGBA top-first, with its scale), silhouette mismatch, largest depth difference, speed."""
-    a, m = analytic.frame, mesh.frame
-    hit_a, hit_m = a.depth < 1e9, m.depth < 1e9
-    both = hit_a & hit_m
-    difference = np.where(both, np.abs(m.depth.astype(np.float64) - a.depth), np.nan)
-    largest = float(np.nanmax(difference)) if both.any() else 0.0
-    return {
-        "heatmap": error_heatmap(difference),
-        "silhouette mismatch px": int((hit_a != hit_m).sum()),
-        "max depth difference": f"{largest:.3g}",
-        "mesh/analytic time": f"{mesh.seconds / max(analytic.seconds, 1e-9):.2f}x",
-    }

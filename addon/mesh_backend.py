@@ -1,11 +1,12 @@
 """The Mesh (embreex) backend for the panel: the analytic objects' real triangles, traced by
-core.mesh.MeshBackend, with the same colours, pass indices and instance ids as the spheres."""
+core.mesh.MeshBackend, with the same colours, pass indices and instance ids as the spheres.
+``read_triangles`` / ``world_triangles`` are shared with the hybrid meshes (hybrid.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .core.mesh import MeshBackend, embreex_available, instance_mesh
+from .core.mesh import INSTALL_HINT, MeshBackend, embreex_available, instance_mesh
 
 
 def read_triangles(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -21,30 +22,47 @@ def read_triangles(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return vertices.reshape(-1, 3), tris.reshape(-1, 3), normals.reshape(-1, 3, 3)
 
 
-def mesh_backend(extraction) -> MeshBackend:
-    """One MeshBackend for every analytic object instance of ``extraction`` that came from a
-    mesh. Raises ValueError when embreex is missing or there are no triangles."""
-    if not embreex_available():
-        raise ValueError("The mesh backend needs embreex, which is not installed")
+def world_triangles(parts) -> dict:
+    """MeshBackend arguments (vertices, triangles, objects, corner_normals, colors, pass_index)
+    of several instanced meshes: parts = iterable of (vertices (V, 3), triangles (T, 3),
+    corner normals (T, 3, 3), matrices (k, 4, 4), colors (k, 3), pass_index (k,), ids (k,)),
+    local space, one row per instance."""
     vertices, triangles, objects, normals, colors, pass_index = [], [], [], [], [], []
     offset = 0
-    for mesh, matrices, color, passes, ids in extraction.triangles():
-        v, t, n = read_triangles(mesh)
+    for v, t, n, matrices, color, passes, ids in parts:
         world, tris, instance, corner = instance_mesh(v, t, matrices, n)
         vertices.append(world)
         triangles.append(tris + offset)
         offset += len(world)
-        objects.append(ids[instance])
+        objects.append(np.asarray(ids, np.int64)[instance])
         normals.append(corner)
-        colors.append(color[instance])
-        pass_index.append(passes[instance])
-    if not vertices:
+        colors.append(np.asarray(color, np.float64)[instance])
+        pass_index.append(np.asarray(passes, np.int64)[instance])
+    return {
+        "vertices": np.concatenate(vertices),
+        "triangles": np.concatenate(triangles),
+        "objects": np.concatenate(objects),
+        "corner_normals": np.concatenate(normals),
+        "colors": np.concatenate(colors),
+        "pass_index": np.concatenate(pass_index),
+    }
+
+
+def sphere_mesh_parts(extraction) -> list[tuple]:
+    """world_triangles parts of the analytic objects that came from a mesh."""
+    parts = []
+    for mesh, matrices, color, passes, ids in extraction.triangles():
+        v, t, n = read_triangles(mesh)
+        parts.append((v, t, n, matrices, color, passes, ids))
+    return parts
+
+
+def mesh_backend(extraction) -> MeshBackend:
+    """One MeshBackend for every analytic object instance of ``extraction`` that came from a
+    mesh. Raises ValueError when embreex is missing or there are no triangles."""
+    if not embreex_available():
+        raise ValueError(INSTALL_HINT)
+    parts = sphere_mesh_parts(extraction)
+    if not parts:
         raise ValueError("No mesh spheres to trace with the mesh backend (point clouds only)")
-    return MeshBackend(
-        np.concatenate(vertices),
-        np.concatenate(triangles),
-        objects=np.concatenate(objects),
-        corner_normals=np.concatenate(normals),
-        colors=np.concatenate(colors),
-        pass_index=np.concatenate(pass_index),
-    )
+    return MeshBackend(**world_triangles(parts))

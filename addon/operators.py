@@ -10,17 +10,10 @@ import time
 import bpy
 from bpy.props import IntProperty
 
+from .compare_job import IMAGE_NAMES, compare_spheres
 from .extract import ExtractionError, extract
-from .image import (
-    COMPARE_IMAGE_NAME,
-    IMAGE_NAME,
-    compare_jobs,
-    frame_to_image,
-    restore_image,
-    show_image,
-    snapshot_image,
-)
-from .mesh_backend import mesh_backend
+from .hybrid import scene_backend
+from .image import IMAGE_NAME, frame_to_image, restore_image, show_image, snapshot_image
 from .render_job import TileJob, settings_from_props
 
 STEP_SECONDS = 0.1  # render tiles for this long per timer event
@@ -58,11 +51,14 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
             settings = settings_from_props(props, passes=passes)
             scene = self._extraction.scene
             self._jobs = []
-            if props.backend in {"ANALYTIC", "COMPARE"}:
-                self._jobs.append(("analytic", TileJob(scene, settings)))
-            if props.backend in {"MESH", "COMPARE"}:
-                backend = mesh_backend(self._extraction)
-                self._jobs.append(("mesh", TileJob(scene, settings, backend=backend)))
+            self._backends = {}
+            kinds = {"ANALYTIC": ("ANALYTIC",), "MESH": ("MESH",)}.get(
+                props.backend, ("ANALYTIC", "MESH")
+            )
+            for kind in kinds:
+                found = scene_backend(self._extraction, kind, props.trace_meshes)
+                self._backends[kind.lower()] = found
+                self._jobs.append((kind.lower(), TileJob(scene, settings, backend=found.backend)))
         except (ExtractionError, ValueError, ImportError) as error:
             self.report({"ERROR"}, str(error))
             return False
@@ -101,16 +97,63 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         props.last_seconds = seconds
         rays = sum(job.camera_rays for job in jobs.values())
         props.last_rays_per_second = rays / max(sum(j.seconds for j in jobs.values()), 1e-9)
+        found = next(iter(self._backends.values()))
+        props.last_meshes_traced = found.traced
+        props.last_left_out = found.left_out
         summary = f"{extraction.primitive_count} spheres, {seconds:.2f} s"
+        if found.traced:
+            summary += f", {found.traced} other mesh objects traced"
+        props.last_compare_spheres = -1  # no comparison figures unless this run compares
         if len(jobs) == 2:
-            report = compare_jobs(jobs["analytic"], jobs["mesh"])
-            image = frame_to_image(report.pop("heatmap"), COMPARE_IMAGE_NAME)
-            summary += "; " + ", ".join(f"{k} {v}" for k, v in report.items())
+            summary += "; " + self._compare(props, extraction, jobs)
         show_image(context, image)
-        if extraction.skipped:
+        if extraction.skipped and not found.traced:
             summary += f"; {extraction.skipped_summary()}"
-        self.report({"INFO"}, summary)
+        if found.left_out:
+            self.report({"WARNING"}, f"{summary}; {found.left_out}")
+        else:
+            self.report({"INFO"}, summary)
         self._job = None
+
+    def _compare(self, props, extraction, jobs) -> str:
+        """The comparison report into the three heatmap images and the panel's figures; a short
+        summary for the report line."""
+        timings = {
+            name: {
+                "extract": extraction.seconds,
+                "build": self._backends[name].build_seconds,
+                "render": job.seconds,
+            }
+            for name, job in jobs.items()
+        }
+        try:
+            comparison = compare_spheres(extraction, timings)
+        except ValueError as error:
+            props.last_compare_spheres = 0
+            props.last_compare_note = str(error)
+            return str(error)
+        for key, name in IMAGE_NAMES.items():
+            frame_to_image(comparison.heatmaps[key], name)
+        report = comparison.report
+        silhouette, depth = report["silhouette"], report["depth_error"]["rel_radius"]
+        normal, ratio = report["normal_error_deg"], report["timings"]["speed_ratio"]
+        props.last_compare_spheres = comparison.spheres
+        left = comparison.total - comparison.spheres
+        props.last_compare_note = (
+            f"{left} spheres without a UV tessellation not compared" if left else ""
+        )
+        props.last_iou = silhouette["iou"]
+        props.last_analytic_only = silhouette["analytic_only"]
+        props.last_mesh_only = silhouette["mesh_only"]
+        props.last_depth_p95 = depth["p95"] or 0.0
+        props.last_depth_max = depth["max"] or 0.0
+        props.last_normal_p95 = normal["p95"] or 0.0
+        props.last_speed_ratio = ratio or 0.0
+        return (
+            f"IoU {silhouette['iou']:.4f}, depth error / r p95 {props.last_depth_p95:.2e} "
+            f"max {props.last_depth_max:.2e}, normal p95 {props.last_normal_p95:.2f} deg, "
+            f"mesh/analytic time {props.last_speed_ratio:.2f}x"
+        )
 
     def _cancel(self, context) -> None:
         """Esc: drop the partial frame; the image keeps its previous content."""

@@ -29,6 +29,9 @@ class VIEW3D_PT_analytic_spheres(bpy.types.Panel):
         row.prop(props, "backend")
         if not has_embreex:
             layout.label(text="Mesh / Compare need embreex (not installed)", icon="INFO")
+        row = layout.row()
+        row.enabled = has_embreex
+        row.prop(props, "trace_meshes")
         layout.prop(props, "tolerance")
         obj = context.object
         if obj is not None and obj.type in {"MESH", "POINTCLOUD"}:
@@ -45,6 +48,30 @@ class VIEW3D_PT_analytic_spheres(bpy.types.Panel):
             box.label(text=skipped)
             box.label(text=f"Time: {props.last_seconds:.3f} s")
             box.label(text=f"Rays/s: {props.last_rays_per_second:,.0f}")
+            if props.last_meshes_traced:
+                box.label(text=f"Meshes traced (embreex): {props.last_meshes_traced}")
+            if props.last_left_out:
+                box.label(text=props.last_left_out, icon="ERROR")
+        if props.last_compare_spheres >= 0:
+            draw_comparison(layout.box(), props)
+
+
+def draw_comparison(box, props) -> None:
+    """The last Compare run's key figures (errors relative to each sphere's radius)."""
+    box.label(text=f"Compared: {props.last_compare_spheres} UV spheres")
+    if props.last_compare_note:
+        box.label(text=props.last_compare_note, icon="INFO")
+    if props.last_compare_spheres == 0:
+        return
+    box.label(
+        text=f"Silhouette IoU {props.last_iou:.4f} ({props.last_analytic_only} px sphere only, "
+        f"{props.last_mesh_only} px mesh only)"
+    )
+    box.label(
+        text=f"Depth error / r: p95 {props.last_depth_p95:.2e}, max {props.last_depth_max:.2e}"
+    )
+    box.label(text=f"Normal error p95: {props.last_normal_p95:.2f} deg")
+    box.label(text=f"Time mesh / analytic: {props.last_speed_ratio:.2f}x")
 
 
 class _EnginePanel:
@@ -65,7 +92,7 @@ class RENDER_PT_analytic_spheres(_EnginePanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         props = context.scene.analytic_spheres
-        for name in ("samples", "shading", "shadows", "tolerance"):
+        for name in ("samples", "shading", "shadows", "backend", "trace_meshes", "tolerance"):
             layout.prop(props, name)
 
 

@@ -1,7 +1,14 @@
 """Settings on the scene (``scene.analytic_spheres``) and the per-object analytic override."""
 
 import bpy
-from bpy.props import EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+from bpy.props import (
+    BoolProperty,
+    EnumProperty,
+    FloatProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
 
 from .extract import OVERRIDE_ITEMS, OVERRIDE_PROPERTY
 
@@ -11,6 +18,9 @@ def embreex_available() -> bool:
     from .core.mesh import embreex_available as available
 
     return available()
+
+
+TRACE_MESHES_DEFAULT = embreex_available()  # on when embreex imports at registration
 
 
 class AnalyticSpheresSettings(bpy.types.PropertyGroup):
@@ -48,6 +58,12 @@ class AnalyticSpheresSettings(bpy.types.PropertyGroup):
         ),
         default="ANALYTIC",
     )
+    trace_meshes: BoolProperty(
+        name="Trace Other Meshes (needs embreex)",
+        description="Render the mesh objects that are not spheres (ground, cubes, ...) as "
+        "triangles through embreex, in the same image as the analytic spheres",
+        default=TRACE_MESHES_DEFAULT,
+    )
     tolerance: FloatProperty(
         name="Detection Tolerance",
         description="How far vertices may lie off the fitted sphere, relative to its radius",
@@ -62,6 +78,18 @@ class AnalyticSpheresSettings(bpy.types.PropertyGroup):
     last_skipped_names: StringProperty(name="Skipped")
     last_seconds: FloatProperty(name="Time", default=0.0)
     last_rays_per_second: FloatProperty(name="Rays/s", default=0.0)
+    last_meshes_traced: IntProperty(name="Meshes Traced", default=0)
+    last_left_out: StringProperty(name="Left Out", description="What the last render left out")
+    # The last Compare run (last_compare_spheres < 0: none).
+    last_compare_spheres: IntProperty(name="Spheres Compared", default=-1)
+    last_compare_note: StringProperty(name="Compare Note")
+    last_iou: FloatProperty(name="Silhouette IoU", default=0.0)
+    last_analytic_only: IntProperty(name="Analytic-only Pixels", default=0)
+    last_mesh_only: IntProperty(name="Mesh-only Pixels", default=0)
+    last_depth_p95: FloatProperty(name="Depth Error p95 / r", default=0.0)
+    last_depth_max: FloatProperty(name="Depth Error max / r", default=0.0)
+    last_normal_p95: FloatProperty(name="Normal Error p95 (deg)", default=0.0)
+    last_speed_ratio: FloatProperty(name="Mesh / Analytic Time", default=0.0)
 
 
 CLASSES = (AnalyticSpheresSettings,)

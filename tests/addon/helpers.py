@@ -60,3 +60,32 @@ def geometry_nodes_points_to_instances(host, instance_object, count, as_points=F
     links.new(info.outputs["Geometry"], on_points.inputs["Instance"])
     links.new(on_points.outputs[0], output.inputs[0])
     return modifier
+
+
+def add_material(obj, color):
+    """A Principled BSDF material of base colour ``color`` (linear RGB) on ``obj``."""
+    material = bpy.data.materials.new(f"{obj.name} material")
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+    material.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*color, 1.0)
+    obj.data.materials.append(material)
+    return material
+
+
+def render_engine_exr(tmp_path, scene):
+    """F12 through the ANALYTIC_SPHERES engine with Depth, Normal and object index passes into a
+    multilayer float EXR; returns its path."""
+    scene.render.engine = "ANALYTIC_SPHERES"
+    layer = scene.view_layers[0]
+    layer.use_pass_z = layer.use_pass_normal = layer.use_pass_object_index = True
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):  # Blender 5.0
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    settings.exr_codec = "NONE"
+    scene.render.filepath = str(tmp_path / "frame")
+    scene.render.use_file_extension = True
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    (path,) = tmp_path.glob("frame*.exr")
+    return path

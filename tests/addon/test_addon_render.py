@@ -269,8 +269,9 @@ def test_mesh_and_compare_backends(addon, fresh_scene):
     )
     props.backend = "COMPARE"
     assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
-    heatmap = bpy.data.images["Analytic Spheres Compare"]
-    assert heatmap.size[0] == 40 and heatmap.size[1] > 30  # image + colour bar
+    for name in addon.module("compare_job").IMAGE_NAMES.values():
+        heatmap = bpy.data.images[name]
+        assert heatmap.size[0] == 40 and heatmap.size[1] > 30  # image + colour bar
     # Depth: mesh farther than the sphere by at most r (1 - cos(pi/32) cos(pi/32)) / cos(angle).
     job = addon.module("render_job")
     extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
