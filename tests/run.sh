@@ -29,11 +29,21 @@ step "lint"
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 
+step "extension build with the embreex wheel (fills build/wheels for the build tests)"
+.venv/bin/python blender_scripts/build_extension.py --with-embreex --platforms linux-x64 \
+    --output-dir build/dist-ci
+
+# pytest's own exit code, then leave at once: bpy 4.2 can crash in its interpreter shutdown
+# after every test has passed, which must not turn a green run red (or a red one green).
+run_pytest() {  # run_pytest PYTHON [pytest args...]
+    "$1" -c 'import os, sys, pytest; code = int(pytest.main(sys.argv[1:])); sys.stdout.flush(); sys.stderr.flush(); os._exit(code)' "${@:2}"
+}
+
 step "tests on bpy 5.0.1"
-.venv/bin/python -m pytest "$@"
+run_pytest .venv/bin/python "$@"
 if [ -z "${SKIP_BPY42:-}" ]; then
     step "tests on bpy 4.2 LTS"
-    .venv-4.2/bin/python -m pytest -p no:cacheprovider "$@"
+    run_pytest .venv-4.2/bin/python -p no:cacheprovider "$@"
 fi
 
 step "demo smoke test"
