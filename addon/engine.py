@@ -132,8 +132,8 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
         try:
             extraction = extract(depsgraph, props.tolerance, require_spheres=False)
             scene = extraction.scene
-            if view3d is not None and view3d.view_perspective != "CAMERA":
-                scene.camera = camera_from_projection(
+            if view3d is not None:
+                scene.camera = viewport_camera(
                     view3d.view_matrix, view3d.window_matrix, region.width, region.height
                 )
             settings = settings_from_props(props, passes=["combined"])
@@ -162,9 +162,21 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
         texture = gpu.types.GPUTexture((width, height), format="RGBA16F", data=buffer)
         gpu.state.blend_set("ALPHA_PREMULT")
         self.bind_display_space_shader(depsgraph.scene)
-        draw_texture_2d(texture, (0, 0), width, height)
+        # The frame has the region's size (viewport_camera); stretch any stale frame to it.
+        region = context.region
+        draw_texture_2d(texture, (0, 0), region.width, region.height)
         self.unbind_display_space_shader()
         gpu.state.blend_set("NONE")
+
+
+def viewport_camera(view_matrix, window_matrix, width: int, height: int):
+    """core Camera of a 3D View region of width x height px, from the region's own view and
+    projection matrices, in every view: free, or camera view (Blender's camera-view projection
+    already holds the camera frame's zoom and offset inside the region, with the passepartout
+    around it). The image then covers the region exactly, drawn from its corner (0, 0)."""
+    if width < 1 or height < 1:
+        raise ValueError(f"The 3D View region is {width} x {height} px: nothing to draw")
+    return camera_from_projection(view_matrix, window_matrix, int(width), int(height))
 
 
 def compatible_panels():

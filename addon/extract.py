@@ -67,6 +67,9 @@ class Extraction:
     mesh_instances: list = field(default_factory=list)
     other_meshes: list = field(default_factory=list)
     sphere_tessellation: tuple = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+    # The evaluated geometry sets read in bulk: they own the meshes in mesh_instances and
+    # other_meshes, so they live as long as this extraction.
+    keep_alive: list = field(default_factory=list, repr=False)
 
     def other_names(self) -> list[str]:
         """Names of the mesh objects that are not spheres (unique, in scene order)."""
@@ -139,6 +142,41 @@ class RenderVisibility:
             return inst.show_self
         obj = inst.object
         return obj.original.show_instancer_for_render if obj.is_instancer else True
+
+
+def viewport_hidden_names(depsgraph) -> list[str]:
+    """Names of the objects a render (F12) would trace but a viewport depsgraph lacks: mesh /
+    point-cloud objects and collection instancers visible in render (``RenderVisibility``) that
+    are hidden in the viewport (``hide_viewport``, the eye icon, a collection disabled in
+    viewports), so they are absent from ``depsgraph.objects``. [] for a render depsgraph."""
+    if getattr(depsgraph, "mode", "VIEWPORT") == "RENDER":
+        return []
+    visibility = RenderVisibility(depsgraph.view_layer, False)
+    present = {o.original.as_pointer() for o in depsgraph.objects}
+    names = []
+    for obj in depsgraph.scene.objects:
+        traced = obj.type in {"MESH", "POINTCLOUD"} or (
+            obj.instance_type == "COLLECTION" and obj.instance_collection is not None
+        )
+        if (
+            traced
+            and obj.as_pointer() not in present
+            and visibility(obj, True, obj.type != "EMPTY")
+        ):
+            names.append(obj.name)
+    return names
+
+
+def viewport_hidden_summary(names: list[str], first: int = 3) -> str:
+    """'2 objects hidden in the viewport not rendered (A, B): unhide them or ...' or ''."""
+    if not names:
+        return ""
+    shown = ", ".join(names[:first]) + (", ..." if len(names) > first else "")
+    plural = "s" if len(names) != 1 else ""
+    return (
+        f"{len(names)} object{plural} hidden in the viewport not rendered ({shown}): "
+        "unhide them or render with F12"
+    )
 
 
 # --- camera, lights, world --------------------------------------------------------------------
@@ -430,6 +468,15 @@ class _Collector:
             item = self.others[key] = (mesh, [], color, pass_index, name)
         item[1].append(np.array(matrix, dtype=np.float64))
 
+    def add_others(self, mesh, original, matrices, name: str) -> None:
+        """Many instances of a mesh that is not analytic at once: matrices (n, 4, 4)."""
+        key = (mesh.as_pointer(), original.as_pointer())
+        item = self.others.get(key)
+        if item is None:
+            color, pass_index = self.object_style(original, mesh)
+            item = self.others[key] = (mesh, [], color, pass_index, name)
+        item[1].append(np.asarray(matrices, dtype=np.float64).reshape(-1, 4, 4))
+
     def add(self, matrix, entry: int, color, pass_index: int, name: str) -> None:
         """One instance: matrix (4, 4) (array or mathutils Matrix, copied now)."""
         self.add_resolved(matrix, (entry, color, pass_index, self.name_id(name)))
@@ -577,12 +624,15 @@ def _add_datablock(collector, obj, matrix, name: str, mode: str) -> None:
         collector.add_other(obj.data, obj.original, matrix, name)
 
 
-def _bulk_references(collector, host, geometry) -> list[int | str] | None:
-    """Entry ids of a geometry's instance references, or None when one is not a plain mesh /
-    point cloud geometry or object (collections, nested instances: use the iterator)."""
+def _bulk_references(collector, host, geometry) -> tuple[list[int | str], list] | None:
+    """(entry ids, not-analytic meshes) of a geometry's instance references, or None when one is
+    not a plain mesh / point cloud geometry or object (collections, nested instances: use the
+    iterator). The second list holds, per reference, the mesh datablock whose triangles hybrid
+    renders trace (not a sphere, or override Never), else None."""
     import bpy
 
     entries = []
+    others = []
     references = geometry.instance_references()
     collector.keep_alive.append(references)
     for i, ref in enumerate(references):
@@ -596,13 +646,19 @@ def _bulk_references(collector, host, geometry) -> list[int | str] | None:
                 entries.append(collector.mesh_entry(ref.data, _mode(original)))
             else:
                 entries.append(collector.pointcloud_entry(ref.data))
+            is_mesh = ref.type == "MESH" and len(ref.data.vertices) > 0
+            others.append(ref.data if is_mesh and isinstance(entries[-1], str) else None)
             continue
         if not isinstance(ref, bpy.types.GeometrySet) or ref.instances_pointcloud() is not None:
             return None
         parts = []
         mode = _mode(host.original)
+        other = None
         if ref.mesh is not None and len(ref.mesh.vertices):
             parts.append(collector.mesh_entry(ref.mesh, mode))
+            if mode == "NEVER" or isinstance(parts[-1], str):
+                other = ref.mesh
+        others.append(other)
         if ref.pointcloud is not None and len(ref.pointcloud.points):
             parts.append(collector.pointcloud_entry(ref.pointcloud))
         if mode == "NEVER":
@@ -616,7 +672,7 @@ def _bulk_references(collector, host, geometry) -> list[int | str] | None:
             entries.append(parts[0])
         else:
             entries.append(collector.combined_entry(("GEOMETRY", host.as_pointer(), i), parts))
-    return entries
+    return entries, others
 
 
 def _bulk_geometry_nodes(collector, obj) -> bool:
@@ -627,9 +683,10 @@ def _bulk_geometry_nodes(collector, obj) -> bool:
     instances = geometry.instances_pointcloud()
     references = None
     if instances is not None and len(instances.points):
-        references = _bulk_references(collector, obj, geometry)
-        if references is None:
+        found = _bulk_references(collector, obj, geometry)
+        if found is None:
             return False
+        references, other_meshes = found
     name = obj.original.name
     mode = _mode(obj.original)
     pointcloud = geometry.pointcloud
@@ -659,6 +716,8 @@ def _bulk_geometry_nodes(collector, obj) -> bool:
         if isinstance(entry, str):
             if entry != "override: never" and chosen.any():
                 collector.skip(name, entry)
+            if other_meshes[r] is not None and chosen.any():
+                collector.add_others(other_meshes[r], obj.original, world[chosen], name)
             continue
         if chosen.any():
             collector.add_batch(world[chosen], np.full(int(chosen.sum()), entry), color,
@@ -800,10 +859,12 @@ def extract(
             if len(chosen):
                 mesh_instances.append((entry.mesh, mats[chosen], col[chosen], pas[chosen], chosen))
     other_meshes = []
-    for mesh, matrices, color, pass_index, name in collector.others.values():
+    for mesh, parts, color, pass_index, name in collector.others.values():
+        # Single instances are (4, 4), bulk ones (n, 4, 4).
+        matrices = np.concatenate([m.reshape(-1, 4, 4) for m in parts])
         ids = np.arange(n_instances, n_instances + len(matrices), dtype=np.int64)
         n_instances += len(matrices)
-        other_meshes.append((mesh, np.stack(matrices), color, pass_index, name, ids))
+        other_meshes.append((mesh, matrices, color, pass_index, name, ids))
     world = world_from_blender(scene.world, scene.render.film_transparent)
     core = core_scene.Scene(camera, spheres, ellipsoids, lights, world)
     skipped = list(collector.skipped)
@@ -818,6 +879,7 @@ def extract(
         mesh_instances,
         other_meshes,
         tessellation,
+        collector.keep_alive,
     )
     if require_spheres and result.primitive_count == 0:
         detail = result.skipped_summary()

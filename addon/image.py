@@ -8,9 +8,12 @@ from .core.frame import to_blender
 IMAGE_NAME = "Analytic Spheres"
 
 
-def frame_to_image(frame, name: str = IMAGE_NAME):
-    """Write the frame's Combined pass (linear RGBA float; or an (H, W, 4) top-first array)
-    into image ``name`` (created or resized as needed); returns the image."""
+def frame_to_image(frame, name: str = IMAGE_NAME, pack: bool = True):
+    """Write the frame's Combined pass (linear premultiplied RGBA float; or an (H, W, 4)
+    top-first array) into image ``name`` (created or resized as needed); returns the image.
+    With ``pack`` the pixels are packed into the .blend (float EXR) and the image has a fake
+    user, so it survives save and reload (a generated image would come back blank or not at
+    all); partial previews skip the packing."""
     rgba = frame.combined if hasattr(frame, "combined") else np.asarray(frame, np.float32)
     height, width = rgba.shape[:2]
     image = bpy.data.images.get(name)
@@ -19,8 +22,12 @@ def frame_to_image(frame, name: str = IMAGE_NAME):
         image = None
     if image is None:
         image = bpy.data.images.new(name, width, height, alpha=True, float_buffer=True)
+    image.alpha_mode = "PREMUL"  # as Blender's renders; packed EXRs are read back premultiplied
     image.pixels.foreach_set(to_blender(rgba))
     image.update()
+    if pack:
+        image.pack()
+        image.use_fake_user = True
     return image
 
 

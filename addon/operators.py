@@ -11,7 +11,7 @@ import bpy
 from bpy.props import IntProperty
 
 from .compare_job import IMAGE_NAMES, compare_spheres
-from .extract import ExtractionError, extract
+from .extract import ExtractionError, extract, viewport_hidden_names, viewport_hidden_summary
 from .hybrid import scene_backend
 from .image import IMAGE_NAME, frame_to_image, restore_image, show_image, snapshot_image
 from .render_job import TileJob, settings_from_props
@@ -44,8 +44,10 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         props = context.scene.analytic_spheres
         percentage = props.resolution_percentage if props.resolution_mode == "PERCENTAGE" else None
         started = time.perf_counter()
+        depsgraph = context.evaluated_depsgraph_get()
+        # The viewport depsgraph lacks objects hidden only in the viewport (F12 renders them).
+        self._hidden = viewport_hidden_summary(viewport_hidden_names(depsgraph))
         try:
-            depsgraph = context.evaluated_depsgraph_get()
             self._extraction = extract(depsgraph, props.tolerance, percentage)
             passes = ("combined", "depth", "normal", "index_ob", "sphere_id")
             settings = settings_from_props(props, passes=passes)
@@ -60,7 +62,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
                 self._backends[kind.lower()] = found
                 self._jobs.append((kind.lower(), TileJob(scene, settings, backend=found.backend)))
         except (ExtractionError, ValueError, ImportError) as error:
-            self.report({"ERROR"}, str(error))
+            self.report({"ERROR"}, "; ".join(t for t in (str(error), self._hidden) if t))
             return False
         self._job = self._jobs[0][1]
         self._started = started
@@ -99,7 +101,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         props.last_rays_per_second = rays / max(sum(j.seconds for j in jobs.values()), 1e-9)
         found = next(iter(self._backends.values()))
         props.last_meshes_traced = found.traced
-        props.last_left_out = found.left_out
+        props.last_left_out = "; ".join(t for t in (found.left_out, self._hidden) if t)
         summary = f"{extraction.primitive_count} spheres, {seconds:.2f} s"
         if found.traced:
             summary += f", {found.traced} other mesh objects traced"
@@ -109,8 +111,8 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         show_image(context, image)
         if extraction.skipped and not found.traced:
             summary += f"; {extraction.skipped_summary()}"
-        if found.left_out:
-            self.report({"WARNING"}, f"{summary}; {found.left_out}")
+        if props.last_left_out:
+            self.report({"WARNING"}, f"{summary}; {props.last_left_out}")
         else:
             self.report({"INFO"}, summary)
         self._job = None
@@ -194,14 +196,18 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
 
     def _stop_modal(self, context) -> None:
         window_manager = context.window_manager
-        window_manager.progress_end()
         if self._timer is not None:
             window_manager.event_timer_remove(self._timer)
             self._timer = None
+            window_manager.progress_end()
 
     def modal(self, context, event):
+        return run_guarded(
+            lambda: self._modal_event(context, event), lambda: self._stop_modal(context), self
+        )
+
+    def _modal_event(self, context, event):
         if event.type == "ESC":
-            self._stop_modal(context)
             self._cancel(context)
             restore_image(IMAGE_NAME, self._previous)
             return {"CANCELLED"}
@@ -209,22 +215,32 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
             return {"PASS_THROUGH"}
         deadline = time.perf_counter() + STEP_SECONDS
         more = True
-        try:
-            while more and time.perf_counter() < deadline:
-                more = self._step()
-        except (ValueError, MemoryError) as error:
-            self._stop_modal(context)
-            self.report({"ERROR"}, f"Render failed: {error}")
-            return {"CANCELLED"}
+        while more and time.perf_counter() < deadline:
+            more = self._step()
         context.window_manager.progress_update(self._fraction)
         if not more:
-            self._stop_modal(context)
             self._finish(context)
             return {"FINISHED"}
         if time.perf_counter() - self._refreshed > IMAGE_REFRESH_SECONDS:
-            show_image(context, frame_to_image(self._job.frame, IMAGE_NAME))
+            show_image(context, frame_to_image(self._job.frame, IMAGE_NAME, pack=False))
             self._refreshed = time.perf_counter()
         return {"RUNNING_MODAL"}
+
+
+def run_guarded(handle, stop, operator) -> set[str]:
+    """One modal event: ``handle()`` -> the operator's result set. ``stop()`` (timer and
+    progress bar off) runs whenever the modal ends: FINISHED, CANCELLED, or ``handle`` raised
+    anything (reported through ``operator.report({'ERROR'}, ...)``, result CANCELLED)."""
+    result = {"CANCELLED"}
+    try:
+        result = handle()
+    except Exception as error:  # noqa: BLE001 - any failure must end the modal cleanly
+        result = {"CANCELLED"}
+        operator.report({"ERROR"}, f"Render failed: {error}")
+    finally:
+        if not result & {"RUNNING_MODAL", "PASS_THROUGH"}:
+            stop()
+    return result
 
 
 CLASSES = (ANALYTIC_SPHERES_OT_render,)

@@ -1,5 +1,7 @@
 """Settings on the scene (``scene.analytic_spheres``) and the per-object analytic override."""
 
+import functools
+
 import bpy
 from bpy.props import (
     BoolProperty,
@@ -13,8 +15,10 @@ from bpy.props import (
 from .extract import OVERRIDE_ITEMS, OVERRIDE_PROPERTY
 
 
+@functools.cache
 def embreex_available() -> bool:
-    """Whether the mesh backend can run (embreex importable: bundled wheel or installed)."""
+    """Whether the mesh backend can run (embreex importable: bundled wheel or installed).
+    Tried once and cached (the panel asks on every redraw); register() tries again."""
     from .core.mesh import embreex_available as available
 
     return available()
@@ -96,6 +100,7 @@ CLASSES = (AnalyticSpheresSettings,)
 
 
 def register():
+    embreex_available.cache_clear()  # e.g. embreex installed since the last registration
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Scene.analytic_spheres = PointerProperty(type=AnalyticSpheresSettings)

@@ -252,8 +252,11 @@ def test_viewport_projection_gives_the_same_camera(addon, fresh_scene, kind):
 
 
 def test_mesh_and_compare_backends(addon, fresh_scene):
-    """The Mesh backend traces the objects' own triangles: inscribed in the analytic spheres, so
-    its depth is never nearer, and at most the UV sphere's radial gap farther on interiors."""
+    """The Mesh backend traces the objects' own triangles (Big 32 x 16, Small 16 x 8): the
+    panel's image is that render; on interior pixels (the ray passes within h_min of the
+    centre, so the inscribed mesh is always hit) the depth is never nearer than the sphere's
+    and at most core.uvsphere.depth_error_bound farther (per pixel, converted to depth along
+    the view axis), and the normal within ray_normal_angle_bound."""
     pytest.importorskip("embreex")
     scene = small_scene()
     props = scene.analytic_spheres
@@ -263,26 +266,52 @@ def test_mesh_and_compare_backends(addon, fresh_scene):
     image = bpy.data.images["Analytic Spheres"]
     mesh_rgba = np.empty(40 * 30 * 4, np.float32)
     image.pixels.foreach_get(mesh_rgba)
-    analytic, _ = core_reference(addon, scene)
-    assert not np.array_equal(
-        addon.module("core.frame").from_blender(mesh_rgba, 40, 30, 4), analytic.combined
-    )
     props.backend = "COMPARE"
     assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
     for name in addon.module("compare_job").IMAGE_NAMES.values():
         heatmap = bpy.data.images[name]
         assert heatmap.size[0] == 40 and heatmap.size[1] > 30  # image + colour bar
-    # Depth: mesh farther than the sphere by at most r (1 - cos(pi/32) cos(pi/32)) / cos(angle).
     job = addon.module("render_job")
     extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
-    settings = job.settings_from_props(props, passes=("combined", "depth"))
+    passes = ("combined", "depth", "normal", "sphere_id")
+    settings = job.settings_from_props(props, passes=passes)
+    render = addon.module("core.render").render
+    analytic = render(extracted.scene, settings, workers=1)
     backend = addon.module("mesh_backend").mesh_backend(extracted)
-    mesh = addon.module("core.render").render(extracted.scene, settings, workers=1, backend=backend)
-    both = (mesh.depth < 1e9) & (analytic.depth < 1e9)
-    gap = mesh.depth[both] - analytic.depth[both]
-    assert both.sum() > 100
+    mesh = render(extracted.scene, settings, workers=1, backend=backend)
+    got = addon.module("core.frame").from_blender(mesh_rgba, 40, 30, 4)
+    np.testing.assert_allclose(got, mesh.combined, atol=1e-6)
+    # Per pixel: the analytic hit's sphere, the ray's distance b to its centre, |d| (t along
+    # these rays is depth along the view axis, so a unit-t gap g is a depth gap g / |d|).
+    uvsphere = addon.module("core.uvsphere")
+    grid = addon.module("core.camera").ray_grid(extracted.scene.camera)
+    ys, xs = np.mgrid[0:30, 0:40]
+    d = grid.direction + xs[..., None] * grid.direction_dx + ys[..., None] * grid.direction_dy
+    length = np.linalg.norm(d, axis=-1)
+    spheres = extracted.scene.spheres
+    hit = analytic.sphere_id >= 0
+    k = np.searchsorted(spheres.object_id, analytic.sphere_id[hit])
+    assert np.array_equal(spheres.object_id[k], analytic.sphere_id[hit])
+    segments = np.array([32, 16])[k]  # object_id follows the objects: Big, Small
+    rings = np.array([16, 8])[k]
+    assert np.allclose(spheres.radii[k], np.where(segments == 32, 1.0, 0.4))
+    to_center = spheres.centers[k] - grid.origin
+    b = np.linalg.norm(np.cross(to_center, d[hit] / length[hit, None]), axis=-1)
+    h_min = spheres.radii[k] * uvsphere.inscribed_ratio(segments, rings)
+    interior = b < h_min * (1 - 1e-6)
+    assert interior.sum() > 100
+    assert np.all(mesh.depth[hit][interior] < 1e9)  # watertight: always hit
+    gap = (mesh.depth[hit] - analytic.depth[hit])[interior]
+    bound = (uvsphere.depth_error_bound(b, spheres.radii[k], segments, rings) / length[hit])[
+        interior
+    ]
     assert gap.min() >= -1e-5
-    assert np.median(gap) < 1.0 * (1 - np.cos(np.pi / 32) * np.cos(np.pi / 32)) * 3
+    assert np.all(gap <= bound * (1 + 1e-4) + 1e-5), (gap - bound).max()
+    assert gap.max() > 0.2 * bound.max()  # the facets are really there
+    cosine = np.sum(mesh.normal[hit][interior] * analytic.normal[hit][interior], axis=-1)
+    angle = np.arccos(np.clip(cosine, -1.0, 1.0))
+    assert np.all(angle <= uvsphere.ray_normal_angle_bound(segments, rings)[interior] + 1e-6)
+    assert angle.max() > 0.01
 
 
 def test_animation_follows_camera_markers(addon, fresh_scene, tmp_path):
@@ -394,3 +423,149 @@ def test_engine_render_border(addon, fresh_scene, tmp_path, crop):
         assert depth.shape == (30, 40)
         np.testing.assert_allclose(depth[12:27, 10:30], expected, rtol=1e-6)
     assert (expected < 1e9).any()
+
+
+def test_panel_reports_spheres_hidden_only_in_the_viewport(addon, fresh_scene, tmp_path):
+    """Spheres hidden only in the viewport (hide_viewport, the eye icon, a collection disabled in
+    viewports) are absent from the viewport depsgraph the panel traces although F12 renders them:
+    the panel names each of them in a warning; hidden-in-render ones and a collection hidden by
+    the view layer's eye (still in the depsgraph, rendered) are not named."""
+    scene = small_scene()
+    add_uv_sphere(name="NoViewport", radius=0.3, location=(-1.5, -1.0, 1.0)).hide_viewport = True
+    add_uv_sphere(name="EyeHidden", radius=0.3, location=(-1.5, -1.0, 0.0)).hide_set(True)
+    both = add_uv_sphere(name="HiddenBoth", radius=0.3, location=(-1.5, -1.0, -1.0))
+    both.hide_viewport = both.hide_render = True
+    for name, x in (("ViewportOff", 1.5), ("LayerEye", 0.0)):
+        collection = bpy.data.collections.new(name)
+        scene.collection.children.link(collection)
+        obj = add_uv_sphere(name=f"In{name}", radius=0.3, location=(x, -1.0, -1.2))
+        for c in obj.users_collection:
+            c.objects.unlink(obj)
+        collection.objects.link(obj)
+    bpy.data.collections["ViewportOff"].hide_viewport = True
+    bpy.context.view_layer.layer_collection.children["LayerEye"].hide_viewport = True
+    extract_module = addon.module("extract")
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    hidden = sorted(extract_module.viewport_hidden_names(depsgraph))
+    assert hidden == ["EyeHidden", "InViewportOff", "NoViewport"]
+    # F12 renders the three (and InLayerEye); the panel's depsgraph has Big, Small, InLayerEye.
+    reference, extracted = core_reference(addon, scene)
+    assert len(extracted.scene.spheres) == 3
+    depth = read_exr(_render_engine_exr(tmp_path, scene))[scene.view_layers[0].name + ".Depth.Z"]
+    for name in ("NoViewport", "EyeHidden", "InViewportOff"):
+        ndc = world_to_camera_view(scene, scene.camera, bpy.data.objects[name].location)
+        y, x = int((1 - ndc.y) * 30), int(ndc.x * 40)
+        assert depth[y, x] < reference.depth[y, x] - 1.0, name  # F12 sees it, the panel not
+    assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
+    left_out = scene.analytic_spheres.last_left_out
+    assert "3 objects hidden in the viewport" in left_out
+    for name in ("NoViewport", "EyeHidden", "InViewportOff"):
+        assert name in left_out
+    for name in ("HiddenBoth", "InLayerEye", "Big", "Small"):
+        assert name not in left_out
+
+
+class _Reports:
+    """Records ``report(type, message)`` calls as the operator's report() receives them."""
+
+    def __init__(self):
+        self.calls = []
+
+    def report(self, kind, message):
+        self.calls.append((kind, message))
+
+
+@pytest.mark.parametrize(
+    "outcome,stops",
+    [
+        ({"RUNNING_MODAL"}, False),
+        ({"PASS_THROUGH"}, False),
+        ({"FINISHED"}, True),
+        ({"CANCELLED"}, True),
+        (KeyError("tile"), True),
+        (RuntimeError("no GPU"), True),
+    ],
+)
+def test_modal_always_stops_its_timer_when_it_ends(addon, outcome, stops):
+    """The modal event runs through run_guarded: any exception (not only ValueError /
+    MemoryError) ends the modal with the timer / progress bar stopped and an ERROR report."""
+    run_guarded = addon.module("operators").run_guarded
+    stopped, reports = [], _Reports()
+
+    def handle():
+        if isinstance(outcome, Exception):
+            raise outcome
+        return outcome
+
+    result = run_guarded(handle, lambda: stopped.append(True), reports)
+    assert stopped == ([True] if stops else [])
+    if isinstance(outcome, Exception):
+        assert result == {"CANCELLED"}
+        assert reports.calls == [({"ERROR"}, f"Render failed: {outcome}")]
+    else:
+        assert result == outcome and reports.calls == []
+
+
+def test_modal_stops_its_timer_on_keyboard_interrupt(addon):
+    run_guarded = addon.module("operators").run_guarded
+    stopped = []
+
+    def handle():
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_guarded(handle, lambda: stopped.append(True), _Reports())
+    assert stopped == [True]
+
+
+@pytest.mark.parametrize("kind", ["PERSP", "ORTHO"])
+def test_camera_view_renders_the_region_with_the_camera_frame_inside(addon, fresh_scene, kind):
+    """Rendered shading in camera view: Blender's region projection is the camera projection
+    zoomed and offset into the region (here the 40 x 30 camera frame at x 10..50, y 15..45 of
+    an 80 x 60 region). viewport_camera renders at the region's size, and the frame's pixels
+    equal the scene camera's own render pixel for pixel."""
+    scene = small_scene()
+    cam = scene.camera
+    cam.data.type = kind
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    found = addon.module("extract").extract(depsgraph)
+    projection = np.array(cam.calc_matrix_camera(depsgraph, x=40, y=30))
+    into_region = np.array(
+        [[0.5, 0, 0, -0.25], [0, 0.5, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+    )  # clip space: x' = x / 2 - w / 4, y' = y / 2
+    camera = addon.module("engine").viewport_camera(
+        np.array(cam.matrix_world.inverted()), into_region @ projection, 80, 60
+    )
+    assert (camera.resolution_x, camera.resolution_y) == (80, 60)
+    render = addon.module("core.render").render
+    settings = addon.module("core.scene").RenderSettings(passes=("combined", "depth"))
+    own = render(found.scene, settings, workers=1).depth
+    found.scene.camera = camera
+    region = render(found.scene, settings, workers=1).depth
+    assert region.shape == (60, 80)
+    np.testing.assert_allclose(region[15:45, 10:50], own, rtol=1e-6)
+    assert (own < 1e9).sum() > 50
+    with pytest.raises(ValueError, match="region"):
+        addon.module("engine").viewport_camera(np.eye(4), projection, 0, 60)
+
+
+def test_result_image_keeps_its_pixels_after_save_and_reload(addon, fresh_scene, tmp_path):
+    """The "Analytic Spheres" image (and after a second render its new pixels) is packed into
+    the .blend: after save + reload it holds exactly the rendered float pixels."""
+    scene = small_scene()
+    scene.render.film_transparent = True  # alpha < 1 on the silhouette edges
+    path = str(tmp_path / "saved.blend")
+    for shift in (0.0, 0.3):
+        bpy.data.objects["Big"].location.x = shift
+        assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
+        image = bpy.data.images["Analytic Spheres"]
+        rendered = np.empty(40 * 30 * 4, np.float32)
+        image.pixels.foreach_get(rendered)
+        assert 0.0 < rendered[3::4].mean() < 1.0 and rendered.max() > 0.05
+        assert bpy.ops.wm.save_as_mainfile(filepath=path) == {"FINISHED"}
+        bpy.ops.wm.open_mainfile(filepath=path)
+        image = bpy.data.images["Analytic Spheres"]
+        assert image.packed_file is not None and tuple(image.size) == (40, 30)
+        reloaded = np.empty(40 * 30 * 4, np.float32)
+        image.pixels.foreach_get(reloaded)
+        np.testing.assert_array_equal(reloaded, rendered)

@@ -420,3 +420,46 @@ def test_point_cloud_radius_and_colour_attributes(addon, fresh_scene):
     order = np.argsort(s.centers[:, 0])
     np.testing.assert_allclose(s.radii[order], [0.1, 0.2, 0.3, 0.4], rtol=1e-6)
     np.testing.assert_allclose(s.colors, np.tile([0.2, 0.4, 0.6], (4, 1)), atol=1e-6)
+
+
+def test_bulk_geometry_nodes_instances_of_a_cube_go_to_the_hybrid_meshes(addon, fresh_scene):
+    """Geometry-nodes instances of a mesh that is not a sphere, read in bulk, are skipped as
+    spheres and kept, one world matrix per instance (host @ translation(i, 0, 0)), for hybrid
+    renders; the depsgraph iterator path gives the same matrices."""
+    add_camera()
+    add_uv_sphere(name="Ball", radius=0.5, location=(0, 3, 0))
+    bpy.ops.mesh.primitive_cube_add(size=0.5, location=(0, 0, -50))
+    box = bpy.context.object
+    box.name = "Box"
+    box.hide_render = True
+    host = bpy.data.objects.new("Host", bpy.data.meshes.new("Host"))
+    bpy.context.scene.collection.objects.link(host)
+    host.location = (1.0, 2.0, 3.0)
+    host.rotation_euler = (0.3, 0.2, 0.1)
+    geometry_nodes_points_to_instances(host, box, 7)
+    extract_module = addon.module("extract")
+    bulk = extract(addon)
+    assert "Host" in bulk.skipped and len(bulk.scene.spheres) == 1
+    found = [item for item in bulk.others() if item[4] == "Host"]
+    assert len(found) == 1
+    mesh, matrices, _, _, _, ids = found[0]
+    host_matrix = np.array(host.matrix_world)
+    expected = [host_matrix @ np.array(Matrix.Translation((i, 0, 0))) for i in range(7)]
+    assert matrices.shape == (7, 4, 4) and len(ids) == 7
+    np.testing.assert_allclose(matrices, expected, atol=1e-6)
+    assert len(mesh.vertices) == 8
+    original = extract_module._collect_bulk
+    extract_module._collect_bulk = lambda *args: False
+    try:
+        loop = extract(addon)
+    finally:
+        extract_module._collect_bulk = original
+    loop_matrices = np.concatenate([item[1] for item in loop.others()])
+
+    def by_position(m):
+        return m[np.lexsort(m[:, :3, 3].T[::-1])]
+
+    np.testing.assert_allclose(by_position(matrices), by_position(loop_matrices), atol=1e-6)
+    if addon.module("core.mesh").embreex_available():
+        backend = addon.module("hybrid").other_mesh_backend(bulk)
+        assert len(backend) == 7 * 12

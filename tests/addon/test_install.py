@@ -1,5 +1,8 @@
 """The built zip installs, registers its classes and unregisters cleanly, twice in a row."""
 
+import os
+import subprocess
+import sys
 import zipfile
 
 import bpy
@@ -47,3 +50,55 @@ def test_blender_panels_show_for_the_engine(addon):
         panel = getattr(bpy.types, name)
         assert "ANALYTIC_SPHERES" in panel.COMPAT_ENGINES, name
     assert bpy.types.VIEW3D_PT_analytic_spheres.bl_category == "Spheres"
+
+
+NO_BPY_IMPORT = """
+import pickle, sys
+import numpy as np
+import analytic_spheres
+from analytic_spheres.core.scene import Scene
+from analytic_spheres.core.render import render
+assert "bpy" not in sys.modules, sorted(m for m in sys.modules if m.startswith("bpy"))
+assert callable(analytic_spheres.register) and callable(render)
+print("ok")
+"""
+
+
+def test_package_and_core_import_without_bpy(addon, tmp_path):
+    """Dask workers unpickle core scenes in plain Python: importing the installed package and
+    its vendored core must not need bpy (a ``bpy`` that raises is first on sys.path)."""
+    unpacked = tmp_path / "site"
+    zipfile.ZipFile(addon.zip_path).extractall(unpacked / "analytic_spheres")
+    (unpacked / "bpy.py").write_text("raise ImportError('bpy must not be imported')\n")
+    env = {**os.environ, "PYTHONPATH": str(unpacked)}
+    result = subprocess.run(
+        [sys.executable, "-c", NO_BPY_IMPORT], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip() == "ok"
+
+
+def test_panel_tries_the_embreex_import_once(addon, monkeypatch):
+    """The panel asks on every redraw whether embreex is there: the import is tried once (here
+    made to fail) and cached; registering again tries again."""
+    addon.ensure()
+    props, mesh = addon.module("props"), addon.module("core.mesh")
+    assert addon.module("panel").embreex_available is props.embreex_available
+    tries = []
+
+    def missing():
+        tries.append(True)
+        raise mesh.EmbreexMissingError(mesh.INSTALL_HINT)
+
+    monkeypatch.setattr(mesh, "_load_embreex", missing)
+    props.embreex_available.cache_clear()
+    try:
+        assert [props.embreex_available() for _ in range(5)] == [False] * 5
+        assert len(tries) == 1
+        bpy.ops.preferences.addon_disable(module=addon.package)
+        bpy.ops.preferences.addon_enable(module=addon.package)
+        addon.module("props").embreex_available()
+        assert len(tries) == 2
+    finally:
+        monkeypatch.undo()
+        addon.module("props").embreex_available.cache_clear()
