@@ -342,6 +342,48 @@ def atomic_output(path: Path):
             os.unlink(temp)
 
 
+class StagedOutputs:
+    """Several output files written all or none: :meth:`path` gives, for each target, a path in a
+    temporary folder made next to the targets; :meth:`commit` moves them all into place; on
+    failure :meth:`discard` removes what was written (the targets stay as they were)."""
+
+    def __init__(self, folder: Path):
+        import tempfile
+
+        self.temp = Path(tempfile.mkdtemp(prefix=".analytic_spheres.", suffix=".part", dir=folder))
+        self.moves: list[tuple[Path, Path]] = []
+
+    def path(self, target: Path) -> Path:
+        staged = self.temp / f"{len(self.moves)}_{Path(target).name}"
+        self.moves.append((staged, Path(target)))
+        return staged
+
+    def commit(self) -> None:
+        import shutil
+
+        for staged, target in self.moves:
+            if staged.exists():
+                shutil.move(str(staged), str(target))
+        self.discard()
+
+    def discard(self) -> None:
+        import shutil
+
+        shutil.rmtree(self.temp, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def staged_outputs(folder: Path):
+    """``with staged_outputs(folder) as stage: write(stage.path(target)) ...``: every target
+    appears at the end of the block, or (on any exception) none of them does."""
+    stage = StagedOutputs(folder)
+    try:
+        yield stage
+        stage.commit()
+    finally:
+        stage.discard()
+
+
 def write_json(path: Path, data) -> None:
     """Write ``data`` as indented JSON, atomically."""
     with atomic_output(Path(path)) as temp:
@@ -494,7 +536,36 @@ def _import_staged(folder: Path, source: str):
         raise ScriptError(f"another '{PACKAGE}' package is already imported: {module.__file__}")
     module.SCRIPT_SOURCE = source
     import_submodules(module)
+    register_package(module)
     return module
+
+
+def register_package(module) -> None:
+    """Run the staged package's ``register()`` once (its scene settings and the per-object
+    Always / Never override then read what the .blend saved) and ``unregister()`` at exit."""
+    import atexit
+
+    if getattr(module, "SCRIPT_REGISTERED", False) or not hasattr(module, "register"):
+        return
+    module.register()
+    module.SCRIPT_REGISTERED = True
+    atexit.register(unregister_package, module)  # Blender 4.2 crashes at exit with it registered
+
+
+def unregister_package(module) -> None:
+    """Undo :func:`register_package` (once; later calls do nothing)."""
+    if not getattr(module, "SCRIPT_REGISTERED", False):
+        return
+    module.SCRIPT_REGISTERED = False
+    with contextlib.suppress(Exception):  # Blender may already be shutting down
+        module.unregister()
+
+
+def scene_tolerance(scene, default: float = 1e-4) -> float:
+    """The scene's sphere-detection tolerance (``scene.analytic_spheres.tolerance``), saved in
+    the .blend; ``default`` where the add-on's settings are not registered."""
+    settings = getattr(scene, "analytic_spheres", None)
+    return float(getattr(settings, "tolerance", default))
 
 
 def load_project(extension_zip: Path | None = None):

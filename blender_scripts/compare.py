@@ -20,9 +20,10 @@ from the object's mesh topology (point clouds and ico spheres: 32×16). The repo
 figures trace the spheres alone (no ellipsoids, no ground), so every pixel compares one sphere
 with its own mesh; the two images show the whole scene.
 
-Non-sphere mesh objects that extraction skips (the demo's ground plane) are traced through embreex
-in both renders (hybrid: nearest hit wins, shadows both ways); without embreex the job stops with
-one line saying what to install. A short summary is printed at the end.
+Mesh objects that are not analytic (the demo's ground plane, override Never) are traced through
+embreex in both renders with the add-on's own ``hybrid.other_mesh_backend`` and
+``core.mesh.CombinedBackend`` (nearest hit wins, shadows both ways); without embreex the job
+stops with one line saying what to install. A short summary is printed at the end.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ OUTPUT_FILES = (
 
 
 # --------------------------------------------------------------------------------------------
-# Meshes of the analytic primitives, and a backend mixing several
+# Meshes of the analytic primitives
 
 
 @dataclass
@@ -115,76 +116,6 @@ def uv_meshes(core, spheres, ellipsoids, segments, rings, smooth: bool) -> Spher
     )
 
 
-class HybridBackend:
-    """Several backends as one (Backend protocol): nearest hit of all wins, occluded = any.
-
-    Primitive numbers are offset by the sizes of the backends before (``len(backend)``), so
-    ``surface`` can send each hit back to the backend that produced it.
-    """
-
-    def __init__(self, backends):
-        self.backends = [b for b in backends if b is not None and len(b)]
-        self.offsets = np.cumsum([0] + [len(b) for b in self.backends])
-
-    def __len__(self) -> int:
-        return int(self.offsets[-1])
-
-    def _merge(self, parts):
-        best = None
-        for offset, hits in zip(self.offsets, parts, strict=False):
-            hits.primitive = np.where(hits.primitive >= 0, hits.primitive + offset, -1)
-            if best is None:
-                best = hits
-                continue
-            closer = hits.hit & (hits.t < best.t)
-            for name in ("t", "primitive", "object"):
-                getattr(best, name)[closer] = getattr(hits, name)[closer]
-            for name in ("position", "normal"):
-                getattr(best, name)[closer] = getattr(hits, name)[closer]
-        return best
-
-    def nearest(self, origins, directions, t_min, t_max, workers=None):
-        return self._merge(
-            [b.nearest(origins, directions, t_min, t_max, workers=workers) for b in self.backends]
-        )
-
-    def nearest_grid(self, grid, t_min, t_max, workers=None):
-        parts = []
-        for b in self.backends:
-            if hasattr(b, "nearest_grid"):
-                parts.append(b.nearest_grid(grid, t_min, t_max, workers=workers))
-            else:
-                o, d = grid.rays()
-                n = len(o)
-                parts.append(b.nearest(o, d, np.full(n, t_min), np.full(n, t_max), workers))
-        return self._merge(parts)
-
-    def occluded(self, origins, directions, t_min, t_max, workers=None):
-        blocked = np.zeros(len(origins), dtype=bool)
-        for b in self.backends:
-            blocked |= b.occluded(origins, directions, t_min, t_max, workers=workers)
-        return blocked
-
-    def surface(self, hits):
-        from copy import copy
-
-        out = None
-        for i, b in enumerate(self.backends):
-            lo, hi = self.offsets[i], self.offsets[i + 1]
-            mine = (hits.primitive >= lo) & (hits.primitive < hi)
-            part = copy(hits)
-            part.primitive = np.where(mine, hits.primitive - lo, -1)
-            surf = b.surface(part)
-            if out is None:
-                out = surf
-                continue
-            for name, value in vars(surf).items():
-                target = getattr(out, name)
-                if isinstance(value, np.ndarray) and target is not None:
-                    target[mine] = value[mine]
-        return out
-
-
 # --------------------------------------------------------------------------------------------
 # The job
 
@@ -231,46 +162,6 @@ def tessellation_of(extraction) -> tuple[np.ndarray, np.ndarray]:
             cache[name] = found or (0, 0)
         seg[i], rng[i] = cache[name]
     return seg, rng
-
-
-def other_meshes(project, depsgraph, extraction):
-    """Triangles of the mesh objects extraction skipped (not spheres: a ground plane, a cube),
-    in world space, for hybrid renders: (vertices (V, 3), triangles (T, 3), colors (T, 3),
-    pass_index (T,)) or None when there are none.
-
-    Read in bulk per evaluated mesh (``loop_triangles`` with ``foreach_get``); colours through the
-    add-on's own ``colors.object_color``. Hybrid geometry belongs in the add-on's extraction
-    (issue 5 §2); until it hands triangles over, the scripts read them here.
-    """
-    skipped = set(extraction.skipped)
-    if not skipped:
-        return None
-    vs, ts, cs, ps = [], [], [], []
-    base = 0
-    for inst in depsgraph.object_instances:
-        obj = inst.object
-        original = obj.original
-        if obj.type != "MESH" or original.name not in skipped:
-            continue
-        matrix = np.array(inst.matrix_world)
-        mesh = obj.data
-        mesh.calc_loop_triangles()
-        n_v, n_t = len(mesh.vertices), len(mesh.loop_triangles)
-        if n_t == 0:
-            continue
-        co = np.zeros(3 * n_v)
-        mesh.vertices.foreach_get("co", co)
-        tri = np.zeros(3 * n_t, np.int64)
-        mesh.loop_triangles.foreach_get("vertices", tri)
-        co = co.reshape(-1, 3) @ matrix[:3, :3].T + matrix[:3, 3]
-        vs.append(co)
-        ts.append(tri.reshape(-1, 3) + base)
-        base += n_v
-        cs.append(np.tile(project.colors.object_color(original, original.data), (n_t, 1)))
-        ps.append(np.full(n_t, int(original.pass_index), np.int64))
-    if not ts:
-        return None
-    return np.concatenate(vs), np.concatenate(ts), np.concatenate(cs), np.concatenate(ps)
 
 
 def tessellations(extracted, override) -> tuple[np.ndarray, np.ndarray]:
@@ -331,13 +222,12 @@ def build_backends(project, extracted, tessellation=None, smooth=False) -> Backe
     start = time.perf_counter()
     analytic_backend = core.analytic.AnalyticBackend.from_scene(scene)
     timings["analytic"]["build"] = time.perf_counter() - start
-    others = extracted.details.get("other_meshes")  # (vertices, triangles, colors, pass_index)
+    others = extracted.details.get("other_backend")  # the add-on's hybrid.other_mesh_backend
     if others is None:
         return Backends(analytic_backend, mesh_backend, meshes, timings)
-    ground = core.mesh.MeshBackend(others[0], others[1], colors=others[2], pass_index=others[3])
     return Backends(
-        HybridBackend([analytic_backend, ground]),
-        HybridBackend([mesh_backend, ground]),
+        core.mesh.CombinedBackend(analytic_backend, others),
+        core.mesh.CombinedBackend(mesh_backend, others),
         meshes,
         timings,
     )
@@ -464,12 +354,6 @@ def main(argv=None) -> int:
     extracted = job.extract(project, scene, with_meshes=True, hybrid=True)
     settings = job.render_settings(project, args, scene)
     result = run_comparison(project, extracted, settings, args)
-    cli.make_folder(out)
-
-    job.save_rgba(result["analytic"].combined, out / "analytic.png", scene)
-    job.save_rgba(result["mesh"].combined, out / "mesh.png", scene)
-    for name, image in result["heatmaps"].items():
-        job.save_display_rgba(image, out / f"{name}.png")
     report = {
         **result["report"],
         "source": source,
@@ -479,9 +363,17 @@ def main(argv=None) -> int:
         "bpy_version": _bpy_version(),
         "code": project.SCRIPT_SOURCE,
     }
-    cli.write_json(out / "report.json", report)
-    if args.report is not None:
-        cli.write_json(args.report, report)
+    # The six files (and --report) are written into a temporary folder next to the output
+    # folder and moved into place together at the end: a failure leaves none of them.
+    with cli.staged_outputs(out if out.is_dir() else out.parent) as stage:
+        job.save_rgba(result["analytic"].combined, stage.path(out / "analytic.png"), scene)
+        job.save_rgba(result["mesh"].combined, stage.path(out / "mesh.png"), scene)
+        for name, image in result["heatmaps"].items():
+            job.save_display_rgba(image, stage.path(out / f"{name}.png"))
+        cli.write_json(stage.path(out / "report.json"), report)
+        if args.report is not None:
+            cli.write_json(stage.path(args.report), report)
+        cli.make_folder(out)
     for line in summary_lines(result, extracted, width, height):
         cli.say(line, quiet=args.quiet)
     cli.say(f"wrote {', '.join(OUTPUT_FILES)} to {out}", quiet=args.quiet)

@@ -20,9 +20,12 @@ number, as in Blender; without ``#`` the number is appended), the way a farm spl
 from __future__ import annotations
 
 import contextlib
+import importlib
 import re
 import sys
+import threading
 import time
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -109,8 +112,8 @@ class Extracted:
     """What extraction found: the core scene, the primitive count, skipped object names, time.
 
     details: "extraction" (the add-on's Extraction), "tessellation" ((segments, rings) per
-    primitive, 0 where unknown), "other_meshes" (non-sphere triangles for hybrid renders:
-    (vertices, triangles, colors, pass_index), when extraction provides them).
+    primitive, 0 where unknown), "other_backend" (a core.mesh.MeshBackend of the mesh objects
+    that are not analytic, for hybrid renders; absent without them or without embreex).
     """
 
     scene: object
@@ -120,30 +123,44 @@ class Extracted:
     details: dict = field(default_factory=dict)
 
 
-def extract(project, bpy_scene, *, with_meshes: bool = False, hybrid: bool = False) -> Extracted:
-    """The add-on's extraction of the evaluated depsgraph (``extract.extract``).
+def extract(
+    project, bpy_scene, *, with_meshes: bool = False, hybrid: bool = False, real_meshes=False
+) -> Extracted:
+    """The add-on's extraction (``extract.extract``) of the scene's RENDER depsgraph, as Cycles'
+    F12 sees it: objects hidden only in the viewport are there, objects hidden in renders not.
 
-    Its ExtractionError (a ValueError: no camera, no spheres) becomes the script's error line.
+    The render depsgraph only exists inside a RenderEngine.render call, so a minimal engine runs
+    the extraction (and reads every mesh it needs into arrays) there, through
+    ``bpy.ops.render.render``. Uses the scene's detection tolerance. Its ExtractionError (a
+    ValueError: no camera, no spheres) becomes the script's error line.
     with_meshes: also find each primitive's UV-sphere tessellation (compare.tessellation_of).
-    hybrid: also read the skipped mesh objects' triangles (compare.other_meshes).
+    real_meshes: also read the analytic objects' own triangles into the add-on's Mesh backend
+    (``details["mesh_backend"]``; a ValueError line without embreex / mesh spheres).
+    hybrid: also trace the mesh objects that are not analytic (the add-on's
+    ``hybrid.other_mesh_backend`` of ``Extraction.others()``, embreex; built inside the render).
     """
-    import bpy
-
     if not hasattr(project, "extract"):
         raise cli.ScriptError(
             f"this build of the add-on has no extract module ({project.__file__})"
         )
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    result = project.extract.extract(depsgraph)
-    details = {"extraction": result}
-    if with_meshes:
-        from blender_scripts import compare
+    tolerance = cli.scene_tolerance(bpy_scene)
+    hybrid_module = importlib.import_module(f"{project.__name__}.hybrid") if hybrid else None
+    mesh_module = importlib.import_module(f"{project.__name__}.mesh_backend")
 
-        details["tessellation"] = compare.tessellation_of(result)
-    if hybrid:
-        from blender_scripts import compare
+    def run(depsgraph):
+        result = project.extract.extract(depsgraph, tolerance)
+        details = {"extraction": result}
+        if with_meshes:
+            from blender_scripts import compare
 
-        details["other_meshes"] = compare.other_meshes(project, depsgraph, result)
+            details["tessellation"] = compare.tessellation_of(result)
+        if real_meshes:
+            details["mesh_backend"] = mesh_module.mesh_backend(result)
+        if hybrid and result.others() and project.core.mesh.embreex_available():
+            details["other_backend"] = hybrid_module.other_mesh_backend(result)
+        return result, details
+
+    result, details = in_render_depsgraph(bpy_scene, run)
     return Extracted(
         scene=result.scene,
         spheres=result.primitive_count,
@@ -153,35 +170,88 @@ def extract(project, bpy_scene, *, with_meshes: bool = False, hybrid: bool = Fal
     )
 
 
+def _depsgraph_engine(call: dict):
+    """A RenderEngine whose render(depsgraph) runs ``call["fn"](depsgraph)`` once and keeps its
+    result (or exception) in ``call``; it draws nothing."""
+    import bpy
+
+    class RenderDepsgraph(bpy.types.RenderEngine):
+        bl_idname = "ANALYTIC_SPHERES_SCRIPT_EXTRACT"  # <= 31 chars (RE_MAXNAME)
+        bl_label = "Analytic Spheres (script extraction)"
+
+        bl_use_postprocess = False
+
+        def render(self, depsgraph):
+            if "result" in call or "error" in call:
+                return
+            try:
+                call["result"] = call["fn"](depsgraph)
+            except Exception as error:  # re-raised in the script, outside Blender's render
+                call["error"] = error
+
+    return RenderDepsgraph
+
+
+def in_render_depsgraph(scene, fn):
+    """``fn(depsgraph)`` on the scene's render depsgraph of its current frame and active view
+    layer (evaluated objects live only during the call: read what is needed into arrays)."""
+    import bpy
+
+    call = {"fn": fn}
+    engine_class = _depsgraph_engine(call)
+    bpy.utils.register_class(engine_class)
+    saved = scene.render.engine
+    view_layer = bpy.context.view_layer or scene.view_layers[0]
+    try:
+        scene.render.engine = engine_class.bl_idname
+        if scene.render.engine != engine_class.bl_idname:
+            raise cli.ScriptError("Blender refused the scripts' extraction engine")
+        bpy.ops.render.render(scene=scene.name, layer=view_layer.name)
+    finally:
+        scene.render.engine = saved
+        bpy.utils.unregister_class(engine_class)
+    if "error" in call:
+        raise call["error"]
+    if "result" not in call:
+        raise cli.ScriptError(f"Blender did not render scene '{scene.name}' (no view layer?)")
+    return call["result"]
+
+
 def render_settings(project, args, bpy_scene):
-    """core.scene.RenderSettings from the options and the scene's Cycles filter settings."""
-    passes = getattr(args, "passes", ["combined"])
-    kwargs = {"samples": args.samples, "passes": tuple(FRAME_ATTRIBUTES[p] for p in passes)}
-    cycles = getattr(bpy_scene, "cycles", None)
-    if cycles is not None and getattr(cycles, "pixel_filter_type", None) in (
-        "BOX",
-        "BLACKMAN_HARRIS",
-    ):
-        kwargs["filter_type"] = cycles.pixel_filter_type
-        kwargs["filter_width"] = cycles.filter_width
-    return project.core.scene.RenderSettings(**kwargs)
+    """core.scene.RenderSettings as the add-on's engine makes them: the add-on's one settings
+    function (``render_job.settings_from_props`` of the scene's Analytic Spheres settings, saved
+    in the .blend) with the script's --samples and passes."""
+    import dataclasses
+
+    passes = tuple(FRAME_ATTRIBUTES[p] for p in getattr(args, "passes", ["combined"]))
+    props = getattr(bpy_scene, "analytic_spheres", None)
+    if props is None:  # an add-on build without registered settings
+        return project.core.scene.RenderSettings(samples=args.samples, passes=passes)
+    render_job = importlib.import_module(f"{project.__name__}.render_job")
+    settings = render_job.settings_from_props(props, tile_size=256, passes=passes)
+    return dataclasses.replace(settings, samples=args.samples)
 
 
 def make_backend(project, extracted: Extracted, kind: str, tessellation=None):
     """The backend for --backend analytic / mesh (mesh: one clear line without embreex).
 
-    mesh: the spheres as UV-sphere triangles through embreex (compare.build_backends), with the
-    scene's other meshes; analytic: exact spheres (hybrid with those meshes when there are some
-    and embreex is installed).
+    analytic: exact spheres; mesh: the analytic objects' own triangles as the add-on's Mesh
+    backend traces them (``mesh_backend.mesh_backend``, read by :func:`extract` with
+    ``real_meshes``), or, with ``tessellation`` (SxR), every sphere as that UV sphere
+    (compare.build_backends). Both with the scene's other meshes (hybrid) when extraction read
+    them (embreex installed).
     """
-    from blender_scripts import compare
+    core = project.core
+    if kind == "mesh" and (tessellation is not None or "mesh_backend" not in extracted.details):
+        from blender_scripts import compare
 
-    if kind == "analytic" and extracted.details.get("other_meshes") is None:
-        return project.core.analytic.AnalyticBackend.from_scene(extracted.scene)
-    if kind == "analytic" and not project.core.mesh.embreex_available():
-        return project.core.analytic.AnalyticBackend.from_scene(extracted.scene)
-    backends = compare.build_backends(project, extracted, tessellation)
-    return backends.analytic if kind == "analytic" else backends.mesh
+        return compare.build_backends(project, extracted, tessellation).mesh
+    if kind == "mesh":
+        primary = extracted.details["mesh_backend"]
+    else:
+        primary = core.analytic.AnalyticBackend.from_scene(extracted.scene)
+    others = extracted.details.get("other_backend")
+    return primary if others is None else core.mesh.CombinedBackend(primary, others)
 
 
 def render_frame(project, extracted: Extracted, settings, backend, args, label: str):
@@ -203,10 +273,103 @@ def render_frame(project, extracted: Extracted, settings, backend, args, label: 
         raise cli.ScriptError(
             "--dask renders the analytic backend only (embreex cannot be pickled)"
         )
+    timeout = getattr(args, "dask_timeout", DASK_TIMEOUT)
     with dask_executor(address, args.workers) as executor:
         start = time.perf_counter()
-        frame = project.core.render(extracted.scene, settings, progress=progress, executor=executor)
+        bounded = BoundedExecutor(executor, timeout)
+        try:
+            frame = project.core.render(
+                extracted.scene, settings, progress=progress, executor=bounded
+            )
+        except DaskStalled as error:
+            raise cli.ScriptError(str(error)) from None
+        except Exception as error:  # a worker's failure (unpickling, import): one line
+            raise cli.ScriptError(
+                f"a Dask worker failed to render a tile: {type(error).__name__}: "
+                f"{cli.one_line(error)}"
+            ) from None
+        finally:
+            bounded.close()
     return frame, time.perf_counter() - start
+
+
+#: Seconds --dask waits for the next tile before giving up (a worker that died or hangs).
+DASK_TIMEOUT = 120.0
+
+
+class DaskStalled(Exception):
+    """No tile came back from the Dask workers within the timeout."""
+
+
+class BoundedExecutor(Executor):
+    """An executor wrapping another one so that waiting on its futures ends: when no task has
+    finished for ``timeout`` seconds, every pending future fails with DaskStalled (a dead or
+    hanging worker would otherwise keep ``concurrent.futures.wait`` blocked forever)."""
+
+    def __init__(self, inner, timeout: float):
+        self.inner = inner
+        self.timeout = float(timeout)
+        self.pending: set = set()
+        self.lock = threading.RLock()  # cancelling inner may call _finish at once
+        self.last = time.monotonic()
+        self.closed = threading.Event()
+        self.watchdog = threading.Thread(target=self._watch, daemon=True)
+        self.watchdog.start()
+
+    def submit(self, fn, /, *args, **kwargs):
+        inner = self.inner.submit(fn, *args, **kwargs)
+        outer = _LinkedFuture(inner)
+        with self.lock:
+            self.pending.add(outer)
+            self.last = time.monotonic() if len(self.pending) == 1 else self.last
+        inner.add_done_callback(lambda done: self._finish(outer, done))
+        return outer
+
+    def _finish(self, outer, inner) -> None:
+        with self.lock:
+            self.pending.discard(outer)
+            self.last = time.monotonic()
+            if outer.done():
+                return
+            if inner.cancelled():
+                outer.cancel()
+            elif inner.exception() is not None:
+                outer.set_exception(inner.exception())
+            else:
+                outer.set_result(inner.result())
+
+    def _watch(self) -> None:
+        while not self.closed.wait(min(1.0, self.timeout / 4)):
+            with self.lock:
+                if not self.pending or time.monotonic() - self.last < self.timeout:
+                    continue
+                stalled, self.pending = self.pending, set()
+            error = DaskStalled(
+                f"no tile came back from the Dask workers in {self.timeout:g} s "
+                "(a worker died or cannot load the scene; see the worker logs)"
+            )
+            for outer in stalled:
+                with contextlib.suppress(Exception):
+                    outer.set_exception(error)
+                    outer.inner.cancel()
+
+    def close(self) -> None:
+        self.closed.set()
+
+    def shutdown(self, wait=True, *, cancel_futures=False):
+        self.close()
+
+
+class _LinkedFuture(Future):
+    """A future settled from ``inner``; cancelling it cancels ``inner``."""
+
+    def __init__(self, inner):
+        super().__init__()
+        self.inner = inner
+
+    def cancel(self) -> bool:
+        self.inner.cancel()
+        return super().cancel()
 
 
 @contextlib.contextmanager
@@ -223,7 +386,14 @@ def dask_executor(address: str, workers: int | None):
             n = int(address.split(":", 1)[1])
         except ValueError:
             raise cli.ScriptError(f"--dask local:N needs a number; got {address!r}") from None
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, dashboard_address=None)
+        if n < 1:
+            raise cli.ScriptError(f"--dask local:N needs at least 1 worker; got {address!r}")
+        try:
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, dashboard_address=None)
+        except Exception as error:
+            raise cli.ScriptError(
+                f"cannot start a local Dask cluster: {cli.one_line(error)}"
+            ) from None
         client = Client(cluster)
     else:
         try:
@@ -325,6 +495,7 @@ def save_display_rgba(rgba, path: Path) -> None:
 
 
 _pending: dict = {}  # passes the writer engine copies into its Render Result
+_pending_region: dict = {}  # "region": the render border (None: full frame); "error"
 
 
 def _writer_engine():
@@ -348,8 +519,16 @@ def _writer_engine():
 
         def render(self, depsgraph):
             scene = depsgraph.scene
-            w, h = render_size(scene)
+            region = _pending_region.get("region")
+            w, h = render_size(scene) if region is None else region[2:]
             result = self.begin_result(0, 0, w, h, layer=depsgraph.view_layer.name)
+            if (result.resolution_x, result.resolution_y) != (w, h):
+                self.end_result(result, cancel=True)
+                _pending_region["error"] = (
+                    f"Blender's render result is {result.resolution_x}x{result.resolution_y}, "
+                    f"the frame {w}x{h}"
+                )
+                return
             layer = result.layers[0]
             for key, image in _pending.items():
                 target = layer.passes.find_by_name(cli.pass_name(key), "")
@@ -369,8 +548,9 @@ _PASS_LAYOUT = {
 }
 
 
-def save_multilayer(passes: dict[str, np.ndarray], path: Path, scene) -> None:
-    """Write Combined + the other passes into a multilayer EXR via render.render(write_still)."""
+def save_multilayer(passes: dict[str, np.ndarray], path: Path, scene, region=None) -> None:
+    """Write Combined + the other passes into a multilayer EXR via render.render(write_still).
+    region: the render border the passes cover (border_region), None for the full frame."""
     import bpy
 
     engine_class = _writer_engine()
@@ -380,6 +560,8 @@ def save_multilayer(passes: dict[str, np.ndarray], path: Path, scene) -> None:
     uses = (view_layer.use_pass_z, view_layer.use_pass_normal, view_layer.use_pass_object_index)
     _pending.clear()
     _pending.update(passes)
+    _pending_region.clear()
+    _pending_region["region"] = region
     try:
         view_layer.use_pass_z = "depth" in passes
         view_layer.use_pass_normal = "normal" in passes
@@ -390,23 +572,68 @@ def save_multilayer(passes: dict[str, np.ndarray], path: Path, scene) -> None:
         with cli.atomic_output(path) as temp:
             scene.render.filepath = str(temp)
             bpy.ops.render.render(write_still=True, scene=scene.name)
+            if "error" in _pending_region:
+                raise cli.ScriptError(f"cannot write {path}: {_pending_region['error']}")
     finally:
         scene.render.engine, scene.render.filepath, scene.render.use_file_extension = saved
         (view_layer.use_pass_z, view_layer.use_pass_normal, view_layer.use_pass_object_index) = uses
         _pending.clear()
+        _pending_region.clear()
         bpy.utils.unregister_class(engine_class)
 
 
+#: What Blender leaves outside a render border (no crop): transparent black, Cycles' background
+#: depth 1e10, zero normal and index.
+OUTSIDE_BORDER = {"combined": 0.0, "depth": 1e10, "normal": 0.0, "index": 0.0}
+
+
+def border_region(scene) -> tuple[int, int, int, int] | None:
+    """(x0, y0, width, height) in px, rows from the top, of the scene's render border as Blender
+    rounds it (the add-on engine's ``border_region``), or None without one."""
+    render = scene.render
+    if not render.use_border:
+        return None
+    width, height = render_size(scene)
+    x0, x1 = int(render.border_min_x * width), int(render.border_max_x * width)
+    y0, y1 = int(render.border_min_y * height), int(render.border_max_y * height)
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return x0, height - y1, x1 - x0, y1 - y0
+
+
+def apply_border(images: dict[str, np.ndarray], region, crop: bool) -> dict[str, np.ndarray]:
+    """Blender's render border on full-frame passes {key: (H, W, C)}: with ``crop`` the border's
+    pixels only, without it the full frame with the outside set to OUTSIDE_BORDER."""
+    if region is None:
+        return images
+    x0, y0, w, h = region
+    out = {}
+    for key, image in images.items():
+        inside = image[y0 : y0 + h, x0 : x0 + w]
+        if crop:
+            out[key] = np.ascontiguousarray(inside)
+        else:
+            full = np.full_like(image, OUTSIDE_BORDER.get(key, 0.0))
+            full[y0 : y0 + h, x0 : x0 + w] = inside
+            out[key] = full
+    return out
+
+
 def save_frame(frame, path: Path, scene, passes: list[str]) -> None:
-    """Save a rendered Frame: Combined alone, or a multilayer EXR with the requested passes."""
+    """Save a rendered Frame: Combined alone, or a multilayer EXR with the requested passes.
+    A render border is applied as Blender does (see :func:`apply_border`)."""
     images = frame_passes(frame)
+    region = border_region(scene)
     if passes == ["combined"]:
-        save_rgba(images["combined"], path, scene)
+        combined = apply_border(images, region, scene.render.use_crop_to_border)["combined"]
+        save_rgba(combined, path, scene)
         return
     missing = [cli.PASS_NAMES[p] for p in passes if p not in images]
     if missing:
         raise cli.ScriptError(f"the renderer gave no {', '.join(missing)} pass")
-    save_multilayer({p: images[p] for p in passes}, path, scene)
+    # Blender's Render Result covers the border only; Blender itself crops or pads when saving.
+    chosen = apply_border({p: images[p] for p in passes}, region, crop=True)
+    save_multilayer(chosen, path, scene, region)
 
 
 # --------------------------------------------------------------------------------------------
@@ -444,12 +671,20 @@ def make_parser():
         "--tessellation",
         type=cli.resolution,
         metavar="SxR",
-        help="--backend mesh: mesh every sphere as a UV sphere of S segments x R rings",
+        help="--backend mesh: override the objects' own triangles with a UV sphere of S "
+        "segments x R rings per sphere",
     )
     parser.add_argument(
         "--dask",
         metavar="ADDRESS",
         help="render the tiles on a Dask cluster: a scheduler address, or local:N",
+    )
+    parser.add_argument(
+        "--dask-timeout",
+        type=float,
+        default=DASK_TIMEOUT,
+        metavar="S",
+        help="--dask: give up when no tile came back for this many seconds (default 120)",
     )
     parser.add_argument(
         "--animate-demo", action="store_true", help="the demo scene with its 3-frame animation"
@@ -465,6 +700,8 @@ def make_parser():
 
 def main(argv=None) -> int:
     args = cli.parse_args(make_parser(), argv)
+    if not args.dask_timeout > 0:
+        raise cli.ScriptError(f"--dask-timeout must be positive; got {args.dask_timeout:g}")
     if args.backend == "compare" and args.frames is not None:
         raise cli.ScriptError("--backend compare renders one frame; use --frame")
     output = cli.check_output_path(args.output, cli.IMAGE_FORMATS)
@@ -475,7 +712,8 @@ def main(argv=None) -> int:
 
     scene, source = load_blender_scene(args, animate_demo=args.animate_demo)
     width, height = render_size(scene)
-    cli.check_memory(width, height, args.passes)
+    # compare: the analytic and the mesh frames plus the comparison's images (as compare.py)
+    cli.check_memory(width, height, args.passes, copies=3 if args.backend == "compare" else 1)
     project = cli.load_project(args.extension)
     frames = frames_to_render(scene, args)
     cli.say(
@@ -495,42 +733,45 @@ def main(argv=None) -> int:
     }
     if args.backend == "compare":
         return compare_job(project, scene, settings, args, output, report)
-    for frame_number in frames:
-        scene.frame_set(frame_number)
-        extracted = extract(
-            project,
-            scene,
-            with_meshes=args.backend == "mesh",
-            hybrid=project.core.mesh.embreex_available(),
-        )
-        backend = make_backend(project, extracted, args.backend, args.tessellation)
-        frame, seconds = render_frame(
-            project, extracted, settings, backend, args, f"render frame {frame_number}"
-        )
-        path = frame_path(output, frame_number, len(frames) > 1)
-        start = time.perf_counter()
-        save_frame(frame, path, scene, args.passes)
-        save_seconds = time.perf_counter() - start
-        rays = width * height * args.samples
-        cli.say(
-            f"frame {frame_number}: {extracted.spheres} spheres, extract "
-            f"{extracted.seconds:.2f} s, render {seconds:.2f} s "
-            f"({rays / max(seconds, 1e-9) / 1e6:.1f} M camera rays/s) -> {path}",
-            quiet=args.quiet,
-        )
-        report["frames"].append(
-            {
-                "frame": frame_number,
-                "output": str(path),
-                "spheres": extracted.spheres,
-                "skipped": extracted.skipped,
-                "extract_s": extracted.seconds,
-                "render_s": seconds,
-                "save_s": save_seconds,
-            }
-        )
-    if args.report is not None:
-        cli.write_json(args.report, report)
+    # All frames (and the report) appear together at the end, or none on a failure.
+    with cli.staged_outputs(output.parent) as stage:
+        for frame_number in frames:
+            scene.frame_set(frame_number)
+            extracted = extract(
+                project,
+                scene,
+                with_meshes=args.backend == "mesh" and args.tessellation is not None,
+                real_meshes=args.backend == "mesh" and args.tessellation is None,
+                hybrid=project.core.mesh.embreex_available(),
+            )
+            backend = make_backend(project, extracted, args.backend, args.tessellation)
+            frame, seconds = render_frame(
+                project, extracted, settings, backend, args, f"render frame {frame_number}"
+            )
+            path = frame_path(output, frame_number, len(frames) > 1)
+            start = time.perf_counter()
+            save_frame(frame, stage.path(path), scene, args.passes)
+            save_seconds = time.perf_counter() - start
+            rays = width * height * args.samples
+            cli.say(
+                f"frame {frame_number}: {extracted.spheres} spheres, extract "
+                f"{extracted.seconds:.2f} s, render {seconds:.2f} s "
+                f"({rays / max(seconds, 1e-9) / 1e6:.1f} M camera rays/s) -> {path}",
+                quiet=args.quiet,
+            )
+            report["frames"].append(
+                {
+                    "frame": frame_number,
+                    "output": str(path),
+                    "spheres": extracted.spheres,
+                    "skipped": extracted.skipped,
+                    "extract_s": extracted.seconds,
+                    "render_s": seconds,
+                    "save_s": save_seconds,
+                }
+            )
+        if args.report is not None:
+            cli.write_json(stage.path(args.report), report)
     return 0
 
 
@@ -544,16 +785,18 @@ def compare_job(project, scene, settings, args, output: Path, report: dict) -> i
         scene.frame_set(args.frame)
     extracted = extract(project, scene, with_meshes=True, hybrid=True)
     result = compare.run_comparison(project, extracted, settings, args)
-    save_frame(result["analytic"], output, scene, args.passes)
-    mesh_path = output.with_name(f"{output.stem}_mesh{output.suffix}")
-    save_frame(result["mesh"], mesh_path, scene, args.passes)
-    for name, image in result["heatmaps"].items():
-        save_display_rgba(image, output.with_name(f"{output.stem}_{name}.png"))
-    report.update(result["report"])
-    report["spheres_found"] = extracted.spheres
-    report["skipped_objects"] = extracted.skipped
-    report_path = args.report or output.with_name(f"{output.stem}_report.json")
-    cli.write_json(report_path, report)
+    with cli.staged_outputs(output.parent) as stage:  # all files, or none on a failure
+        save_frame(result["analytic"], stage.path(output), scene, args.passes)
+        mesh_path = output.with_name(f"{output.stem}_mesh{output.suffix}")
+        save_frame(result["mesh"], stage.path(mesh_path), scene, args.passes)
+        for name, image in result["heatmaps"].items():
+            heatmap = output.with_name(f"{output.stem}_{name}.png")
+            save_display_rgba(image, stage.path(heatmap))
+        report.update(result["report"])
+        report["spheres_found"] = extracted.spheres
+        report["skipped_objects"] = extracted.skipped
+        report_path = args.report or output.with_name(f"{output.stem}_report.json")
+        cli.write_json(stage.path(report_path), report)
     width, height = render_size(scene)
     for line in compare.summary_lines(result, extracted, width, height):
         cli.say(line, quiet=args.quiet)

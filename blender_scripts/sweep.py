@@ -134,6 +134,36 @@ def row_of(segments: int, rings: int, report: dict, core) -> dict:
     }
 
 
+#: Bytes per mesh triangle while one tessellation is compared: its vertices and indices, corner
+#: normals (smooth), per-triangle ids and embree's BVH (a generous estimate).
+BYTES_PER_TRIANGLE = 400
+
+
+def require_matplotlib() -> None:
+    """ScriptError (one line) when matplotlib, which draws sweep.png, cannot be imported."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise cli.ScriptError(
+            "sweep.py draws sweep.png with matplotlib: pip install matplotlib"
+        ) from None
+
+
+def check_mesh_memory(spheres: int, segments: int, rings: int) -> int:
+    """ScriptError when the meshes of the largest tessellation (2·s·(r-1) triangles per sphere)
+    cannot fit in the available memory; returns the estimate in bytes."""
+    triangles = 2 * int(segments) * (int(rings) - 1) * int(spheres)
+    needed = triangles * BYTES_PER_TRIANGLE
+    free = cli.available_memory()
+    if needed > free:
+        raise cli.ScriptError(
+            f"--max-segments {segments}: {spheres} spheres of {segments}x{rings} need about "
+            f"{needed / 2**30:.1f} GiB, more than the {free / 2**30:.1f} GiB available "
+            "(lower --max-segments or --spheres)"
+        )
+    return needed
+
+
 def plot(rows: list[dict], path: Path, title: str) -> None:
     """Error vs segments (log-log, with the bounds) and time vs segments, into a PNG."""
     import matplotlib
@@ -243,6 +273,8 @@ def main(argv=None) -> int:
     quiet = args.quiet
     width, height = args.resolution
     pairs = tessellations(args.min_segments, args.max_segments)
+    check_mesh_memory(args.spheres, *pairs[-1])
+    require_matplotlib()  # before anything is written or computed
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise cli.ScriptError(f"--output {out} exists and is not a folder")

@@ -14,9 +14,12 @@ REPO = Path(__file__).resolve().parents[2]
 SCRIPTS = REPO / "blender_scripts"
 
 
-def run_script(name: str, *args, timeout: float = 240, cwd=None) -> subprocess.CompletedProcess:
-    """``python blender_scripts/<name> args...`` with the interpreter running the tests."""
-    env = dict(os.environ)
+def run_script(
+    name: str, *args, timeout: float = 240, cwd=None, env=None
+) -> subprocess.CompletedProcess:
+    """``python blender_scripts/<name> args...`` with the interpreter running the tests
+    (``env``: extra environment variables)."""
+    env = {**os.environ, **(env or {})}
     env.pop("ANALYTIC_SPHERES_DEBUG", None)
     return subprocess.run(
         [sys.executable, str(SCRIPTS / name), *map(str, args)],

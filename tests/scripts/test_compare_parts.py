@@ -1,5 +1,5 @@
-"""compare.py's building blocks: UV meshes of the primitives, tessellation inference, the hybrid
-backend (checked against core's own references)."""
+"""compare.py's building blocks: UV meshes of the primitives and tessellation inference (checked
+against core's own references; the hybrid backend is core.mesh.CombinedBackend, tested in core)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 
 import core.analytic
 import core.uvsphere
-from blender_scripts.compare import HybridBackend, uv_meshes, uv_tessellation
+from blender_scripts.compare import uv_meshes, uv_tessellation
 from core.scene import Ellipsoids, Spheres
 
 CORE = types.SimpleNamespace(uvsphere=core.uvsphere)
@@ -47,34 +47,6 @@ def test_uv_meshes_mixed_tessellations_and_ellipsoids_lie_on_their_surfaces():
     gradient /= np.linalg.norm(gradient, axis=-1, keepdims=True)
     np.testing.assert_allclose(normals, gradient, atol=1e-12)
     assert meshes.segments.tolist() == [8, 16] and meshes.rings.tolist() == [4, 8]
-
-
-def test_hybrid_backend_is_the_nearest_of_its_parts():
-    rng = np.random.default_rng(1)
-    centers, radii = rng.uniform(-3, 3, (40, 3)), rng.uniform(0.2, 0.8, 40)
-    whole = core.analytic.AnalyticBackend(Spheres(centers, radii))
-    parts = HybridBackend(
-        [
-            core.analytic.AnalyticBackend(Spheres(centers[:25], radii[:25])),
-            core.analytic.AnalyticBackend(
-                Spheres(centers[25:], radii[25:], object_id=range(25, 40))
-            ),
-        ]
-    )
-    assert len(parts) == 40
-    origins = np.tile([0.0, 0.0, 10.0], (500, 1))
-    directions = np.column_stack([rng.uniform(-0.4, 0.4, (500, 2)), -np.ones(500)])
-    lo, hi = np.zeros(500), np.full(500, np.inf)
-    a = whole.nearest(origins, directions, lo, hi)
-    b = parts.nearest(origins, directions, lo, hi)
-    assert a.hit.sum() > 100
-    np.testing.assert_array_equal(a.primitive, b.primitive)
-    np.testing.assert_allclose(b.t[b.hit], a.t[a.hit], rtol=1e-12)
-    np.testing.assert_array_equal(a.object, b.object)
-    np.testing.assert_array_equal(
-        whole.occluded(origins, directions, lo, hi), parts.occluded(origins, directions, lo, hi)
-    )
-    np.testing.assert_array_equal(whole.surface(a).object_id, parts.surface(b).object_id)
 
 
 def test_tessellation_is_read_from_blender_uv_and_not_ico_spheres():

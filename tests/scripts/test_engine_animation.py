@@ -27,8 +27,7 @@ ANIMATE = textwrap.dedent(
     import bpy
     from blender_scripts import cli
 
-    package = cli.load_project()
-    package.register()
+    package = cli.load_project()  # registers the add-on
     bpy.ops.wm.open_mainfile(filepath={blend!r})
     scene = bpy.context.scene
     scene.render.engine = "ANALYTIC_SPHERES"
@@ -39,7 +38,7 @@ ANIMATE = textwrap.dedent(
     settings.file_format = "OPEN_EXR_MULTILAYER"
     scene.render.filepath = {pattern!r}
     bpy.ops.render.render(animation=True)
-    package.unregister()  # Blender 4.2 crashes at exit with a Python engine still registered
+    cli.unregister_package(package)  # Blender 4.2 crashes at exit with an engine registered
     """
 )
 
