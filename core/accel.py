@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from .intersect import BruteForce, RaySet, ray_chunks
-from .pairs import blocks, test_candidates
+from .pairs import blocks, rounding_slack, test_candidates
 from .parallel import run_chunks
 
 RAY_CHUNK = 1 << 15  # rays one worker traverses together
@@ -159,10 +159,14 @@ class Grid:
         tx, ty, tz = (np.ascontiguousarray(t_next[:, k]) for k in range(3))
         dx, dy, dz = (np.ascontiguousarray(t_step[:, k]) for k in range(3))
         rx, ry, rz = (int(v) for v in self.res)
-        state = [ids, s_end, cx, cy, cz, sx, sy, sz, tx, ty, tz, dx, dy, dz]
+        # Computed hits carry rounding of a few ulp of |o - c|: stop only when the best hit is
+        # before the cell's exit by more than that, so a sphere of the next cell whose t
+        # rounds equal (or lower) is still tested (ties: the smaller index must win).
+        slack = rounding_slack(rays, ids, centers, radii)
+        state = [ids, s_end, cx, cy, cz, sx, sy, sz, tx, ty, tz, dx, dy, dz, slack]
 
         while len(state[0]):
-            ids, s_end, cx, cy, cz, sx, sy, sz, tx, ty, tz, dx, dy, dz = state
+            ids, s_end, cx, cy, cz, sx, sy, sz, tx, ty, tz, dx, dy, dz, slack = state
             cid = (cz * ry + cy) * rx + cx
             start = self.cell_start[cid]
             count = self.cell_start[cid + 1] - start
@@ -186,7 +190,7 @@ class Grid:
                 done = blocked[ids]
             else:
                 # Stop once the best hit is before this cell's exit (conservatively).
-                done = t[ids] * rays.length[ids] < exit_s - 1e-9 * np.abs(exit_s)
+                done = t[ids] * rays.length[ids] < exit_s - slack
             done |= exit_s >= s_end
             mx = (tx <= ty) & (tx <= tz)
             my = ~mx & (ty <= tz)

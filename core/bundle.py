@@ -23,7 +23,7 @@ import numpy as np
 
 from .footprint import PAD, bin_spheres
 from .nearest import NO_HIT
-from .pairs import blocks, test_candidates
+from .pairs import blocks, rounding_slack, test_candidates
 from .parallel import run_chunks
 from .roots import choose_root
 from .spheres import float_dtype, validate_spheres
@@ -436,6 +436,7 @@ class _CandidateBins:
             end = self.start[tile + 1]
             offset = self.offset if np.ndim(self.offset) == 0 else self.offset[ids]
             s_max = rays.t_max[ids] * rays.length[ids]
+            slack = rounding_slack(rays, ids, centers, radii)
             take = 2
             while len(ids):
                 count = np.minimum(end - start, take)
@@ -448,7 +449,7 @@ class _CandidateBins:
                 bound[more] = self.key[start[more]] - (
                     offset if np.ndim(offset) == 0 else offset[more]
                 )
-                bound[more] -= 1e-9 * np.abs(bound[more]) + 1e-300
+                bound[more] -= slack[more] + 1e-9 * np.abs(bound[more])
                 if blocked is not None:
                     done = blocked[ids]
                 else:
@@ -456,6 +457,7 @@ class _CandidateBins:
                 done |= ~more | (bound >= s_max)
                 keep = ~done
                 ids, start, end, s_max = ids[keep], start[keep], end[keep], s_max[keep]
+                slack = slack[keep]
                 if np.ndim(offset):
                     offset = offset[keep]
                 take *= 2

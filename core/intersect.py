@@ -127,7 +127,10 @@ def intersect_spheres(
     t = np.full(len(rays), np.inf, dtype=rays.origins.dtype)
     index = np.full(len(rays), NO_HIT, dtype=np.int64)
     if len(rays) and len(centers) and rays.ok.any():
-        strategy(rays, centers, radii, method).nearest(rays, centers, radii, t, index, workers)
+        # inf/NaN in the bookkeeping (rays that miss, scenes near the float limits) is handled
+        # by design; numpy's warnings about it would only be noise for the caller.
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            strategy(rays, centers, radii, method).nearest(rays, centers, radii, t, index, workers)
     return t, index
 
 
@@ -150,7 +153,8 @@ def occluded_spheres(
     rays, centers, radii = prepare(origins, directions, centers, radii, t_min, t_max)
     blocked = np.zeros(len(rays), dtype=bool)
     if len(rays) and len(centers) and rays.ok.any():
-        strategy(rays, centers, radii, method).occluded(rays, centers, radii, blocked, workers)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            strategy(rays, centers, radii, method).occluded(rays, centers, radii, blocked, workers)
     return blocked
 
 

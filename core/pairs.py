@@ -41,6 +41,19 @@ def test_candidates(
     merge_nearest(t, index, ids, seg_t, seg_i)
 
 
+def rounding_slack(rays, ids, centers, radii) -> np.ndarray:
+    """(K,) distance margin that covers the rounding of any computed hit of rays ids.
+
+    A hit's distance is computed from f = o - c with an error of a few ulp of |f| <= |o| + |c|
+    (the accuracy tests measure <= 4 ulp; 16 leaves room), so early exits compare against
+    bounds lowered by this much.
+    """
+    eps = float(np.finfo(rays.origins.dtype).eps)
+    scene = float(np.abs(centers).max(initial=0) + radii.max(initial=0))
+    o = np.abs(rays.origins[ids]).max(axis=1).astype(np.float64)
+    return 16 * eps * (o + scene) + 1e-300
+
+
 def blocks(count, budget: int):
     """Slices of consecutive entries whose counts add up to about ``budget`` pairs each."""
     cum = np.cumsum(count)
