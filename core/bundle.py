@@ -307,29 +307,34 @@ class _PinholeTracer:
     def _reduce(self, t, sphere, starts):
         """Nearest (t, index) per pixel over each run of pairs: (S, tile pixels) each.
 
-        Runs are short after culling (most hold one pair) and ascending in sphere index, so the
-        k-th pair of every run longer than k is folded in at once, k = 1, 2, ..., keeping the
-        earlier pair on equal t (the smaller index wins); only the winning level is tracked.
+        Runs are ascending in sphere index and mostly short after culling (one pair, often), so
+        the k-th pair of every run longer than k is folded in at once for k < LEVEL_RUNS, keeping
+        the earlier pair on equal t (the smaller index wins) and tracking only the winning level.
+        What is left of longer runs (dense scenes) is reduced in one pass and merged the same way.
         """
         lengths = np.diff(np.r_[starts, len(t)])
-        if lengths.max() > LEVEL_RUNS:  # long runs (dense scenes): reduce them at once
-            t_seg = np.minimum.reduceat(t, starts, axis=0)
-            seg = np.repeat(np.arange(len(starts)), lengths)
-            big = np.iinfo(np.int64).max
-            cand = np.where(t == t_seg[seg], sphere[:, None], big)
-            i_seg = np.minimum.reduceat(cand, starts, axis=0)
-            i_seg[~np.isfinite(t_seg)] = NO_HIT
-            return t_seg, i_seg
         t_seg = t[starts]
-        small = np.int16 if lengths.max() < 2**15 else np.int32
-        level = np.zeros(t_seg.shape, dtype=small)
-        for k in range(1, int(lengths.max())):
+        level = np.zeros(t_seg.shape, dtype=np.int32)
+        for k in range(1, min(int(lengths.max()), LEVEL_RUNS)):
             seg = np.flatnonzero(lengths > k)
             tk, bt = t[starts[seg] + k], t_seg[seg]
             better = tk < bt
             t_seg[seg] = np.minimum(tk, bt)
-            level[seg] = np.where(better, small(k), level[seg])
+            level[seg] = np.where(better, np.int32(k), level[seg])
         i_seg = sphere[starts[:, None] + level]
+        long = np.flatnonzero(lengths > LEVEL_RUNS)
+        if len(long):
+            rest = lengths[long] - LEVEL_RUNS
+            first = np.cumsum(rest) - rest
+            rows = np.repeat(starts[long] + LEVEL_RUNS - first, rest) + np.arange(rest.sum())
+            sub_t, sub_i = t[rows], sphere[rows]
+            best_t = np.minimum.reduceat(sub_t, first, axis=0)
+            seg = np.repeat(np.arange(len(long)), rest)
+            cand = np.where(sub_t == best_t[seg], sub_i[:, None], np.iinfo(np.int64).max)
+            best_i = np.minimum.reduceat(cand, first, axis=0)
+            better = best_t < t_seg[long]  # equal t: the earlier, smaller index stays
+            t_seg[long] = np.where(better, best_t, t_seg[long])
+            i_seg[long] = np.where(better, best_i, i_seg[long])
         i_seg[~np.isfinite(t_seg)] = NO_HIT
         return t_seg, i_seg
 

@@ -135,3 +135,19 @@ def test_bad_spheres_raise():
     grid = pinhole([0, -10, 0], [0, 0, 0], 8, 8)
     with pytest.raises(ValueError, match="sphere 0"):
         trace_grid(grid, np.zeros((1, 3)), np.array([-1.0]))
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_dense_tiles_with_long_runs_and_duplicates(dtype):
+    """Hundreds of spheres per tile (the long-run reduction) and exact duplicates (ties)."""
+    rng = np.random.default_rng(9)
+    c, r = rng.uniform(-3, 3, (3000, 3)), rng.uniform(0.05, 0.3, 3000)
+    c, r = np.vstack([c, c[:300]]), np.r_[r, r[:300]]
+    grid = pinhole([0, -30, 0], [0, 0, 0], 96, 64, fov=0.3)
+    c, r = c.astype(dtype), r.astype(dtype)
+    t, i = trace_grid(grid, c, r)
+    tb, ib = brute(grid, c, r)
+    assert np.array_equal(i, ib) and i.max() < 3000  # a duplicate never beats its original
+    hit = ib >= 0
+    assert hit.mean() > 0.5
+    assert np.allclose(t[hit], tb[hit], rtol=5e-6 if dtype == np.float32 else 1e-12)
