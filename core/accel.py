@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .intersect import BruteForce, RaySet, ray_chunks
+from .intersect import BruteForce, RaySet
 from .pairs import blocks, rounding_slack, test_candidates
-from .parallel import run_chunks
+from .parallel import ray_chunks, run_chunks
 
 RAY_CHUNK = 1 << 15  # rays one worker traverses together
 PAIR_BLOCK = 1 << 18  # ray-sphere pairs evaluated at once

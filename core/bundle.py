@@ -24,7 +24,7 @@ import numpy as np
 from .footprint import PAD, bin_spheres
 from .nearest import NO_HIT
 from .pairs import blocks, rounding_slack, test_candidates
-from .parallel import run_chunks
+from .parallel import ray_chunks, run_chunks
 from .roots import choose_root
 from .spheres import float_dtype, validate_spheres
 
@@ -207,7 +207,7 @@ class _PinholeTracer:
         )
 
     def _tile_cones(self, x0, y0):
-        """Unit axis (T, 3) and cosine/sine of the half-angle (T,) of each tile's ray cone."""
+        """Unit axis (T, 3) and half-angle (T,) in radians of each tile's cone of rays."""
         xs = np.stack([x0, x0 + TILE_W - 1, x0, x0 + TILE_W - 1], axis=1)
         ys = np.stack([y0, y0, y0 + TILE_H - 1, y0 + TILE_H - 1], axis=1)
         d = self.d0 + xs[..., None] * self.dx + ys[..., None] * self.dy  # (T, 4, 3)
@@ -467,18 +467,13 @@ class _CandidateBins:
                     offset = offset[keep]
                 take *= 2
 
-        run_chunks(work, [valid[s] for s in ray_chunks_of(len(valid), RAY_CHUNK)], workers)
+        run_chunks(work, [valid[s] for s in ray_chunks(len(valid), RAY_CHUNK)], workers)
 
     def nearest(self, rays, centers, radii, t, index, workers=None):
         self._run(rays, centers, radii, t, index, None, workers)
 
     def occluded(self, rays, centers, radii, blocked, workers=None):
         self._run(rays, centers, radii, None, None, blocked, workers)
-
-
-def ray_chunks_of(n: int, size: int):
-    """Slices covering range(n) in pieces of at most ``size``."""
-    return [slice(s, min(s + size, n)) for s in range(0, n, size)]
 
 
 def _screen_grid(u, v, n_rays):

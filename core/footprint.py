@@ -58,14 +58,10 @@ def silhouette_bounds(g, r, d0, du, dv):
     return lo - PAD * span, hi + PAD * span, ok
 
 
-def bin_spheres(
-    eye, d0, dx, dy, width, height, tile_w, tile_h, centers, radii, continuous=False
-) -> TileBins:
+def bin_spheres(eye, d0, dx, dy, width, height, tile_w, tile_h, centers, radii) -> TileBins:
     """Bin spheres (centers (M, 3), radii (M,)) into the tiles of a width × height pinhole screen.
 
     Spheres wholly behind the camera plane are dropped (no ray of the bundle points there).
-    continuous: tiles are the unit cells [x, x + 1) × [y, y + 1) (tile_w = tile_h = 1) for
-    rays anywhere on the screen, instead of blocks of integer pixel positions.
     """
     eye = np.asarray(eye, np.float64)
     d0, dx, dy = (np.asarray(v, np.float64) for v in (d0, dx, dy))
@@ -84,8 +80,6 @@ def bin_spheres(
     front &= ok_x & ok_y
     always = np.flatnonzero(~front & ~behind)
 
-    if continuous:  # cells floor(x_lo) .. floor(x_hi) meet the rectangle
-        x_lo, y_lo = np.floor(x_lo), np.floor(y_lo)
     # Pixels x in [ceil(x_lo), floor(x_hi)] are inside the rectangle; tiles cover them.
     tx0 = np.floor(np.clip(np.ceil(x_lo), 0, width) / tile_w)
     tx1 = np.floor(np.clip(np.floor(x_hi), -1, width - 1) / tile_w)

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .nearest import NO_HIT
-from .parallel import run_chunks
+from .parallel import ray_chunks, run_chunks
 from .roots import nearest_root, norm3, safe_range
 from .spheres import as_interval, as_points, float_dtype, valid_rays, validate_spheres
 
@@ -186,12 +186,6 @@ def strategy(rays: RaySet, centers, radii, method: str):
     if bundle.shared_direction(rays) is None:
         raise ValueError('method="parallel" needs rays that all have one direction')
     return bundle.ParallelBundle.for_rays(rays, centers, radii)
-
-
-def ray_chunks(n: int, size: int):
-    """Slices covering range(n) in pieces of at most ``size``."""
-    size = max(1, int(size))
-    return [slice(s, min(s + size, n)) for s in range(0, n, size)]
 
 
 class BruteForce:

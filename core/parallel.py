@@ -31,3 +31,9 @@ def run_chunks(fn, chunks, workers=None) -> None:
     with ThreadPoolExecutor(max_workers=min(workers, len(chunks))) as pool:
         for future in [pool.submit(fn, chunk) for chunk in chunks]:
             future.result()
+
+
+def ray_chunks(n: int, size: int) -> list[slice]:
+    """Slices covering range(n) in pieces of at most ``size``."""
+    size = max(1, int(size))
+    return [slice(s, min(s + size, n)) for s in range(0, n, size)]
