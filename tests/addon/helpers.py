@@ -72,18 +72,23 @@ def add_material(obj, color):
     return material
 
 
-def render_engine_exr(tmp_path, scene):
-    """F12 through the ANALYTIC_SPHERES engine with Depth, Normal and object index passes into a
-    multilayer float EXR; returns its path."""
-    scene.render.engine = "ANALYTIC_SPHERES"
-    layer = scene.view_layers[0]
-    layer.use_pass_z = layer.use_pass_normal = layer.use_pass_object_index = True
+def use_float_exr(scene):
+    """Render output: multilayer, uncompressed 32-bit float EXR (4.2 and 5.0 spellings)."""
     settings = scene.render.image_settings
     if hasattr(settings, "media_type"):  # Blender 5.0
         settings.media_type = "MULTI_LAYER_IMAGE"
     settings.file_format = "OPEN_EXR_MULTILAYER"
     settings.color_depth = "32"
     settings.exr_codec = "NONE"
+
+
+def render_engine_exr(tmp_path, scene):
+    """F12 through the ANALYTIC_SPHERES engine with Depth, Normal and object index passes into a
+    multilayer float EXR; returns its path."""
+    scene.render.engine = "ANALYTIC_SPHERES"
+    layer = scene.view_layers[0]
+    layer.use_pass_z = layer.use_pass_normal = layer.use_pass_object_index = True
+    use_float_exr(scene)
     scene.render.filepath = str(tmp_path / "frame")
     scene.render.use_file_extension = True
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from bpy_extras.object_utils import world_to_camera_view
 from exr import read_exr
-from helpers import add_camera, add_light, add_uv_sphere
+from helpers import add_camera, add_light, add_uv_sphere, render_engine_exr, use_float_exr
 from mathutils import Vector
 
 
@@ -75,26 +75,9 @@ def test_camera_agrees_with_world_to_camera_view(addon, fresh_scene):
     assert reference.depth[int((1 - edge.y) * 30), int(edge.x * 40)] >= 1e9
 
 
-def _render_engine_exr(tmp_path, scene):
-    scene.render.engine = "ANALYTIC_SPHERES"
-    layer = scene.view_layers[0]
-    layer.use_pass_z = layer.use_pass_normal = layer.use_pass_object_index = True
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):  # Blender 5.0
-        settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format = "OPEN_EXR_MULTILAYER"
-    settings.color_depth = "32"
-    settings.exr_codec = "NONE"
-    scene.render.filepath = str(tmp_path / "frame")
-    scene.render.use_file_extension = True
-    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
-    (path,) = tmp_path.glob("frame*.exr")
-    return path
-
-
 def test_engine_render_writes_passes_matching_core(addon, fresh_scene, tmp_path):
     scene = small_scene()
-    path = _render_engine_exr(tmp_path, scene)
+    path = render_engine_exr(tmp_path, scene)
     reference, _ = core_reference(addon, scene)
     result = bpy.data.images["Render Result"]
     assert result is not None
@@ -206,12 +189,7 @@ def test_engine_renders_animation_frames(addon, fresh_scene, tmp_path):
         big.keyframe_insert("location", index=0, frame=frame)
     scene.frame_start, scene.frame_end = 1, 3
     scene.render.engine = "ANALYTIC_SPHERES"
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):
-        settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format = "OPEN_EXR_MULTILAYER"
-    settings.color_depth = "32"
-    settings.exr_codec = "NONE"
+    use_float_exr(scene)
     scene.view_layers[0].use_pass_z = True
     scene.render.filepath = str(tmp_path / "anim_")
     assert bpy.ops.render.render(animation=True) == {"FINISHED"}
@@ -324,12 +302,7 @@ def test_animation_follows_camera_markers(addon, fresh_scene, tmp_path):
         scene.timeline_markers.new(f"F{frame}", frame=frame).camera = cam
     scene.frame_start, scene.frame_end = 1, 2
     scene.render.engine = "ANALYTIC_SPHERES"
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):
-        settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format = "OPEN_EXR_MULTILAYER"
-    settings.color_depth = "32"
-    settings.exr_codec = "NONE"
+    use_float_exr(scene)
     scene.view_layers[0].use_pass_z = True
     scene.render.filepath = str(tmp_path / "cams_")
     assert bpy.ops.render.render(animation=True) == {"FINISHED"}
@@ -359,7 +332,7 @@ def test_engine_visibility_matches_the_panel_extraction(addon, fresh_scene, tmp_
     bpy.context.view_layer.layer_collection.children["Excluded"].exclude = True
     reference, extracted = core_reference(addon, scene)
     assert len(extracted.scene.spheres) == 2  # Big and Small only
-    path = _render_engine_exr(tmp_path, scene)
+    path = render_engine_exr(tmp_path, scene)
     depth = read_exr(path)[scene.view_layers[0].name + ".Depth.Z"]
     np.testing.assert_allclose(depth, reference.depth, rtol=1e-6)
 
@@ -368,7 +341,7 @@ def test_engine_resolution_percentage_and_film_transparent(addon, fresh_scene, t
     scene = small_scene()
     scene.render.resolution_percentage = 50
     scene.render.film_transparent = True
-    path = _render_engine_exr(tmp_path, scene)
+    path = render_engine_exr(tmp_path, scene)
     channels = read_exr(path)
     prefix = scene.view_layers[0].name + "."
     alpha = channels[prefix + "Combined.A"]
@@ -412,7 +385,7 @@ def test_engine_render_border(addon, fresh_scene, tmp_path, crop):
     render.use_border, render.use_crop_to_border = True, crop
     render.border_min_x, render.border_max_x = 0.25, 0.75
     render.border_min_y, render.border_max_y = 0.1, 0.6
-    path = _render_engine_exr(tmp_path, scene)
+    path = render_engine_exr(tmp_path, scene)
     reference, _ = core_reference(addon, scene)
     depth = read_exr(path)[scene.view_layers[0].name + ".Depth.Z"]
     # x: 10..30 of 40; y (from the bottom): 3..18 of 30 -> rows 12..27 from the top.
@@ -451,7 +424,7 @@ def test_panel_reports_spheres_hidden_only_in_the_viewport(addon, fresh_scene, t
     # F12 renders the three (and InLayerEye); the panel's depsgraph has Big, Small, InLayerEye.
     reference, extracted = core_reference(addon, scene)
     assert len(extracted.scene.spheres) == 3
-    depth = read_exr(_render_engine_exr(tmp_path, scene))[scene.view_layers[0].name + ".Depth.Z"]
+    depth = read_exr(render_engine_exr(tmp_path, scene))[scene.view_layers[0].name + ".Depth.Z"]
     for name in ("NoViewport", "EyeHidden", "InViewportOff"):
         ndc = world_to_camera_view(scene, scene.camera, bpy.data.objects[name].location)
         y, x = int((1 - ndc.y) * 30), int(ndc.x * 40)

@@ -5,17 +5,12 @@ depsgraph, so camera framing and depth must agree to within edge pixels."""
 import bpy
 import numpy as np
 from exr import read_exr
-from helpers import add_camera, geometry_nodes_points_to_instances
+from helpers import add_camera, geometry_nodes_points_to_instances, use_float_exr
 
 
 def _render(scene, engine, tmp_path, name):
     scene.render.engine = engine
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):
-        settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format = "OPEN_EXR_MULTILAYER"
-    settings.color_depth = "32"
-    settings.exr_codec = "NONE"
+    use_float_exr(scene)
     scene.render.filepath = str(tmp_path / name)
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
     (path,) = tmp_path.glob(f"{name}*.exr")
