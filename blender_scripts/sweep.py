@@ -223,36 +223,18 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH, e.g. 480x270; got {text!r}") from None
-    if not (1 <= w <= 65536 and 1 <= h <= 65536):
-        raise argparse.ArgumentTypeError(f"width and height must be 1..65536; got {text!r}")
-    return w, h
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}")
-    return value
-
-
 def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", type=Path, required=True, help="output folder")
-    parser.add_argument("--spheres", type=_count, default=20, help="sphere count (default 20)")
-    parser.add_argument("--resolution", type=_size, default=(480, 270), metavar="WxH")
-    parser.add_argument("--min-segments", type=_count, default=8)
-    parser.add_argument("--max-segments", type=_count, default=256)
+    parser.add_argument(
+        "--spheres", type=cli.positive_int, default=20, help="sphere count (default 20)"
+    )
+    parser.add_argument("--resolution", type=cli.resolution, default=(480, 270), metavar="WxH")
+    parser.add_argument("--min-segments", type=cli.positive_int, default=8)
+    parser.add_argument("--max-segments", type=cli.positive_int, default=256)
     parser.add_argument("--smooth", action="store_true", help="smooth-shaded meshes")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random spheres")
-    parser.add_argument("--workers", type=_count, help="threads (default: all cores)")
+    parser.add_argument("--workers", type=cli.positive_int, help="threads (default: all cores)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser
 
