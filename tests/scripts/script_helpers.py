@@ -14,6 +14,19 @@ REPO = Path(__file__).resolve().parents[2]
 SCRIPTS = REPO / "blender_scripts"
 
 
+def add_front_camera(scene):
+    """A 50 mm camera at (0, -10, 0) looking along +Y (+Z up), made the scene's camera."""
+    import bpy
+
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    camera.data.lens, camera.data.sensor_width = 50.0, 36.0
+    camera.location = (0.0, -10.0, 0.0)
+    camera.rotation_euler = (1.5707963267948966, 0.0, 0.0)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    return camera
+
+
 def run_script(
     name: str, *args, timeout: float = 240, cwd=None, env=None
 ) -> subprocess.CompletedProcess:
@@ -67,12 +80,7 @@ def make_sphere_blend(path, *, animate=False, sphere=True, resolution=(33, 33), 
             for key in fcurve.keyframe_points:
                 key.interpolation = "LINEAR"
         scene.frame_start, scene.frame_end = 1, 3
-    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    camera.data.lens, camera.data.sensor_width = 50.0, 36.0
-    camera.location = (0.0, -10.0, 0.0)
-    camera.rotation_euler = (1.5707963267948966, 0.0, 0.0)  # look along +Y, +Z up
-    scene.collection.objects.link(camera)
-    scene.camera = camera
+    add_front_camera(scene)
     light = bpy.data.objects.new("Light", bpy.data.lights.new("Light", "POINT"))
     light.data.energy = 1000.0
     light.location = (3.0, -6.0, 4.0)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from exr_reader import read_exr
-from script_helpers import needs_extract
+from script_helpers import add_front_camera, needs_extract
 
 bpy = pytest.importorskip("bpy")
 pytest.importorskip("embreex")
@@ -33,12 +33,7 @@ def save_ico_blend(path):
     mesh.calc_loop_triangles()
     co = np.array([v.co[:] for v in mesh.vertices])
     tris = co[np.array([t.vertices[:] for t in mesh.loop_triangles])]
-    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    camera.data.lens, camera.data.sensor_width = 50.0, 36.0
-    camera.location = (0.0, -10.0, 0.0)
-    camera.rotation_euler = (1.5707963267948966, 0.0, 0.0)
-    scene.collection.objects.link(camera)
-    scene.camera = camera
+    add_front_camera(scene)
     scene.render.resolution_x = scene.render.resolution_y = SIZE
     scene.render.resolution_percentage = 100
     bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from exr_reader import read_exr
-from script_helpers import REPO, needs_extract
+from script_helpers import REPO, add_front_camera, needs_extract
 
 bpy = pytest.importorskip("bpy")
 
@@ -70,12 +70,7 @@ def save_scene(path, objects, *, tolerance=None):
         collection.objects.link(obj)
         if setup is not None:
             setup(obj, collection)
-    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    camera.data.lens, camera.data.sensor_width = 50.0, 36.0
-    camera.location = (0.0, -10.0, 0.0)
-    camera.rotation_euler = (1.5707963267948966, 0.0, 0.0)
-    scene.collection.objects.link(camera)
-    scene.camera = camera
+    add_front_camera(scene)
     scene.render.resolution_x = scene.render.resolution_y = SIZE
     scene.render.resolution_percentage = 100
     if tolerance is not None:  # the add-on's scene setting (registered: see override_blend)
