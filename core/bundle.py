@@ -9,10 +9,10 @@ quantities of the quadratic are affine in the pixel offset (px, py):
 evaluates them; then Δ = r²·a - |w|² (the perpendicular-distance form: |w|² = a·l²) and the roots
 q = -(b + copysign(√Δ, b)), t0 = C/q, t1 = q/a with C = (|f| - r)(|f| + r).
 
-Rays from one point / along one direction (``PointBundle``, ``ParallelBundle``, chosen by
-``intersect_spheres`` automatically): rays are binned into tiles of a virtual screen (the six
-faces of a cube around the point; the plane across the direction), spheres by their footprint on
-it, and each ray is tested, with core.roots.nearest_root, only against its tile's spheres.
+Rays along one direction (``ParallelBundle``, chosen by ``intersect_spheres`` automatically):
+rays are binned into tiles of the plane across the direction, spheres by their footprint on it,
+and each ray is tested, with core.roots.nearest_root, only against its tile's spheres. (Rays
+from one point: core.cubemap.)
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import numpy as np
 from .footprint import PAD, bin_spheres
 from .nearest import NO_HIT
 from .pairs import blocks, rounding_slack, test_candidates
-from .parallel import ray_chunks, run_chunks
+from .parallel import CACHE_RAYS, ray_chunks, run_chunks
 from .roots import choose_root
 from .spheres import float_dtype, validate_spheres
 
@@ -367,15 +367,16 @@ def shared_direction(rays) -> np.ndarray | None:
 
 
 def _shared_row(a, ok):
-    """a[k] if every row a[ok] equals it, else None (a sample is checked first, for speed)."""
-    rows = a if ok.all() else a[ok]
-    if len(rows) == 0:
+    """a[k] if every row a[ok] equals it, else None (checked in cache-sized steps, stopping at
+    the first step that differs)."""
+    if not ok.any():
         return None
-    first = rows[0]
-    if not (rows[:: max(1, len(rows) // 64)] == first).all():
-        return None
-    if not ((rows.min(axis=0) == first) & (rows.max(axis=0) == first)).all():
-        return None
+    first = a[np.argmax(ok)]
+    for part in ray_chunks(len(a), CACHE_RAYS):
+        rows = a[part]
+        same = (rows[:, 0] == first[0]) & (rows[:, 1] == first[1]) & (rows[:, 2] == first[2])
+        if not (same | ~ok[part]).all():
+            return None
     return first.copy()
 
 
@@ -503,77 +504,6 @@ def _expand(sel, x0, x1, y0, y1, nx):
     local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
     tile = (y0[k] + local // sx[k]) * nx + x0[k] + local % sx[k]
     return tile, sel[k]
-
-
-def _face_range(g_side, g_axis, r):
-    """Tangent range of directions (side/axis component ratio) that can meet each sphere.
-
-    g_side, g_axis: the sphere centre's components (M,) across and along a cube face's axis;
-    the directions of the face have ratio in [-1, 1]. Returns (lo, hi, ok) with ok False where
-    no direction of the face can meet the sphere.
-    """
-    rho = np.hypot(g_side, g_axis)
-    theta = np.arctan2(g_side, g_axis)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        beta = np.arcsin(np.clip(r / rho, 0, 1))
-    quarter = np.pi / 4
-    lo = np.maximum(theta - beta, -quarter)
-    hi = np.minimum(theta + beta, quarter)
-    full = rho <= r
-    ok = full | (lo <= hi)
-    lo = np.where(full, -1.0, np.tan(np.clip(lo, -quarter, quarter)))
-    hi = np.where(full, 1.0, np.tan(np.clip(hi, -quarter, quarter)))
-    pad = PAD * (np.abs(lo) + np.abs(hi) + 1) + 1e-7
-    return lo - pad, hi + pad, ok
-
-
-class PointBundle(_CandidateBins):
-    """Rays from one point: the six faces of a cube around it are the virtual screen."""
-
-    @classmethod
-    def for_rays(cls, rays, centers, radii):
-        eye = shared_origin(rays).astype(np.float64)
-        d = rays.unit
-        ax, ay, az = np.abs(d[:, 0]), np.abs(d[:, 1]), np.abs(d[:, 2])
-        major = np.where(ax >= ay, np.where(ax >= az, 0, 2), np.where(ay >= az, 1, 2))
-        along = np.choose(major, (d[:, 0], d[:, 1], d[:, 2]))
-        face = np.where(rays.ok, major * 2 + (along >= 0), -1)
-        order = np.argsort(face, kind="stable")
-        bounds = np.searchsorted(face[order], np.arange(-1, 7))
-        g = centers.astype(np.float64) - eye
-        r = radii.astype(np.float64)
-        dist = np.linalg.norm(g, axis=1)
-        always = np.flatnonzero(dist <= r * (1 + PAD))
-        outside = np.ones(len(r), dtype=bool)
-        outside[always] = False
-        ray_tile = np.full(len(d), -1, dtype=np.int64)
-        tiles, spheres, offset = [], [], 0
-        for k in range(6):
-            sel = order[bounds[k + 1] : bounds[k + 2]]
-            if len(sel) == 0:
-                continue
-            axis, positive = divmod(k, 2)
-            a1, a2 = (axis + 1) % 3, (axis + 2) % 3
-            s = 1.0 if positive else -1.0
-            ds = d[sel].astype(np.float64)
-            u = ds[:, a1] / (s * ds[:, axis])
-            v = ds[:, a2] / (s * ds[:, axis])
-            u0, v0, du, dv, nx, ny = _screen_grid(u, v, len(sel))
-            ix = np.clip(np.floor((u - u0) / du), 0, nx - 1).astype(np.int64)
-            iy = np.clip(np.floor((v - v0) / dv), 0, ny - 1).astype(np.int64)
-            ray_tile[sel] = offset + iy * nx + ix
-            lo_u, hi_u, ok_u = _face_range(g[:, a1], s * g[:, axis], r)
-            lo_v, hi_v, ok_v = _face_range(g[:, a2], s * g[:, axis], r)
-            x0, x1, ok_x = _cells(lo_u, hi_u, u0, du, nx)
-            y0, y1, ok_y = _cells(lo_v, hi_v, v0, dv, ny)
-            sph = np.flatnonzero(outside & ok_u & ok_v & ok_x & ok_y)
-            tile, sphere = _expand(sph, x0[sph], x1[sph], y0[sph], y1[sph], nx)
-            tiles.append(tile + offset)
-            spheres.append(sphere)
-            offset += nx * ny
-        tile = np.concatenate(tiles) if tiles else np.zeros(0, np.int64)
-        sphere = np.concatenate(spheres) if spheres else np.zeros(0, np.int64)
-        return cls.from_tiles(ray_tile, tile, sphere, offset, dist - r, 0.0, always)
 
 
 class ParallelBundle(_CandidateBins):

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .nearest import NO_HIT
-from .parallel import ray_chunks, run_chunks
+from .parallel import CACHE_RAYS, ray_chunks, run_chunks
 from .roots import nearest_root, norm3, safe_range
 from .spheres import as_interval, as_points, float_dtype, valid_rays, validate_spheres
 
@@ -73,31 +73,46 @@ def prepare(origins, directions, centers, radii, t_min, t_max):
     n = len(origins)
     t_min = as_interval("t_min", t_min, n, dtype)
     t_max = as_interval("t_max", t_max, n, dtype)
-    ok = valid_rays(origins, directions) & (t_min < t_max) & ~np.isnan(t_min)
-    with np.errstate(over="ignore", invalid="ignore"):
-        dx, dy, dz = directions.T
-        r_lo, big = safe_range(dtype)
-        # The largest component of each direction decides whether its square is safe.
-        mag = np.maximum(np.maximum(np.abs(dx), np.abs(dy)), np.abs(dz))[ok]
-        if len(mag) and (mag.max() > big or mag.min() < r_lo):
-            length = norm3(dx, dy, dz)  # squares would overflow or underflow
-        else:
-            length = np.sqrt(dx * dx + dy * dy + dz * dz)
-        ok &= np.isfinite(length) & (length > 0)
-        safe = np.where(ok, length, 1).astype(dtype)
-        unit = directions / safe[:, None]
-    unit[~ok] = 0
-    scaled = bool(len(centers)) and (
-        radii.min() < r_lo
-        or (
-            np.abs(centers).max()
-            + radii.max()
-            + np.abs(origins if ok.all() else origins[ok]).max(initial=0)
-        )
-        > big
-    )
-    rays = RaySet(origins, unit, safe, t_min, t_max, ok, scaled)
+    unit, safe, ok = unit_directions(origins, directions, t_min, t_max)
+    r_lo, big = safe_range(dtype)
+    if len(centers) and ok.any():
+        o = origins if ok.all() else origins[ok]
+        reach = max(float(o.max()), -float(o.min()))
+        scaled = radii.min() < r_lo or np.abs(centers).max() + radii.max() + reach > big
+    else:
+        scaled = False
+    rays = RaySet(origins, unit, safe, t_min, t_max, ok, bool(scaled))
     return rays, centers, radii
+
+
+def unit_directions(origins, directions, t_min, t_max):
+    """(unit (N, 3), length (N,), ok (N,)): unit directions and the directions' lengths (1 for
+    rays that cannot hit: non-finite origin, zero or non-finite direction, empty interval; their
+    unit direction is 0). Computed in cache-sized steps, straight into the outputs."""
+    n = len(directions)
+    unit = np.empty_like(directions)
+    length = np.empty(n, dtype=directions.dtype)
+    ok = np.empty(n, dtype=bool)
+    r_lo, big = safe_range(directions.dtype)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for part in ray_chunks(n, CACHE_RAYS):
+            d = directions[part]
+            dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+            good = valid_rays(origins[part], d) & (t_min[part] < t_max[part])
+            good &= ~np.isnan(t_min[part])
+            l = np.sqrt(dx * dx + dy * dy + dz * dz)
+            # A direction whose largest component is out of the safe range gets scaled norms.
+            mag = np.maximum(np.maximum(np.abs(dx), np.abs(dy)), np.abs(dz))
+            unsafe = good & ((mag > big) | (mag < r_lo))
+            if unsafe.any():
+                l = np.where(unsafe, norm3(dx, dy, dz), l)
+            good &= np.isfinite(l) & (l > 0)
+            l = np.where(good, l, 1)
+            np.divide(d, l[:, None], out=unit[part])
+            unit[part][~good] = 0
+            length[part] = l
+            ok[part] = good
+    return unit, length, ok
 
 
 def intersect_spheres(
@@ -160,7 +175,7 @@ def occluded_spheres(
 
 def strategy(rays: RaySet, centers, radii, method: str):
     """The strategy object for ``method`` ("auto" inspects the rays)."""
-    from . import accel, bundle
+    from . import accel, bundle, cubemap
 
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}; got {method!r}")
@@ -182,7 +197,7 @@ def strategy(rays: RaySet, centers, radii, method: str):
             raise ValueError('method="point" needs rays that all start at one point')
         if (rays.t_min[rays.ok] < 0).any():  # the cube map only sees ahead of the point
             return accel.Grid.build(centers, radii)
-        return bundle.PointBundle.for_rays(rays, centers, radii)
+        return cubemap.CubeMap.for_rays(rays, centers, radii)
     if bundle.shared_direction(rays) is None:
         raise ValueError('method="parallel" needs rays that all have one direction')
     return bundle.ParallelBundle.for_rays(rays, centers, radii)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 
+CACHE_RAYS = 1 << 15  # rays per step of a loop whose temporaries should stay in the CPU cache
+
 
 def default_workers() -> int:
     """The machine's core count (the CPUs this process may run on)."""

@@ -27,10 +27,27 @@ def nearest_root(f, d, radius, length, t_min, t_max, scaled=False):
     (|f|-r)·((|f|+r)/q)) so nothing overflows or underflows anywhere in the float range; the
     caller asks for it when the data leave ``safe_range`` (it costs about a third more).
     """
+    return nearest_root_xyz(
+        (f[..., 0], f[..., 1], f[..., 2]),
+        (d[..., 0], d[..., 1], d[..., 2]),
+        radius,
+        length,
+        t_min,
+        t_max,
+        scaled,
+    )
+
+
+def nearest_root_xyz(f, d, radius, length, t_min, t_max, scaled=False, c_term=None):
+    """``nearest_root`` with f and d given as three component arrays each (structure of arrays).
+
+    c_term: optionally C = (|f| - r)·(|f| + r) per pair, computed beforehand exactly as here
+    (rays sharing one origin share it per sphere); the unscaled result is bit for bit the same.
+    """
     # Component-wise products (no einsum): every strategy gets bit-identical results whatever
     # the array layout, so the acceleration structures return exactly what brute force returns.
-    fx, fy, fz = f[..., 0], f[..., 1], f[..., 2]
-    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    fx, fy, fz = f
+    dx, dy, dz = d
     b = fx * dx + fy * dy + fz * dz
     px, py, pz = fx - b * dx, fy - b * dy, fz - b * dz
     if scaled:
@@ -38,19 +55,47 @@ def nearest_root(f, d, radius, length, t_min, t_max, scaled=False):
         hit = l <= radius
         with np.errstate(invalid="ignore"):
             root = np.where(hit, np.sqrt(radius - l) * np.sqrt(radius + l), 0)
-        fl = norm3(fx, fy, fz)
     else:
         l = np.sqrt(px * px + py * py + pz * pz)
         disc = (radius - l) * (radius + l)
         hit = disc >= 0
         root = np.sqrt(np.where(hit, disc, 0))
-        fl = np.sqrt(fx * fx + fy * fy + fz * fz)
     q = -(b + np.copysign(root, b))
     with np.errstate(divide="ignore", invalid="ignore"):
-        t0 = (fl - radius) * ((fl + radius) / q) if scaled else (fl - radius) * (fl + radius) / q
+        if scaled:
+            fl = norm3(fx, fy, fz)
+            t0 = (fl - radius) * ((fl + radius) / q)
+        else:
+            if c_term is None:
+                c_term = sphere_c_term(fx, fy, fz, radius)
+            t0 = c_term / q
     # q = 0 only when b = 0 and Δ = 0: the origin is itself the tangent point.
     t0 = np.where(q == 0, 0, t0)
     return choose_root(hit, t0 / length, q / length, t_min, t_max)
+
+
+def near_root_outside(f, d, radius, c_term, length, t_max):
+    """``nearest_root_xyz`` where the origin is outside the sphere (C > 0) and t_min lies below
+    the sphere's near distance (a caller's check of |f| - r against its rays' t_min), t_min >= 0:
+    then the hit is the near root C/q with q = √Δ - b > 0, or nothing. Bit for bit what
+    nearest_root returns in that case (q = -(b + copysign(√Δ, b)) = √Δ - b exactly for b < 0;
+    min(C/q, q)/length = min(t0/length, t1/length)), with a quarter fewer operations."""
+    fx, fy, fz = f
+    dx, dy, dz = d
+    b = fx * dx + fy * dy + fz * dz
+    px, py, pz = fx - b * dx, fy - b * dy, fz - b * dz
+    l = np.sqrt(px * px + py * py + pz * pz)
+    disc = (radius - l) * (radius + l)
+    q = np.sqrt(np.maximum(disc, 0)) - b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.minimum(c_term / q, q) / length
+    return np.where((disc >= 0) & (b < 0) & (t < t_max), t, np.array(np.inf, dtype=t.dtype))
+
+
+def sphere_c_term(fx, fy, fz, radius):
+    """C = (|f| - r)·(|f| + r), the constant term of the unscaled quadratic (see the module)."""
+    fl = np.sqrt(fx * fx + fy * fy + fz * fz)
+    return (fl - radius) * (fl + radius)
 
 
 def safe_range(dtype) -> tuple[float, float]:

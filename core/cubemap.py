@@ -1,0 +1,403 @@
+"""Rays from one point: spheres binned on a cube map around it, tested nearest first.
+
+For rays that all start at one point e (camera rays given as arbitrary directions, shadow rays
+traced from a point light), direction space is the six faces of a cube around e. A direction d
+with major axis k (|d_k| largest) and sign s lies on face (k, s) at the gnomonic coordinates
+    u = d_{k+1} / |d_k|,   v = d_{k+2} / |d_k|      (|u|, |v| <= 1, axes cyclic).
+Every face the rays use carries a grid of cells over the box of its rays' (u, v).
+
+Which directions of a face can meet sphere (c, r)? Project onto the plane of axes (k+1, k): the
+ball becomes a disk of radius r around (g_{k+1}, s·g_k), g = c - e, and a direction's projection
+meets it only if its angle lies within asin(r / ρ) of the centre's angle (ρ = the disk centre's
+distance from e). That gives the exact tangent range of u (the silhouette's bounding lines), and
+likewise of v; the sphere is listed in the cells of that rectangle. Spheres holding e cover
+everything.
+
+Each cell lists its spheres by ``key`` = |g| - r, a lower bound of any hit's distance, and drops
+those hidden behind a sphere that covers the whole cell (every ray of the cell enters that one no
+farther than its tangent length √(|g|² - r²)). Rays then test their cell's list one candidate per
+round, nearest key first, with the exact per-pair arithmetic of core.roots, and stop as soon as
+their best hit (or their interval's end) lies before the next key: nothing later can be nearer,
+nor tie. Rays keep their order (no sort of the rays); each round gathers from small tables only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .footprint import PAD
+from .nearest import NO_HIT
+from .parallel import CACHE_RAYS, ray_chunks, run_chunks
+from .roots import near_root_outside, nearest_root_xyz, norm3, sphere_c_term
+
+RAYS_PER_CELL = 16  # target rays per cell when the grid adapts to a ray set
+MAX_CELLS = 1 << 22  # cells over all faces, at most
+
+
+@dataclass(frozen=True)
+class FaceGrid:
+    """The cell grid of one cube face: face = 2·axis + (sign > 0); cells [u0 + i·du, ...)."""
+
+    face: int
+    u0: float
+    v0: float
+    du: float
+    dv: float
+    nx: int
+    ny: int
+    offset: int  # id of the face's first cell
+
+    @property
+    def axes(self):
+        axis = self.face // 2
+        return axis, (axis + 1) % 3, (axis + 2) % 3
+
+    @property
+    def sign(self) -> float:
+        return 1.0 if self.face % 2 else -1.0
+
+
+def ray_faces(d):
+    """Face (N,) int64 of each direction (N, 3); -1 for a zero or non-finite direction."""
+    ax, ay, az = np.abs(d[:, 0]), np.abs(d[:, 1]), np.abs(d[:, 2])
+    major = np.where(ax >= ay, np.where(ax >= az, 0, 2), np.where(ay >= az, 1, 2))
+    along = np.take_along_axis(d, major[:, None], axis=1)[:, 0]
+    face = 2 * major + (along > 0)
+    return np.where(np.isfinite(along) & (along != 0), face, -1)
+
+
+def face_coordinates(d, face):
+    """Gnomonic (u, v) (N,) each of directions d (N, 3) on faces face (N,) (>= 0)."""
+    major = face // 2
+    along = np.abs(np.take_along_axis(d, major[:, None], axis=1)[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.take_along_axis(d, ((major + 1) % 3)[:, None], axis=1)[:, 0] / along
+        v = np.take_along_axis(d, ((major + 2) % 3)[:, None], axis=1)[:, 0] / along
+    return u, v
+
+
+def adaptive_grids(d, ok, rays_per_cell=RAYS_PER_CELL):
+    """Cell grids over the box of the rays' (u, v) on each face they use, about rays_per_cell
+    rays per cell. d (N, 3) directions (any length), ok (N,) the rays to place."""
+    first = d[np.argmax(ok)]
+    k = int(np.argmax(np.abs(first)))
+    face = 2 * k + int(first[k] > 0)
+    box = np.array([np.inf, -np.inf, np.inf, -np.inf])
+    single = True
+    for part in ray_chunks(len(d), CACHE_RAYS):  # is every valid ray on the first one's face?
+        u, v, on = _on_face(d[part], face)
+        if not (on | ~ok[part]).all():
+            single = False
+            break
+        _grow(box, u[on], v[on])
+    if single:
+        boxes, counts = {face: box}, {face: int(ok.sum())}
+    else:
+        boxes, counts = {}, {}
+        for part in ray_chunks(len(d), CACHE_RAYS):
+            faces = ray_faces(d[part])
+            faces[~ok[part]] = -1
+            u, v = face_coordinates(d[part], np.maximum(faces, 0))
+            for f in np.unique(faces[faces >= 0]):
+                on = faces == f
+                _grow(boxes.setdefault(int(f), np.array([np.inf, -np.inf] * 2)), u[on], v[on])
+                counts[int(f)] = counts.get(int(f), 0) + int(on.sum())
+    total = max(1, sum(counts.values()))
+    budget = max(1, min(MAX_CELLS, total // rays_per_cell))
+    grids, offset = [], 0
+    for f in sorted(boxes):
+        grid = _grid(f, *boxes[f], max(1, budget * counts[f] // total), offset)
+        grids.append(grid)
+        offset += grid.nx * grid.ny
+    return grids
+
+
+def fixed_grids(cells_per_face: int):
+    """Six faces, each an n × n grid over [-1, 1]² (n² ≈ cells_per_face): all directions."""
+    n = max(1, int(np.sqrt(cells_per_face)))
+    return [_grid(f, -1.0, 1.0, -1.0, 1.0, n * n, f * n * n) for f in range(6)]
+
+
+def _on_face(d, face):
+    """(u, v, on) of directions d (K, 3) on one face; on: the direction lies on that face."""
+    k = face // 2
+    along = d[:, k] if face % 2 else -d[:, k]
+    side_u, side_v = d[:, (k + 1) % 3], d[:, (k + 2) % 3]
+    on = (along >= np.abs(side_u)) & (along >= np.abs(side_v)) & (along > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return side_u / along, side_v / along, on
+
+
+def _grow(box, u, v):
+    """Extend box [u_lo, u_hi, v_lo, v_hi] (in place) by points (u, v)."""
+    if len(u):
+        box[:] = (
+            min(box[0], u.min()),
+            max(box[1], u.max()),
+            min(box[2], v.min()),
+            max(box[3], v.max()),
+        )
+
+
+def _grid(face, lo_u, hi_u, lo_v, hi_v, cells, offset) -> FaceGrid:
+    """About ``cells`` cells over [lo_u, hi_u] × [lo_v, hi_v] (slightly widened)."""
+    span_u = max(hi_u - lo_u, 1e-12)
+    span_v = max(hi_v - lo_v, 1e-12)
+    lo_u, lo_v = lo_u - 1e-9 * span_u, lo_v - 1e-9 * span_v
+    span_u, span_v = span_u * (1 + 2e-9), span_v * (1 + 2e-9)
+    nx = int(np.clip(np.sqrt(cells * span_u / span_v), 1, 4096))
+    ny = int(np.clip(cells // nx, 1, 4096))
+    return FaceGrid(face, float(lo_u), float(lo_v), span_u / nx, span_v / ny, nx, ny, offset)
+
+
+def grid_cells(grids, d, ok):
+    """Cell ids (K,) int64 of directions d (K, 3) on ``grids``; -1 off them or where ~ok."""
+    if len(grids) == 1:
+        g = grids[0]
+        u, v, on = _on_face(d, g.face)
+        on &= ok
+        face_ok = on
+        u0, v0, du, dv, nx, ny, off = g.u0, g.v0, g.du, g.dv, g.nx, g.ny, g.offset
+    else:
+        table = np.full((7, 7), np.nan)  # per face: u0, v0, du, dv, nx, ny, offset; 6: none
+        for g in grids:
+            table[g.face] = (g.u0, g.v0, g.du, g.dv, g.nx, g.ny, g.offset)
+        faces = ray_faces(d)
+        faces[~ok] = -1
+        u, v = face_coordinates(d, np.maximum(faces, 0))
+        row = np.where(faces >= 0, faces, 6)
+        u0, v0, du, dv, nx, ny, off = (table[row, k] for k in range(7))
+        face_ok = faces >= 0
+    u, v = u.astype(np.float64, copy=False), v.astype(np.float64, copy=False)
+    with np.errstate(invalid="ignore"):
+        ix = np.floor((u - u0) / du)
+        iy = np.floor((v - v0) / dv)
+        inside = face_ok & (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        cell = off + iy * nx + ix
+    return np.where(inside, cell, -1).astype(np.int64)
+
+
+def tangent_range(g_side, g_axis, r, lo, hi):
+    """Range [a, b] of u = side / axis of the directions that can meet each sphere, within
+    [lo, hi] (a face's u extent, finite): (a, b, ok) (M,) each, ok False where there are none.
+
+    g_side, g_axis: the sphere centres' components across and along the face axis; r radii.
+    """
+    rho = np.hypot(g_side, g_axis)
+    theta = np.arctan2(g_side, g_axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        beta = np.arcsin(np.clip(r / rho, 0, 1))
+    lim_lo, lim_hi = np.arctan(lo), np.arctan(hi)
+    a = np.maximum(theta - beta, lim_lo)
+    b = np.minimum(theta + beta, lim_hi)
+    full = rho <= r * (1 + PAD)
+    pad = PAD * (np.abs(a) + np.abs(b) + 1) + 1e-9
+    ok = full | (a <= b + pad)
+    a = np.where(full, lo, np.tan(np.clip(a - pad, lim_lo, lim_hi)))
+    b = np.where(full, hi, np.tan(np.clip(b + pad, lim_lo, lim_hi)))
+    return a, b, ok
+
+
+class CubeMap:
+    """Spheres binned around one point (see the module docstring); traces rays from that point.
+
+    ``start`` (cells + 1,) is CSR into ``items`` (K,) sphere indices and ``key`` (K,) |g| - r,
+    each cell's list ascending in (key, index). ``nearest`` / ``occluded`` follow the strategy
+    protocol of core.intersect. Memory: O(K + M + cells) plus O(CACHE_RAYS) per worker.
+    """
+
+    def __init__(self, eye, centers, radii, grids, s_min=0.0):
+        """eye (3,), centers (M, 3), radii (M,) (validated); grids: FaceGrids; s_min: the
+        largest t_min of the rays to trace, as a distance (only spheres entered beyond it may
+        hide others, or take the short root path)."""
+        self.eye = np.asarray(eye, np.float64)
+        self.grids = grids
+        self.centers = centers
+        c = np.asarray(centers, np.float64)
+        r = np.asarray(radii, np.float64)
+        g = c - self.eye
+        dist = norm3(g[:, 0], g[:, 1], g[:, 2])  # no overflow at the ends of the float range
+        key = dist - r
+        n_cells = sum(gr.nx * gr.ny for gr in grids)
+        m = len(r)
+        order = np.lexsort((np.arange(m), key))  # rank -> sphere
+        rank = np.empty(m, np.int64)
+        rank[order] = np.arange(m)
+        packed = []
+        for gr in grids:
+            cell, sphere = self._footprints(gr, g, r)
+            keep = self._visible(gr, cell, sphere, g, r, dist, key, n_cells, s_min)
+            packed.append(cell[keep] * m + rank[sphere[keep]])
+        packed = np.sort(np.concatenate(packed)) if packed else np.zeros(0, np.int64)
+        cell, item_rank = np.divmod(packed, max(m, 1))
+        self.items = order[item_rank]
+        self.key = key[self.items]
+        self.start = np.searchsorted(cell, np.arange(n_cells + 1)).astype(np.int64)
+        self.f = -g  # origin minus centre per sphere: what every pair would compute
+        self.radii = r
+        # Spheres whose hit is always the near root (origin outside, entered beyond t_min).
+        slack = 16 * np.finfo(np.float64).eps * (np.abs(c).max(initial=0) + r.max(initial=0))
+        self.outside = (dist > r * (1 + PAD)) & (key > s_min * (1 + PAD) + slack)
+
+    @classmethod
+    def for_rays(cls, rays, centers, radii):
+        """The cube map for a RaySet whose valid rays share one origin, cells adapted to them."""
+        from .bundle import shared_origin
+
+        ok = rays.ok
+        s_min = float(np.max(rays.t_min[ok] * rays.length[ok], initial=0.0))
+        grids = adaptive_grids(rays.unit, ok)
+        return cls(shared_origin(rays), centers, radii, grids, s_min)
+
+    @staticmethod
+    def _footprints(gr, g, r):
+        """(cell, sphere) pairs (P,) each: the cells of each sphere's tangent rectangle."""
+        k, a1, a2 = gr.axes
+        axis = gr.sign * g[:, k]
+        lo_u, hi_u, ok_u = tangent_range(g[:, a1], axis, r, gr.u0, gr.u0 + gr.nx * gr.du)
+        lo_v, hi_v, ok_v = tangent_range(g[:, a2], axis, r, gr.v0, gr.v0 + gr.ny * gr.dv)
+        sel = np.flatnonzero(ok_u & ok_v)
+
+        def cells(lo, hi, origin, step, n):
+            a = np.clip(np.floor((lo[sel] - origin) / step), 0, n - 1).astype(np.int64)
+            b = np.clip(np.floor((hi[sel] - origin) / step), 0, n - 1).astype(np.int64)
+            return a, b
+
+        x0, x1 = cells(lo_u, hi_u, gr.u0, gr.du, gr.nx)
+        y0, y1 = cells(lo_v, hi_v, gr.v0, gr.dv, gr.ny)
+        sx, sy = x1 - x0 + 1, y1 - y0 + 1
+        count = sx * sy
+        j = np.repeat(np.arange(len(sel)), count)
+        local = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        cx = x0[j] + local % sx[j]
+        cy = y0[j] + local // sx[j]
+        return gr.offset + cy * gr.nx + cx, sel[j]
+
+    @staticmethod
+    def _visible(gr, cell, sphere, g, r, dist, key, n_cells, s_min):
+        """(P,) bool: (cell, sphere) pairs not hidden behind a sphere covering the whole cell."""
+        k, a1, a2 = gr.axes
+        local = cell - gr.offset
+        cy, cx = np.divmod(local, gr.nx)
+        us = gr.u0 + gr.du * np.stack([cx, cx + 1, cx, cx + 1], axis=1)
+        vs = gr.v0 + gr.dv * np.stack([cy, cy, cy + 1, cy + 1], axis=1)
+        gs = g[sphere]
+        # A corner's direction is sign·e_k + u·e_a1 + v·e_a2; its angle to g:
+        dot = gr.sign * gs[:, k, None] + us * gs[:, a1, None] + vs * gs[:, a2, None]
+        ds = dist[sphere]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = dot / (np.sqrt(1 + us * us + vs * vs) * ds[:, None])
+            ang = np.arccos(np.clip(cos, -1, 1)).max(axis=1)
+            alpha = np.arcsin(np.clip(r[sphere] / ds, 0, 1))
+        outside = ds > r[sphere] * (1 + PAD)
+        covers = outside & (ang < alpha * (1 - PAD) - 1e-7) & (key[sphere] > s_min)
+        cover = np.full(n_cells, np.inf)
+        tangent = np.sqrt(np.maximum((dist - r) * (dist + r), 0)) * (1 + 1e-9)
+        np.minimum.at(cover, cell[covers], tangent[sphere[covers]])
+        return ~(outside & (key[sphere] > cover[cell]))
+
+    def nearest(self, rays, centers, radii, t, index, workers=None):
+        """Nearest hits of rays (a core.intersect.RaySet starting at ``eye`` and lying on the
+        grids) written into t, index (N,)."""
+        self._run(rays, t, index, None, workers)
+
+    def occluded(self, rays, centers, radii, blocked, workers=None):
+        """Set blocked (N,) where a ray hits any sphere inside its interval."""
+        self._run(rays, None, None, blocked, workers)
+
+    def _next_bounds(self, dtype):
+        """(K,) for each item, the next item's key lowered by the rounding of any computed hit
+        distance (16 ulp of the coordinates' scale, as core.pairs.rounding_slack, plus 1e-9
+        relative); inf for a cell's last item."""
+        eps = float(np.finfo(dtype).eps)
+        scale = np.abs(self.eye).max() + np.abs(self.centers).max(initial=0)
+        slack = 16 * eps * (scale + self.radii.max(initial=0)) + 1e-300
+        nxt = np.full(len(self.key), np.inf)
+        last = np.zeros(len(self.key), dtype=bool)
+        last[self.start[1:][self.start[1:] > self.start[:-1]] - 1] = True
+        k = self.key[1:]
+        nxt[:-1] = np.where(last[:-1], np.inf, k - (slack + 1e-9 * np.abs(k)))
+        return nxt
+
+    def _run(self, rays, t, index, blocked, workers):
+        dtype = rays.origins.dtype
+        fx, fy, fz = (np.ascontiguousarray(self.f[:, k], dtype) for k in range(3))
+        radii = self.radii.astype(dtype)
+        c_term = sphere_c_term(fx, fy, fz, radii)
+        next_bound = self._next_bounds(dtype)
+        items = self.items
+        # First item of each cell, -1 for an empty cell (and for cell -1: the last entry).
+        head = np.append(np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1), -1)
+        short = self.outside.all() and not rays.scaled  # every pair takes the near-root path
+        nearest = blocked is None
+        off_grid = []
+
+        def work(part: slice):
+            ok = rays.ok[part]
+            cell = grid_cells(self.grids, rays.unit[part], ok)
+            if (ok & (cell < 0)).any():
+                off_grid.append(part)
+                return
+            pos = head[cell]
+            loc = np.flatnonzero(pos >= 0)
+            if len(loc) == 0:
+                return
+            pos = pos[loc]
+            ids = loc + part.start
+            d = rays.unit[ids]
+            dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+            length, t_hi = rays.length[ids], rays.t_max[ids]
+            t_lo = None if short else rays.t_min[ids]
+            s_max = t_hi * length
+            if nearest:
+                t_loc = np.full(part.stop - part.start, np.inf, dtype=dtype)
+                i_loc = np.full(part.stop - part.start, NO_HIT, dtype=np.int64)
+            first = True
+            while True:
+                s = items[pos]
+                f = (fx[s], fy[s], fz[s])
+                if short or self.outside[s].all() and not rays.scaled:
+                    tt = near_root_outside(f, (dx, dy, dz), radii[s], c_term[s], length, t_hi)
+                else:
+                    if t_lo is None:
+                        t_lo = rays.t_min[ids]
+                    c = None if rays.scaled else c_term[s]
+                    tt = nearest_root_xyz(
+                        f, (dx, dy, dz), radii[s], length, t_lo, t_hi, rays.scaled, c
+                    )
+                bound = next_bound[pos]
+                go_on = bound < s_max
+                if nearest:
+                    if first:
+                        t_loc[loc] = tt
+                        i_loc[loc] = np.where(tt < np.inf, s, NO_HIT)
+                        best = tt
+                    else:
+                        bt, bi = t_loc[loc], i_loc[loc]
+                        better = (tt < bt) | ((tt == bt) & (s < bi) & (tt < np.inf))
+                        best = np.where(better, tt, bt)
+                        t_loc[loc] = best
+                        i_loc[loc] = np.where(better, s, bi)
+                    go_on &= best * length >= bound
+                else:
+                    hit = np.isfinite(tt)
+                    blocked[ids[hit]] = True
+                    go_on &= ~hit
+                keep = np.flatnonzero(go_on)
+                if len(keep) == 0:
+                    break
+                first = False
+                loc, ids, pos = loc[keep], ids[keep], pos[keep] + 1
+                dx, dy, dz = dx[keep], dy[keep], dz[keep]
+                length, t_hi, s_max = length[keep], t_hi[keep], s_max[keep]
+                if t_lo is not None:
+                    t_lo = t_lo[keep]
+            if nearest:
+                t[part] = t_loc
+                index[part] = i_loc
+
+        run_chunks(work, ray_chunks(len(rays), CACHE_RAYS), workers)
+        if off_grid:
+            raise ValueError("rays outside the cube map's grids (build it for these rays)")
