@@ -13,12 +13,12 @@ distance from e). That gives the exact tangent range of u (the silhouette's boun
 likewise of v; the sphere is listed in the cells of that rectangle. Spheres holding e cover
 everything.
 
-Each cell lists its spheres by ``key`` = |g| - r, a lower bound of any hit's distance, and drops
-those hidden behind a sphere that covers the whole cell (every ray of the cell enters that one no
-farther than its tangent length √(|g|² - r²)). Rays then test their cell's list one candidate per
-round, nearest key first, with the exact per-pair arithmetic of core.roots, and stop as soon as
-their best hit (or their interval's end) lies before the next key: nothing later can be nearer,
-nor tie. Rays keep their order (no sort of the rays); each round gathers from small tables only.
+Each cell lists its spheres by ``key`` = |g| - r, a lower bound of any hit's distance. Rays test
+their cell's list one candidate per round, nearest key first, with the exact per-pair arithmetic
+of core.roots (so results equal brute force bit for bit), and stop as soon as their best hit (or
+their interval's end) lies before the next key: nothing later can be nearer, nor tie. So a ray
+usually tests one or two spheres, however deep its cell's list. Rays keep their order (no sort of
+the rays) and are processed in cache-sized steps; each round gathers from small tables only.
 """
 
 from __future__ import annotations
@@ -155,10 +155,14 @@ def _grid(face, lo_u, hi_u, lo_v, hi_v, cells, offset) -> FaceGrid:
 def grid_cells(grids, d, ok):
     """Cell ids (K,) int64 of directions d (K, 3) on ``grids``; -1 off them or where ~ok."""
     if len(grids) == 1:
+        # One face: a direction of another face that points to this face's side has |u| > 1 or
+        # |v| > 1, off the face's box (which lies within [-1, 1]²), so the sign test suffices.
         g = grids[0]
-        u, v, on = _on_face(d, g.face)
-        on &= ok
-        face_ok = on
+        k = g.face // 2
+        along = d[:, k] if g.face % 2 else -d[:, k]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u, v = d[:, (k + 1) % 3] / along, d[:, (k + 2) % 3] / along
+        face_ok = ok & (along > 0)
         u0, v0, du, dv, nx, ny, off = g.u0, g.v0, g.du, g.dv, g.nx, g.ny, g.offset
     else:
         table = np.full((7, 7), np.nan)  # per face: u0, v0, du, dv, nx, ny, offset; 6: none
@@ -210,8 +214,8 @@ class CubeMap:
 
     def __init__(self, eye, centers, radii, grids, s_min=0.0):
         """eye (3,), centers (M, 3), radii (M,) (validated); grids: FaceGrids; s_min: the
-        largest t_min of the rays to trace, as a distance (only spheres entered beyond it may
-        hide others, or take the short root path)."""
+        largest t_min of the rays to trace, as a distance (spheres entered beyond it take the
+        short near-root path)."""
         self.eye = np.asarray(eye, np.float64)
         self.grids = grids
         self.centers = centers
@@ -228,8 +232,7 @@ class CubeMap:
         packed = []
         for gr in grids:
             cell, sphere = self._footprints(gr, g, r)
-            keep = self._visible(gr, cell, sphere, g, r, dist, key, n_cells, s_min)
-            packed.append(cell[keep] * m + rank[sphere[keep]])
+            packed.append(cell * m + rank[sphere])
         packed = np.sort(np.concatenate(packed)) if packed else np.zeros(0, np.int64)
         cell, item_rank = np.divmod(packed, max(m, 1))
         self.items = order[item_rank]
@@ -237,9 +240,8 @@ class CubeMap:
         self.start = np.searchsorted(cell, np.arange(n_cells + 1)).astype(np.int64)
         self.f = -g  # origin minus centre per sphere: what every pair would compute
         self.radii = r
-        # Spheres whose hit is always the near root (origin outside, entered beyond t_min).
-        slack = 16 * np.finfo(np.float64).eps * (np.abs(c).max(initial=0) + r.max(initial=0))
-        self.outside = (dist > r * (1 + PAD)) & (key > s_min * (1 + PAD) + slack)
+        self.dist = dist
+        self.s_min = s_min
 
     @classmethod
     def for_rays(cls, rays, centers, radii):
@@ -248,7 +250,7 @@ class CubeMap:
 
         ok = rays.ok
         s_min = float(np.max(rays.t_min[ok] * rays.length[ok], initial=0.0))
-        grids = adaptive_grids(rays.unit, ok)
+        grids = adaptive_grids(rays.directions, ok)
         return cls(shared_origin(rays), centers, radii, grids, s_min)
 
     @staticmethod
@@ -275,29 +277,6 @@ class CubeMap:
         cy = y0[j] + local // sx[j]
         return gr.offset + cy * gr.nx + cx, sel[j]
 
-    @staticmethod
-    def _visible(gr, cell, sphere, g, r, dist, key, n_cells, s_min):
-        """(P,) bool: (cell, sphere) pairs not hidden behind a sphere covering the whole cell."""
-        k, a1, a2 = gr.axes
-        local = cell - gr.offset
-        cy, cx = np.divmod(local, gr.nx)
-        us = gr.u0 + gr.du * np.stack([cx, cx + 1, cx, cx + 1], axis=1)
-        vs = gr.v0 + gr.dv * np.stack([cy, cy, cy + 1, cy + 1], axis=1)
-        gs = g[sphere]
-        # A corner's direction is sign·e_k + u·e_a1 + v·e_a2; its angle to g:
-        dot = gr.sign * gs[:, k, None] + us * gs[:, a1, None] + vs * gs[:, a2, None]
-        ds = dist[sphere]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cos = dot / (np.sqrt(1 + us * us + vs * vs) * ds[:, None])
-            ang = np.arccos(np.clip(cos, -1, 1)).max(axis=1)
-            alpha = np.arcsin(np.clip(r[sphere] / ds, 0, 1))
-        outside = ds > r[sphere] * (1 + PAD)
-        covers = outside & (ang < alpha * (1 - PAD) - 1e-7) & (key[sphere] > s_min)
-        cover = np.full(n_cells, np.inf)
-        tangent = np.sqrt(np.maximum((dist - r) * (dist + r), 0)) * (1 + 1e-9)
-        np.minimum.at(cover, cell[covers], tangent[sphere[covers]])
-        return ~(outside & (key[sphere] > cover[cell]))
-
     def nearest(self, rays, centers, radii, t, index, workers=None):
         """Nearest hits of rays (a core.intersect.RaySet starting at ``eye`` and lying on the
         grids) written into t, index (N,)."""
@@ -307,19 +286,30 @@ class CubeMap:
         """Set blocked (N,) where a ray hits any sphere inside its interval."""
         self._run(rays, None, None, blocked, workers)
 
-    def _next_bounds(self, dtype):
-        """(K,) for each item, the next item's key lowered by the rounding of any computed hit
-        distance (16 ulp of the coordinates' scale, as core.pairs.rounding_slack, plus 1e-9
-        relative); inf for a cell's last item."""
-        eps = float(np.finfo(dtype).eps)
+    def _slack(self, dtype) -> float:
+        """A distance covering the rounding of any hit computed in ``dtype``: 16 ulp of the
+        coordinates' scale (as core.pairs.rounding_slack)."""
         scale = np.abs(self.eye).max() + np.abs(self.centers).max(initial=0)
-        slack = 16 * eps * (scale + self.radii.max(initial=0)) + 1e-300
+        return 16 * float(np.finfo(dtype).eps) * (scale + self.radii.max(initial=0)) + 1e-300
+
+    def _outside(self, dtype) -> np.ndarray:
+        """(M,) spheres whose hit is always the near root: the origin is outside, and the
+        sphere starts beyond every ray's t_min (with the rounding slack)."""
+        entered = self.dist - self.radii > self.s_min * (1 + PAD) + self._slack(dtype)
+        return (self.dist > self.radii * (1 + PAD)) & entered
+
+    def _next_bounds(self, dtype):
+        """(K,) for each item, the next item's key lowered by the rounding slack (plus 1e-9
+        relative); inf for a cell's last item."""
+        slack = self._slack(dtype)
         nxt = np.full(len(self.key), np.inf)
         last = np.zeros(len(self.key), dtype=bool)
         last[self.start[1:][self.start[1:] > self.start[:-1]] - 1] = True
         k = self.key[1:]
         nxt[:-1] = np.where(last[:-1], np.inf, k - (slack + 1e-9 * np.abs(k)))
-        return nxt
+        # float32, rounded down (a lower bound stays one): half the cache lines per lookup.
+        low = nxt.astype(np.float32)
+        return np.where(low > nxt, np.nextafter(low, np.float32(-np.inf)), low)
 
     def _run(self, rays, t, index, blocked, workers):
         dtype = rays.origins.dtype
@@ -327,16 +317,18 @@ class CubeMap:
         radii = self.radii.astype(dtype)
         c_term = sphere_c_term(fx, fy, fz, radii)
         next_bound = self._next_bounds(dtype)
-        items = self.items
+        items = self.items.astype(np.int32)  # small tables, gathered by every round
         # First item of each cell, -1 for an empty cell (and for cell -1: the last entry).
         head = np.append(np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1), -1)
-        short = self.outside.all() and not rays.scaled  # every pair takes the near-root path
+        head = head.astype(np.int32)
+        outside = self._outside(dtype)
+        short = outside.all() and not rays.scaled  # every pair takes the near-root path
         nearest = blocked is None
         off_grid = []
 
         def work(part: slice):
             ok = rays.ok[part]
-            cell = grid_cells(self.grids, rays.unit[part], ok)
+            cell = grid_cells(self.grids, rays.directions[part], ok)
             if (ok & (cell < 0)).any():
                 off_grid.append(part)
                 return
@@ -346,9 +338,8 @@ class CubeMap:
                 return
             pos = pos[loc]
             ids = loc + part.start
-            d = rays.unit[ids]
-            dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
             length, t_hi = rays.length[ids], rays.t_max[ids]
+            dx, dy, dz = (rays.directions[ids, k] / length for k in range(3))  # = rays.unit[ids]
             t_lo = None if short else rays.t_min[ids]
             s_max = t_hi * length
             if nearest:
@@ -358,7 +349,7 @@ class CubeMap:
             while True:
                 s = items[pos]
                 f = (fx[s], fy[s], fz[s])
-                if short or self.outside[s].all() and not rays.scaled:
+                if short or outside[s].all() and not rays.scaled:
                     tt = near_root_outside(f, (dx, dy, dz), radii[s], c_term[s], length, t_hi)
                 else:
                     if t_lo is None:

@@ -34,28 +34,40 @@ SMALL_SCENE = 16  # at most this many spheres: brute force is the fastest path
 
 @dataclass
 class RaySet:
-    """Validated rays: unit directions plus the caller's direction lengths.
+    """Validated rays: directions plus their lengths; unit directions on demand.
 
-    origins (N, 3), unit (N, 3), length (N,), t_min (N,), t_max (N,) in one float dtype; ok (N,)
-    bool marks rays that can hit anything (finite origin, finite non-zero direction, non-empty
-    interval).
+    origins (N, 3), directions (N, 3), length (N,), t_min (N,), t_max (N,) in one float dtype
+    (t_min / t_max may be read-only broadcasts of a scalar); ok (N,) bool marks rays that can hit
+    anything (finite origin, finite non-zero direction, non-empty interval); length is 1 where
+    not ok. ``unit`` (N, 3) = directions / length (0 where not ok) is computed on first use:
+    strategies that work in cache-sized steps divide per step instead (the same numbers).
     """
 
     origins: np.ndarray
-    unit: np.ndarray
+    directions: np.ndarray
     length: np.ndarray
     t_min: np.ndarray
     t_max: np.ndarray
     ok: np.ndarray
     scaled: bool = False  # the data leave core.roots.safe_range: use the scaled formulas
-    _shared: dict = field(default_factory=dict, repr=False)  # cached bundle detection
+    _shared: dict = field(default_factory=dict, repr=False)  # cached unit / bundle detection
 
     def __len__(self) -> int:
         return len(self.origins)
 
+    @property
+    def unit(self) -> np.ndarray:
+        if "unit" not in self._shared:
+            unit = np.empty_like(self.directions)
+            for part in ray_chunks(len(unit), CACHE_RAYS):
+                np.divide(self.directions[part], self.length[part, None], out=unit[part])
+                unit[part][~self.ok[part]] = 0
+            self._shared["unit"] = unit
+        return self._shared["unit"]
+
     def subset(self, ids) -> RaySet:
         """The rays ids, as a RaySet of their own."""
-        arrays = (self.origins, self.unit, self.length, self.t_min, self.t_max, self.ok)
+        arrays = (self.origins, self.directions, self.length, self.t_min, self.t_max, self.ok)
         return RaySet(*(a[ids] for a in arrays), scaled=self.scaled)
 
 
@@ -73,7 +85,7 @@ def prepare(origins, directions, centers, radii, t_min, t_max):
     n = len(origins)
     t_min = as_interval("t_min", t_min, n, dtype)
     t_max = as_interval("t_max", t_max, n, dtype)
-    unit, safe, ok = unit_directions(origins, directions, t_min, t_max)
+    length, ok = direction_lengths(origins, directions, t_min, t_max)
     r_lo, big = safe_range(dtype)
     if len(centers) and ok.any():
         o = origins if ok.all() else origins[ok]
@@ -81,16 +93,15 @@ def prepare(origins, directions, centers, radii, t_min, t_max):
         scaled = radii.min() < r_lo or np.abs(centers).max() + radii.max() + reach > big
     else:
         scaled = False
-    rays = RaySet(origins, unit, safe, t_min, t_max, ok, bool(scaled))
+    rays = RaySet(origins, directions, length, t_min, t_max, ok, bool(scaled))
     return rays, centers, radii
 
 
-def unit_directions(origins, directions, t_min, t_max):
-    """(unit (N, 3), length (N,), ok (N,)): unit directions and the directions' lengths (1 for
-    rays that cannot hit: non-finite origin, zero or non-finite direction, empty interval; their
-    unit direction is 0). Computed in cache-sized steps, straight into the outputs."""
+def direction_lengths(origins, directions, t_min, t_max):
+    """(length (N,), ok (N,)): the directions' lengths and which rays can hit anything (finite
+    origin, finite non-zero direction, non-empty interval); length is 1 where not ok. Computed
+    in cache-sized steps, straight into the outputs."""
     n = len(directions)
-    unit = np.empty_like(directions)
     length = np.empty(n, dtype=directions.dtype)
     ok = np.empty(n, dtype=bool)
     r_lo, big = safe_range(directions.dtype)
@@ -107,12 +118,9 @@ def unit_directions(origins, directions, t_min, t_max):
             if unsafe.any():
                 l = np.where(unsafe, norm3(dx, dy, dz), l)
             good &= np.isfinite(l) & (l > 0)
-            l = np.where(good, l, 1)
-            np.divide(d, l[:, None], out=unit[part])
-            unit[part][~good] = 0
-            length[part] = l
+            length[part] = np.where(good, l, 1)
             ok[part] = good
-    return unit, length, ok
+    return length, ok
 
 
 def intersect_spheres(

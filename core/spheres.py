@@ -38,10 +38,11 @@ def as_vector(name: str, value, length: int, dtype) -> np.ndarray:
 
 
 def as_interval(name: str, value, n: int, dtype) -> np.ndarray:
-    """A scalar or (N,) ray-interval bound broadcast to (N,) of ``dtype``."""
+    """A scalar or (N,) ray-interval bound as (N,) of ``dtype`` (a scalar: a read-only
+    broadcast view, no memory)."""
     arr = np.asarray(value, dtype=dtype)
     if arr.ndim == 0:
-        return np.full(n, arr, dtype=dtype)
+        return np.broadcast_to(arr, (n,))
     if arr.shape != (n,):
         raise ValueError(f"{name} must be a scalar or have shape ({n},); got {arr.shape}")
     return np.ascontiguousarray(arr)
