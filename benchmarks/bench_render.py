@@ -67,7 +67,8 @@ def run_ours(count: int, repeat: int, workers) -> dict:
         frame = render(scene, RenderSettings(samples=1, shadows=True), workers=workers)
         times.append(time.perf_counter() - t0)
     return {
-        "seconds": min(times),
+        "seconds": float(np.median(times)),
+        "fastest": min(times),
         "coverage": float((frame.sphere_id >= 0).mean()),
         "mean_rgb": float(frame.combined[..., :3].mean()),
     }
@@ -159,7 +160,8 @@ def main() -> None:
     if args.case in ("all", "thousand"):
         ours = child("ours", 1000, args.repeat, args.workers)
         print(
-            f"ours   1000 spheres: {ours['seconds']:.3f} s  (peak {ours['peak_rss_mb']:.0f} MB,"
+            f"ours   1000 spheres: median {ours['seconds']:.3f} s, fastest {ours['fastest']:.3f} s"
+            f" of {args.repeat} (peak {ours['peak_rss_mb']:.0f} MB,"
             f" coverage {ours['coverage']:.2f})"
         )
         if not args.no_cycles:
@@ -167,9 +169,10 @@ def main() -> None:
             print(f"Cycles 1000 UV spheres 32x16: {cyc['seconds']:.3f} s")
             print(f"ratio Cycles/ours: {cyc['seconds'] / ours['seconds']:.1f}x (target >= 20x)")
     if args.case in ("all", "million"):
-        big = child("ours", 1_000_000, 1, args.workers)
+        big = child("ours", 1_000_000, args.repeat, args.workers)
         print(
-            f"ours   1 M spheres: {big['seconds']:.3f} s  (peak {big['peak_rss_mb']:.0f} MB,"
+            f"ours   1 M spheres: median {big['seconds']:.3f} s, fastest {big['fastest']:.3f} s"
+            f" of {args.repeat} (peak {big['peak_rss_mb']:.0f} MB,"
             f" coverage {big['coverage']:.2f}; target < 5 s and < 4096 MB)"
         )
 

@@ -355,18 +355,18 @@ class _PinholeTracer:
 def shared_origin(rays) -> np.ndarray | None:
     """The one origin every valid ray starts at, or None. rays: core.intersect.RaySet."""
     if "origin" not in rays._shared:
-        rays._shared["origin"] = _shared_row(rays.origins, rays.ok)
+        rays._shared["origin"] = shared_row(rays.origins, rays.ok)
     return rays._shared["origin"]
 
 
 def shared_direction(rays) -> np.ndarray | None:
     """The one unit direction of every valid ray, or None."""
     if "direction" not in rays._shared:
-        rays._shared["direction"] = _shared_row(rays.unit, rays.ok)
+        rays._shared["direction"] = shared_row(rays.unit, rays.ok)
     return rays._shared["direction"]
 
 
-def _shared_row(a, ok):
+def shared_row(a, ok):
     """a[k] if every row a[ok] equals it, else None (checked in cache-sized steps, stopping at
     the first step that differs)."""
     if not ok.any():

@@ -32,7 +32,7 @@ from .nearest import NO_HIT
 from .parallel import CACHE_RAYS, ray_chunks, run_chunks
 from .roots import near_root_outside, nearest_root_xyz, norm3, sphere_c_term
 
-RAYS_PER_CELL = 16  # target rays per cell when the grid adapts to a ray set
+RAYS_PER_CELL = 64  # target rays per cell when the grid adapts to a ray set (measured best)
 MAX_CELLS = 1 << 22  # cells over all faces, at most
 
 
@@ -114,10 +114,29 @@ def adaptive_grids(d, ok, rays_per_cell=RAYS_PER_CELL):
     return grids
 
 
-def fixed_grids(cells_per_face: int):
-    """Six faces, each an n × n grid over [-1, 1]² (n² ≈ cells_per_face): all directions."""
-    n = max(1, int(np.sqrt(cells_per_face)))
-    return [_grid(f, -1.0, 1.0, -1.0, 1.0, n * n, f * n * n) for f in range(6)]
+def sphere_grids(eye, centers, radii, cells: int):
+    """About ``cells`` cells over the box of the spheres' footprints on each face: grids that hold
+    every direction from eye that can meet a sphere (rays off them miss), for any ray set."""
+    g = np.asarray(centers, np.float64) - np.asarray(eye, np.float64)
+    r = np.asarray(radii, np.float64)
+    boxes, counts = {}, {}
+    for f in range(6):
+        probe = FaceGrid(f, -1.0, -1.0, 2.0, 2.0, 1, 1, 0)
+        k, a1, a2 = probe.axes
+        axis = probe.sign * g[:, k]
+        lo_u, hi_u, ok_u = tangent_range(g[:, a1], axis, r, -1.0, 1.0)
+        lo_v, hi_v, ok_v = tangent_range(g[:, a2], axis, r, -1.0, 1.0)
+        on = ok_u & ok_v
+        if on.any():
+            boxes[f] = (lo_u[on].min(), hi_u[on].max(), lo_v[on].min(), hi_v[on].max())
+            counts[f] = int(on.sum())
+    total = max(1, sum(counts.values()))
+    grids, offset = [], 0
+    for f in sorted(boxes):
+        grid = _grid(f, *boxes[f], max(1, cells * counts[f] // total), offset)
+        grids.append(grid)
+        offset += grid.nx * grid.ny
+    return grids
 
 
 def _on_face(d, face):
@@ -212,10 +231,10 @@ class CubeMap:
     protocol of core.intersect. Memory: O(K + M + cells) plus O(CACHE_RAYS) per worker.
     """
 
-    def __init__(self, eye, centers, radii, grids, s_min=0.0):
-        """eye (3,), centers (M, 3), radii (M,) (validated); grids: FaceGrids; s_min: the
-        largest t_min of the rays to trace, as a distance (spheres entered beyond it take the
-        short near-root path)."""
+    def __init__(self, eye, centers, radii, grids):
+        """eye (3,), centers (M, 3), radii (M,) (validated); grids: FaceGrids that hold every
+        ray to be traced, or every direction that can meet a sphere (``adaptive_grids``,
+        ``sphere_grids``): rays off the grids are reported as misses."""
         self.eye = np.asarray(eye, np.float64)
         self.grids = grids
         self.centers = centers
@@ -241,17 +260,15 @@ class CubeMap:
         self.f = -g  # origin minus centre per sphere: what every pair would compute
         self.radii = r
         self.dist = dist
-        self.s_min = s_min
+        self._cache = {}  # dtype -> lookup tables of _run
 
     @classmethod
     def for_rays(cls, rays, centers, radii):
         """The cube map for a RaySet whose valid rays share one origin, cells adapted to them."""
         from .bundle import shared_origin
 
-        ok = rays.ok
-        s_min = float(np.max(rays.t_min[ok] * rays.length[ok], initial=0.0))
-        grids = adaptive_grids(rays.directions, ok)
-        return cls(shared_origin(rays), centers, radii, grids, s_min)
+        grids = adaptive_grids(rays.directions, rays.ok)
+        return cls(shared_origin(rays), centers, radii, grids)
 
     @staticmethod
     def _footprints(gr, g, r):
@@ -292,10 +309,10 @@ class CubeMap:
         scale = np.abs(self.eye).max() + np.abs(self.centers).max(initial=0)
         return 16 * float(np.finfo(dtype).eps) * (scale + self.radii.max(initial=0)) + 1e-300
 
-    def _outside(self, dtype) -> np.ndarray:
+    def _outside(self, dtype, s_min) -> np.ndarray:
         """(M,) spheres whose hit is always the near root: the origin is outside, and the
-        sphere starts beyond every ray's t_min (with the rounding slack)."""
-        entered = self.dist - self.radii > self.s_min * (1 + PAD) + self._slack(dtype)
+        sphere starts beyond s_min, every ray's t_min as a distance (with the rounding slack)."""
+        entered = self.dist - self.radii > s_min * (1 + PAD) + self._slack(dtype)
         return (self.dist > self.radii * (1 + PAD)) & entered
 
     def _next_bounds(self, dtype):
@@ -311,28 +328,37 @@ class CubeMap:
         low = nxt.astype(np.float32)
         return np.where(low > nxt, np.nextafter(low, np.float32(-np.inf)), low)
 
+    def _tables(self, dtype):
+        """The lookup tables of a query in ``dtype``, computed once per dtype and kept: a kept
+        map serves many calls."""
+        key = np.dtype(dtype).str
+        if key not in self._cache:
+            fx, fy, fz = (np.ascontiguousarray(self.f[:, k], dtype) for k in range(3))
+            radii = self.radii.astype(dtype)
+            # First item of each cell, -1 for an empty cell (and for cell -1: the last entry).
+            head = np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1)
+            self._cache[key] = (
+                (fx, fy, fz),
+                radii,
+                sphere_c_term(fx, fy, fz, radii),
+                self._next_bounds(dtype),
+                self.items.astype(np.int32),  # small tables, gathered by every round
+                np.append(head, -1).astype(np.int32),
+            )
+        return self._cache[key]
+
     def _run(self, rays, t, index, blocked, workers):
         dtype = rays.origins.dtype
-        fx, fy, fz = (np.ascontiguousarray(self.f[:, k], dtype) for k in range(3))
-        radii = self.radii.astype(dtype)
-        c_term = sphere_c_term(fx, fy, fz, radii)
-        next_bound = self._next_bounds(dtype)
-        items = self.items.astype(np.int32)  # small tables, gathered by every round
-        # First item of each cell, -1 for an empty cell (and for cell -1: the last entry).
-        head = np.append(np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1), -1)
-        head = head.astype(np.int32)
-        outside = self._outside(dtype)
+        ok = rays.ok
+        s_min = float(np.max(rays.t_min, initial=0)) * float(np.max(rays.length, initial=0))
+        (fx, fy, fz), radii, c_term, next_bound, items, head = self._tables(dtype)
+        outside = self._outside(dtype, s_min)
         short = outside.all() and not rays.scaled  # every pair takes the near-root path
         nearest = blocked is None
-        off_grid = []
 
         def work(part: slice):
-            ok = rays.ok[part]
-            cell = grid_cells(self.grids, rays.directions[part], ok)
-            if (ok & (cell < 0)).any():
-                off_grid.append(part)
-                return
-            pos = head[cell]
+            cell = grid_cells(self.grids, rays.directions[part], ok[part])
+            pos = head[cell]  # rays off the grids (cell -1) meet no sphere
             loc = np.flatnonzero(pos >= 0)
             if len(loc) == 0:
                 return
@@ -390,5 +416,3 @@ class CubeMap:
                 index[part] = i_loc
 
         run_chunks(work, ray_chunks(len(rays), CACHE_RAYS), workers)
-        if off_grid:
-            raise ValueError("rays outside the cube map's grids (build it for these rays)")

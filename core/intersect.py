@@ -71,8 +71,9 @@ class RaySet:
         return RaySet(*(a[ids] for a in arrays), scaled=self.scaled)
 
 
-def prepare(origins, directions, centers, radii, t_min, t_max):
-    """Validate and convert the public arguments; returns (RaySet, centers, radii)."""
+def prepare(origins, directions, centers, radii, t_min, t_max, *, checked=False):
+    """Validate and convert the public arguments; returns (RaySet, centers, radii).
+    checked: centers, radii are already validated (float64 or float32 arrays, as returned here)."""
     dtype = float_dtype(origins, directions, centers, radii)  # t bounds follow the data
     origins = as_points("origins", origins, dtype)
     directions = as_points("directions", directions, dtype)
@@ -81,7 +82,10 @@ def prepare(origins, directions, centers, radii, t_min, t_max):
             f"directions must have the same shape as origins {origins.shape}; "
             f"got {directions.shape}"
         )
-    centers, radii = validate_spheres(centers, radii, dtype)
+    if checked:
+        centers, radii = centers.astype(dtype, copy=False), radii.astype(dtype, copy=False)
+    else:
+        centers, radii = validate_spheres(centers, radii, dtype)
     n = len(origins)
     t_min = as_interval("t_min", t_min, n, dtype)
     t_max = as_interval("t_max", t_max, n, dtype)
@@ -179,6 +183,33 @@ def occluded_spheres(
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             strategy(rays, centers, radii, method).occluded(rays, centers, radii, blocked, workers)
     return blocked
+
+
+def from_point(cubemap, origins, directions, t_min=0.0, t_max=np.inf, *, occlusion, workers=None):
+    """``intersect_spheres`` (occlusion False: (t, index)) or ``occluded_spheres`` (True:
+    blocked) against the spheres of a prebuilt core.cubemap.CubeMap, for rays that start at its
+    point: the same answers, with the map built once and reused (e.g. by every tile of a frame).
+    Rays that do not all start there, or have t_min < 0, take the usual strategies."""
+    rays, centers, radii = prepare(
+        origins, directions, cubemap.centers, cubemap.radii, t_min, t_max, checked=True
+    )
+    n = len(rays)
+    blocked = np.zeros(n, dtype=bool)
+    t = np.full(n, np.inf, dtype=rays.origins.dtype)
+    index = np.full(n, NO_HIT, dtype=np.int64)
+    if n and len(centers) and rays.ok.any():
+        from .bundle import shared_origin
+
+        eye = shared_origin(rays)
+        plan = cubemap
+        if eye is None or not np.array_equal(eye, cubemap.eye) or (rays.t_min[rays.ok] < 0).any():
+            plan = strategy(rays, centers, radii, "auto")
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            if occlusion:
+                plan.occluded(rays, centers, radii, blocked, workers)
+            else:
+                plan.nearest(rays, centers, radii, t, index, workers)
+    return blocked if occlusion else (t, index)
 
 
 def strategy(rays: RaySet, centers, radii, method: str):

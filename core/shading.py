@@ -57,6 +57,9 @@ def shadow_candidates(backend, light, points, distance=None):
     the ball and the light."""
     if not callable(getattr(backend, "restricted", None)) or backend.active is not None:
         return backend
+    delta_point = light is not None and lt.is_delta(light) and not isinstance(light, SunLight)
+    if delta_point and getattr(backend, "point_maps", False):
+        return backend  # its shadow rays share the light's point: a kept cube map culls them
     centers, radii = backend.spheres.centers, backend.spheres.radii
     if len(centers) == 0 or len(points) == 0:
         return backend
