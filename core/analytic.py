@@ -49,7 +49,9 @@ def default_surface(hits: Hits) -> Surface:
     return Surface(color, np.zeros(n, np.int64), np.where(hits.hit, hits.object, -1), scale)
 
 
-POINT_MAP_SPHERES = 20_000  # from this many spheres, rays from one point use a kept cube map
+POINT_MAP_SPHERES = 64  # from this many spheres, rays from one point use a kept cube map
+CAMERA_MAP_SPHERES = 20_000  # ... and pinhole camera grids too (fewer: core.bundle.trace_grid)
+MAP_CELLS = (16384, 1 << 16)  # a kept map's cells: 16 per sphere, within these bounds (measured)
 
 
 class AnalyticBackend:
@@ -98,7 +100,7 @@ class AnalyticBackend:
         with self._maps_lock:
             if key not in self._maps:
                 c, r = self.spheres.centers, self.spheres.radii
-                cells = int(np.clip(self.m // 16, 4096, 1 << 17))
+                cells = int(np.clip(16 * self.m, *MAP_CELLS))
                 self._maps[key] = CubeMap(origin, c, r, sphere_grids(origin, c, r, cells))
             return self._maps[key]
 
@@ -161,7 +163,7 @@ class AnalyticBackend:
         t = np.full(n, np.inf)
         prim = np.full(n, -1, dtype=np.int64)
         centers, radii, ids = self._spheres()
-        if self.point_maps and grid.pinhole and np.min(t_min) >= 0:
+        if self.m >= CAMERA_MAP_SPHERES and grid.pinhole and np.min(t_min) >= 0:
             o, d = grid.rays()
             eye = np.asarray(grid.origin, np.float64)
             tt, prim = from_point(

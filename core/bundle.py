@@ -29,7 +29,7 @@ from .roots import choose_root
 from .spheres import float_dtype, validate_spheres
 
 TILE_W, TILE_H = 16, 8  # pixels per screen tile
-PAIR_BUDGET = 2048  # (sphere, tile) pairs one worker evaluates at once: ~20 MB of temporaries
+PAIR_BUDGET = 8192  # (sphere, tile) pairs one worker evaluates at once: ~80 MB of temporaries
 RAYS_PER_TILE = 64  # target rays per tile of a virtual screen
 LEVEL_RUNS = 8  # tiles with at most this many pairs are reduced pair by pair
 RAY_CHUNK = 1 << 16  # rays one worker takes at a time on a virtual screen

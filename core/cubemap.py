@@ -61,8 +61,7 @@ class FaceGrid:
 
 def ray_faces(d):
     """Face (N,) int64 of each direction (N, 3); -1 for a zero or non-finite direction."""
-    ax, ay, az = np.abs(d[:, 0]), np.abs(d[:, 1]), np.abs(d[:, 2])
-    major = np.where(ax >= ay, np.where(ax >= az, 0, 2), np.where(ay >= az, 1, 2))
+    major = np.abs(d).argmax(axis=1)  # the first of equal components, as the cube map's rule
     along = np.take_along_axis(d, major[:, None], axis=1)[:, 0]
     face = 2 * major + (along > 0)
     return np.where(np.isfinite(along) & (along != 0), face, -1)
@@ -71,10 +70,11 @@ def ray_faces(d):
 def face_coordinates(d, face):
     """Gnomonic (u, v) (N,) each of directions d (N, 3) on faces face (N,) (>= 0)."""
     major = face // 2
-    along = np.abs(np.take_along_axis(d, major[:, None], axis=1)[:, 0])
+    rows = np.arange(len(d))
+    along = np.abs(d[rows, major])
     with np.errstate(divide="ignore", invalid="ignore"):
-        u = np.take_along_axis(d, ((major + 1) % 3)[:, None], axis=1)[:, 0] / along
-        v = np.take_along_axis(d, ((major + 2) % 3)[:, None], axis=1)[:, 0] / along
+        u = d[rows, (major + 1) % 3] / along
+        v = d[rows, (major + 2) % 3] / along
     return u, v
 
 
@@ -190,8 +190,8 @@ def grid_cells(grids, d, ok):
         faces = ray_faces(d)
         faces[~ok] = -1
         u, v = face_coordinates(d, np.maximum(faces, 0))
-        row = np.where(faces >= 0, faces, 6)
-        u0, v0, du, dv, nx, ny, off = (table[row, k] for k in range(7))
+        per_ray = table[np.where(faces >= 0, faces, 6)]  # (K, 7): one gather
+        u0, v0, du, dv, nx, ny, off = per_ray.T
         face_ok = faces >= 0
     u, v = u.astype(np.float64, copy=False), v.astype(np.float64, copy=False)
     with np.errstate(invalid="ignore"):

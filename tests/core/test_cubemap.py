@@ -67,6 +67,7 @@ def test_rays_off_the_grids_miss_and_other_origins_take_the_usual_path():
 
 def test_the_backend_keeps_one_map_per_point_and_matches_brute_force(monkeypatch):
     monkeypatch.setattr(analytic, "POINT_MAP_SPHERES", 50)
+    monkeypatch.setattr(analytic, "CAMERA_MAP_SPHERES", 50)
     from core.scene import Spheres
 
     rng = np.random.default_rng(5)
@@ -96,3 +97,39 @@ def test_the_backend_keeps_one_map_per_point_and_matches_brute_force(monkeypatch
     assert blocked.any() and not blocked.all()
     backend.nearest_grid(grid, 0.5, 1e4)
     assert len(backend._maps) == 2  # the eye's and the light's, built once each
+
+
+@pytest.mark.parametrize("light_at", ([4.0, 8.0, 12.0], [0.0, 0.0, 0.5]), ids=("outside", "inside"))
+def test_renders_are_the_same_pixels_with_and_without_kept_maps(monkeypatch, light_at):
+    from core.render import render
+    from core.scene import Camera, PointLight, RenderSettings, Scene, Spheres, World
+
+    rng = np.random.default_rng(2)
+    c = rng.uniform([-5, -3, -3], [5, 3, 3], (300, 3))
+    r = rng.uniform(0.15, 0.6, 300)
+    cam = np.eye(4)
+    cam[:3, 3] = (0.0, 0.0, 16.0)
+    light = np.eye(4)
+    light[:3, 3] = light_at
+    scene = Scene(
+        Camera(cam, lens=35, resolution_x=160, resolution_y=90),
+        Spheres(c, r, rng.uniform(0.2, 0.9, (300, 3))),
+        lights=[PointLight(light, energy=500.0)],
+        world=World((0.05, 0.05, 0.05)),
+    )
+    settings = RenderSettings(samples=2, shadows=True, tile_size=64)
+    monkeypatch.setattr(analytic, "POINT_MAP_SPHERES", 10**9)
+    monkeypatch.setattr(analytic, "CAMERA_MAP_SPHERES", 10**9)
+    plain = render(scene, settings)
+    unshadowed = render(scene, RenderSettings(samples=2, shadows=False, tile_size=64))
+    assert (unshadowed.combined[..., 0] > plain.combined[..., 0] + 1e-3).mean() > 0.02
+    monkeypatch.setattr(analytic, "POINT_MAP_SPHERES", 64)
+    shadows_kept = render(scene, settings, workers=2)
+    assert np.array_equal(plain.combined, shadows_kept.combined)
+    monkeypatch.setattr(analytic, "CAMERA_MAP_SPHERES", 64)
+    all_kept = render(scene, settings)
+    assert np.array_equal(plain.sphere_id, all_kept.sphere_id)
+    lit = plain.sphere_id >= 0
+    assert 0.2 < lit.mean() < 0.95
+    assert np.allclose(plain.combined, all_kept.combined, rtol=1e-6, atol=1e-7)
+    assert np.allclose(plain.depth[lit], all_kept.depth[lit], rtol=1e-6)
