@@ -34,6 +34,9 @@ from .roots import near_root_outside, nearest_root_xyz, norm3, sphere_c_term
 
 RAYS_PER_CELL = 64  # target rays per cell when the grid adapts to a ray set (measured best)
 MAX_CELLS = 1 << 22  # cells over all faces, at most
+# Rays per step of a query: larger steps spend less (GIL-holding) Python time per ray, smaller
+# ones keep their temporaries in cache; measured best for 2 M rays on 1 and 2 threads.
+STEP_RAYS = 1 << 17
 
 
 @dataclass(frozen=True)
@@ -228,7 +231,7 @@ class CubeMap:
 
     ``start`` (cells + 1,) is CSR into ``items`` (K,) sphere indices and ``key`` (K,) |g| - r,
     each cell's list ascending in (key, index). ``nearest`` / ``occluded`` follow the strategy
-    protocol of core.intersect. Memory: O(K + M + cells) plus O(CACHE_RAYS) per worker.
+    protocol of core.intersect. Memory: O(K + M + cells) plus O(STEP_RAYS) per worker.
     """
 
     def __init__(self, eye, centers, radii, grids):
@@ -415,4 +418,4 @@ class CubeMap:
                 t[part] = t_loc
                 index[part] = i_loc
 
-        run_chunks(work, ray_chunks(len(rays), CACHE_RAYS), workers)
+        run_chunks(work, ray_chunks(len(rays), STEP_RAYS), workers)

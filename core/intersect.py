@@ -109,13 +109,26 @@ def direction_lengths(origins, directions, t_min, t_max):
     length = np.empty(n, dtype=directions.dtype)
     ok = np.empty(n, dtype=bool)
     r_lo, big = safe_range(directions.dtype)
+    scalar_bounds = t_min.strides == (0,) and t_max.strides == (0,) and n > 0
+    # One scalar interval for all rays (read-only broadcasts): checked once.
+    all_in = scalar_bounds and bool(t_min[0] < t_max[0] and not np.isnan(t_min[0]))
+    plain_low = r_lo * np.sqrt(3.0)  # |d| above it: its largest component is >= r_lo
     with np.errstate(over="ignore", invalid="ignore"):
         for part in ray_chunks(n, CACHE_RAYS):
             d = directions[part]
             dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+            l = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if (
+                all_in
+                and l.min() > plain_low
+                and l.max() < big
+                and np.isfinite(origins[part].sum())
+            ):  # the common case, decided per step: every ray valid, squares safe
+                length[part] = l
+                ok[part] = True
+                continue
             good = valid_rays(origins[part], d) & (t_min[part] < t_max[part])
             good &= ~np.isnan(t_min[part])
-            l = np.sqrt(dx * dx + dy * dy + dz * dz)
             # A direction whose largest component is out of the safe range gets scaled norms.
             mag = np.maximum(np.maximum(np.abs(dx), np.abs(dy)), np.abs(dz))
             unsafe = good & ((mag > big) | (mag < r_lo))
