@@ -23,6 +23,7 @@ from .bundle import RayGrid, shared_row, trace_grid
 from .cubemap import CubeMap, sphere_grids
 from .hits import Hits
 from .intersect import from_point, intersect_spheres, occluded_spheres
+from .parallel import run_chunks
 from .scene import DEFAULT_COLOR, Ellipsoids, Scene, Spheres
 
 
@@ -95,14 +96,26 @@ class AnalyticBackend:
         return self.m >= POINT_MAP_SPHERES
 
     def point_map(self, origin) -> CubeMap:
-        """The kept cube map of all spheres around ``origin`` (3,), built on first use."""
+        """The kept cube map of all spheres around ``origin`` (3,), built on first use (maps of
+        different points may be built by different threads at once)."""
         key = tuple(float(x) for x in origin)
         with self._maps_lock:
-            if key not in self._maps:
+            entry = self._maps.setdefault(key, [threading.Lock(), None])
+        with entry[0]:
+            if entry[1] is None:
                 c, r = self.spheres.centers, self.spheres.radii
                 cells = int(np.clip(16 * self.m, *MAP_CELLS))
-                self._maps[key] = CubeMap(origin, c, r, sphere_grids(origin, c, r, cells))
-            return self._maps[key]
+                entry[1] = CubeMap(key, c, r, sphere_grids(key, c, r, cells))
+        return entry[1]
+
+    def prepare_frame(self, eye, pinhole: bool, lights, workers=None) -> None:
+        """Build, at once on ``workers`` threads, the cube maps a frame will ask for: the
+        camera's at ``eye`` (pinhole cameras, large scenes) and one per point in ``lights``
+        (positions of point / spot lights whose shadow rays are traced from the light)."""
+        points = [np.asarray(p, np.float64) for p in lights] if self.point_maps else []
+        if pinhole and self.m >= CAMERA_MAP_SPHERES:
+            points.append(np.asarray(eye, np.float64))
+        run_chunks(self.point_map, points, workers)
 
     def _shared_origin(self, origins):
         """The one finite origin of all rays (N, 3) when point maps are on, else None."""

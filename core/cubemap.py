@@ -124,15 +124,10 @@ def sphere_grids(eye, centers, radii, cells: int):
     r = np.asarray(radii, np.float64)
     boxes, counts = {}, {}
     for f in range(6):
-        probe = FaceGrid(f, -1.0, -1.0, 2.0, 2.0, 1, 1, 0)
-        k, a1, a2 = probe.axes
-        axis = probe.sign * g[:, k]
-        lo_u, hi_u, ok_u = tangent_range(g[:, a1], axis, r, -1.0, 1.0)
-        lo_v, hi_v, ok_v = tangent_range(g[:, a2], axis, r, -1.0, 1.0)
-        on = ok_u & ok_v
-        if on.any():
-            boxes[f] = (lo_u[on].min(), hi_u[on].max(), lo_v[on].min(), hi_v[on].max())
-            counts[f] = int(on.sum())
+        _, lo_u, hi_u, lo_v, hi_v = face_footprints(f, g, r, (-1.0, 1.0, -1.0, 1.0))
+        if len(lo_u):
+            boxes[f] = (lo_u.min(), hi_u.max(), lo_v.min(), hi_v.max())
+            counts[f] = len(lo_u)
     total = max(1, sum(counts.values()))
     grids, offset = [], 0
     for f in sorted(boxes):
@@ -140,6 +135,27 @@ def sphere_grids(eye, centers, radii, cells: int):
         grids.append(grid)
         offset += grid.nx * grid.ny
     return grids
+
+
+def face_footprints(face, g, r, box):
+    """(sel, lo_u, hi_u, lo_v, hi_v): the spheres sel (K,) that can meet directions of ``face``
+    within box = (u_lo, u_hi, v_lo, v_hi), and their tangent ranges (K,) each, within the box.
+
+    g (M, 3) centres minus the eye, r (M,) radii. A ball meets the face's pyramid
+    s·d_k >= |d_a1|, |d_a2| only if s·g_k + r >= |g_a1| - r and >= |g_a2| - r (a point of the
+    ball in the pyramid shows it), a cheap filter before the exact ranges.
+    """
+    k, a1, a2 = face // 2, (face // 2 + 1) % 3, (face // 2 + 2) % 3
+    axis = g[:, k] if face % 2 else -g[:, k]
+    reach = axis + 2 * r
+    sel = np.flatnonzero(
+        (axis + r >= 0) & (np.abs(g[:, a1]) <= reach) & (np.abs(g[:, a2]) <= reach)
+    )
+    gs, rs, ax = g[sel], r[sel], axis[sel]
+    lo_u, hi_u, ok_u = tangent_range(gs[:, a1], ax, rs, box[0], box[1])
+    lo_v, hi_v, ok_v = tangent_range(gs[:, a2], ax, rs, box[2], box[3])
+    on = np.flatnonzero(ok_u & ok_v)
+    return sel[on], lo_u[on], hi_u[on], lo_v[on], hi_v[on]
 
 
 def _on_face(d, face):
@@ -263,7 +279,12 @@ class CubeMap:
         self.f = -g  # origin minus centre per sphere: what every pair would compute
         self.radii = r
         self.dist = dist
-        self._cache = {}  # dtype -> lookup tables of _run
+        self.scale = float(np.abs(self.eye).max() + np.abs(c).max(initial=0) + r.max(initial=0))
+        self.extent = (
+            float(r.min(initial=np.inf)),
+            float(np.abs(c).max(initial=0) + r.max(initial=0)),
+        )
+        self._cache = {}  # lookup tables of _run, per dtype (and s_min)
 
     @classmethod
     def for_rays(cls, rays, centers, radii):
@@ -276,15 +297,12 @@ class CubeMap:
     @staticmethod
     def _footprints(gr, g, r):
         """(cell, sphere) pairs (P,) each: the cells of each sphere's tangent rectangle."""
-        k, a1, a2 = gr.axes
-        axis = gr.sign * g[:, k]
-        lo_u, hi_u, ok_u = tangent_range(g[:, a1], axis, r, gr.u0, gr.u0 + gr.nx * gr.du)
-        lo_v, hi_v, ok_v = tangent_range(g[:, a2], axis, r, gr.v0, gr.v0 + gr.ny * gr.dv)
-        sel = np.flatnonzero(ok_u & ok_v)
+        box = (gr.u0, gr.u0 + gr.nx * gr.du, gr.v0, gr.v0 + gr.ny * gr.dv)
+        sel, lo_u, hi_u, lo_v, hi_v = face_footprints(gr.face, g, r, box)
 
         def cells(lo, hi, origin, step, n):
-            a = np.clip(np.floor((lo[sel] - origin) / step), 0, n - 1).astype(np.int64)
-            b = np.clip(np.floor((hi[sel] - origin) / step), 0, n - 1).astype(np.int64)
+            a = np.clip(np.floor((lo - origin) / step), 0, n - 1).astype(np.int64)
+            b = np.clip(np.floor((hi - origin) / step), 0, n - 1).astype(np.int64)
             return a, b
 
         x0, x1 = cells(lo_u, hi_u, gr.u0, gr.du, gr.nx)
@@ -309,14 +327,22 @@ class CubeMap:
     def _slack(self, dtype) -> float:
         """A distance covering the rounding of any hit computed in ``dtype``: 16 ulp of the
         coordinates' scale (as core.pairs.rounding_slack)."""
-        scale = np.abs(self.eye).max() + np.abs(self.centers).max(initial=0)
-        return 16 * float(np.finfo(dtype).eps) * (scale + self.radii.max(initial=0)) + 1e-300
+        return 16 * float(np.finfo(dtype).eps) * self.scale + 1e-300
 
     def _outside(self, dtype, s_min) -> np.ndarray:
         """(M,) spheres whose hit is always the near root: the origin is outside, and the
-        sphere starts beyond s_min, every ray's t_min as a distance (with the rounding slack)."""
-        entered = self.dist - self.radii > s_min * (1 + PAD) + self._slack(dtype)
-        return (self.dist > self.radii * (1 + PAD)) & entered
+        sphere starts beyond s_min, every ray's t_min as a distance (with the rounding slack).
+        Kept per dtype and s_min rounded up to a power of two (a larger s_min only marks fewer
+        spheres, which then take the general root)."""
+        if not np.isfinite(s_min):
+            return np.zeros(len(self.radii), dtype=bool)
+        if s_min > 0:
+            s_min = float(2.0 ** np.ceil(np.log2(s_min)))
+        key = (np.dtype(dtype).str, s_min)
+        if key not in self._cache:
+            entered = self.dist - self.radii > s_min * (1 + PAD) + self._slack(dtype)
+            self._cache[key] = (self.dist > self.radii * (1 + PAD)) & entered
+        return self._cache[key]
 
     def _next_bounds(self, dtype):
         """(K,) for each item, the next item's key lowered by the rounding slack (plus 1e-9
@@ -327,7 +353,7 @@ class CubeMap:
         last[self.start[1:][self.start[1:] > self.start[:-1]] - 1] = True
         k = self.key[1:]
         nxt[:-1] = np.where(last[:-1], np.inf, k - (slack + 1e-9 * np.abs(k)))
-        # float32, rounded down (a lower bound stays one): half the cache lines per lookup.
+        # Rounded down to float32 (a lower bound stays one), so float32 tables can hold it.
         low = nxt.astype(np.float32)
         return np.where(low > nxt, np.nextafter(low, np.float32(-np.inf)), low)
 
@@ -340,12 +366,12 @@ class CubeMap:
             radii = self.radii.astype(dtype)
             # First item of each cell, -1 for an empty cell (and for cell -1: the last entry).
             head = np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1)
+            # One row per sphere: what a round needs of it, in one cache line (large scenes).
+            rows = np.stack([fx, fy, fz, radii, sphere_c_term(fx, fy, fz, radii)], axis=1)
             self._cache[key] = (
-                (fx, fy, fz),
-                radii,
-                sphere_c_term(fx, fy, fz, radii),
-                self._next_bounds(dtype),
-                self.items.astype(np.int32),  # small tables, gathered by every round
+                rows,
+                self.items.astype(np.int32),
+                self._next_bounds(dtype).astype(dtype),
                 np.append(head, -1).astype(np.int32),
             )
         return self._cache[key]
@@ -354,7 +380,7 @@ class CubeMap:
         dtype = rays.origins.dtype
         ok = rays.ok
         s_min = float(np.max(rays.t_min, initial=0)) * float(np.max(rays.length, initial=0))
-        (fx, fy, fz), radii, c_term, next_bound, items, head = self._tables(dtype)
+        table, items, next_bound, head = self._tables(dtype)
         outside = self._outside(dtype, s_min)
         short = outside.all() and not rays.scaled  # every pair takes the near-root path
         nearest = blocked is None
@@ -377,17 +403,18 @@ class CubeMap:
             first = True
             while True:
                 s = items[pos]
-                f = (fx[s], fy[s], fz[s])
+                row = np.take(table, s, axis=0)
+                f, radius, c_term = (row[:, 0], row[:, 1], row[:, 2]), row[:, 3], row[:, 4]
+                bound = next_bound[pos]
                 if short or outside[s].all() and not rays.scaled:
-                    tt = near_root_outside(f, (dx, dy, dz), radii[s], c_term[s], length, t_hi)
+                    tt = near_root_outside(f, (dx, dy, dz), radius, c_term, length, t_hi)
                 else:
                     if t_lo is None:
                         t_lo = rays.t_min[ids]
-                    c = None if rays.scaled else c_term[s]
+                    c = None if rays.scaled else c_term
                     tt = nearest_root_xyz(
-                        f, (dx, dy, dz), radii[s], length, t_lo, t_hi, rays.scaled, c
+                        f, (dx, dy, dz), radius, length, t_lo, t_hi, rays.scaled, c
                     )
-                bound = next_bound[pos]
                 go_on = bound < s_max
                 if nearest:
                     if first:

@@ -71,9 +71,10 @@ class RaySet:
         return RaySet(*(a[ids] for a in arrays), scaled=self.scaled)
 
 
-def prepare(origins, directions, centers, radii, t_min, t_max, *, checked=False):
+def prepare(origins, directions, centers, radii, t_min, t_max, *, checked=None):
     """Validate and convert the public arguments; returns (RaySet, centers, radii).
-    checked: centers, radii are already validated (float64 or float32 arrays, as returned here)."""
+    checked: for spheres validated before (float arrays), their (smallest radius, largest
+    |centre coordinate| + largest radius): they are not checked again."""
     dtype = float_dtype(origins, directions, centers, radii)  # t bounds follow the data
     origins = as_points("origins", origins, dtype)
     directions = as_points("directions", directions, dtype)
@@ -82,7 +83,7 @@ def prepare(origins, directions, centers, radii, t_min, t_max, *, checked=False)
             f"directions must have the same shape as origins {origins.shape}; "
             f"got {directions.shape}"
         )
-    if checked:
+    if checked is not None:
         centers, radii = centers.astype(dtype, copy=False), radii.astype(dtype, copy=False)
     else:
         centers, radii = validate_spheres(centers, radii, dtype)
@@ -94,7 +95,8 @@ def prepare(origins, directions, centers, radii, t_min, t_max, *, checked=False)
     if len(centers) and ok.any():
         o = origins if ok.all() else origins[ok]
         reach = max(float(o.max()), -float(o.min()))
-        scaled = radii.min() < r_lo or np.abs(centers).max() + radii.max() + reach > big
+        r_min, extent = checked or (radii.min(), np.abs(centers).max() + radii.max())
+        scaled = r_min < r_lo or extent + reach > big
     else:
         scaled = False
     rays = RaySet(origins, directions, length, t_min, t_max, ok, bool(scaled))
@@ -204,7 +206,7 @@ def from_point(cubemap, origins, directions, t_min=0.0, t_max=np.inf, *, occlusi
     point: the same answers, with the map built once and reused (e.g. by every tile of a frame).
     Rays that do not all start there, or have t_min < 0, take the usual strategies."""
     rays, centers, radii = prepare(
-        origins, directions, cubemap.centers, cubemap.radii, t_min, t_max, checked=True
+        origins, directions, cubemap.centers, cubemap.radii, t_min, t_max, checked=cubemap.extent
     )
     n = len(rays)
     blocked = np.zeros(n, dtype=bool)

@@ -41,9 +41,10 @@ import numpy as np
 from .analytic import AnalyticBackend, default_surface
 from .camera import View, ray_grid, screen_bounds, view
 from .frame import BACKGROUND_DEPTH, Frame
+from .lights import is_delta
 from .parallel import default_workers
 from .sampling import filter_offsets
-from .scene import RenderSettings, Scene
+from .scene import RenderSettings, Scene, SunLight
 from .shading import direct_lighting, false_color
 
 
@@ -131,6 +132,7 @@ def render(
 
     if executor is None and workers == 1:
         local = AnalyticBackend.from_scene(scene) if backend is None else backend
+        prepare_backend(local, scene, settings, v, 1)
         while jobs:
             if cancelled():
                 raise RenderCancelled("render cancelled")
@@ -142,6 +144,8 @@ def render(
     pool = ThreadPoolExecutor(max_workers=workers) if own_pool else executor
     if backend is None and own_pool:
         backend = AnalyticBackend.from_scene(scene)  # threads share one
+    if own_pool:
+        prepare_backend(backend, scene, settings, v, workers)
     window = 2 * workers if own_pool else max(2 * workers, 8)
     running = set()
     stop = False
@@ -172,6 +176,22 @@ def render(
     if stop:
         raise RenderCancelled("render cancelled")
     return frame
+
+
+def prepare_backend(backend, scene: Scene, settings: RenderSettings, v: View, workers) -> None:
+    """Let an analytic backend build what every tile will share (its kept cube maps: the
+    camera's, and those of point / spot lights whose hard shadows are traced from the light)."""
+    if not isinstance(backend, AnalyticBackend):
+        return
+    lights = []
+    if settings.shadows and settings.shading == "SHADED":
+        lights = [
+            light.position
+            for light in scene.lights
+            if light.cast_shadow and is_delta(light) and not isinstance(light, SunLight)
+        ]
+    eye = ray_grid(v, 0, 0, 1, 1).origin
+    backend.prepare_frame(eye, not v.ortho, lights, workers)
 
 
 def place(frame: Frame, r: TileResult) -> None:
