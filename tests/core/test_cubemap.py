@@ -133,3 +133,34 @@ def test_renders_are_the_same_pixels_with_and_without_kept_maps(monkeypatch, lig
     assert 0.2 < lit.mean() < 0.95
     assert np.allclose(plain.combined, all_kept.combined, rtol=1e-6, atol=1e-7)
     assert np.allclose(plain.depth[lit], all_kept.depth[lit], rtol=1e-6)
+
+
+def test_kept_maps_merge_ellipsoids_as_the_plain_path(monkeypatch):
+    from core.scene import Ellipsoids, Spheres
+
+    rng = np.random.default_rng(9)
+    c, r = overlapping_spheres(rng, 200, np.float64)
+    m = np.tile(np.eye(4), (20, 1, 1))
+    m[:, :3, :3] *= rng.uniform(0.3, 1.5, (20, 1, 3))  # axis-aligned stretches
+    m[:, :3, 3] = rng.uniform(-8, 8, (20, 3))
+    backend = analytic.AnalyticBackend(Spheres(c, r), Ellipsoids(m))
+    eye = np.array([0.5, -30.0, 1.0])
+    o = np.tile(eye, (3000, 1))
+    d = rng.uniform(-9, 9, (3000, 3)) - eye
+    grid = RayGrid(
+        eye, np.zeros(3), np.zeros(3), -eye, np.eye(3)[0] * 0.2, np.eye(3)[2] * 0.2, 90, 70
+    )
+    results = []
+    for threshold in (10**9, 50):
+        monkeypatch.setattr(analytic, "POINT_MAP_SPHERES", threshold)
+        monkeypatch.setattr(analytic, "CAMERA_MAP_SPHERES", threshold)
+        view = (
+            analytic.AnalyticBackend(Spheres(c, r), Ellipsoids(m)) if threshold < 100 else backend
+        )
+        hits = view.nearest(o, d, 0.0, np.inf)
+        grid_hits = view.nearest_grid(grid, 0.1, 1e3)
+        results.append((hits.primitive, hits.t, grid_hits.primitive, view.occluded(o, d, 0.0, 0.9)))
+    (p0, t0, g0, b0), (p1, t1, g1, b1) = results
+    assert (p0 >= 200).any() and (p0 < 200).any()  # ellipsoids and spheres are both seen
+    assert np.array_equal(p0, p1) and np.array_equal(t0, t1) and np.array_equal(b0, b1)
+    assert (g0 != g1).mean() < 1e-3  # trace_grid's own arithmetic vs the exact roots
