@@ -81,16 +81,44 @@ def face_coordinates(d, face):
     return u, v
 
 
+def cube_rotation(directions) -> np.ndarray | None:
+    """A rotation R (3, 3) (d' = d @ R) whose +z face holds most of ``directions`` (K, 3), when
+    they gather in one cone (their mean unit vector has length > 0.5): then one face, not two or
+    three, takes the rays, and the cheap one-face path serves them. None: keep the axes."""
+    u = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    m = u[np.isfinite(u).all(axis=1)].mean(axis=0) if len(u) else np.zeros(3)
+    if not np.isfinite(m).all() or np.linalg.norm(m) <= 0.5:
+        return None
+    e3 = m / np.linalg.norm(m)
+    e1 = np.cross(e3, np.eye(3)[np.argmin(np.abs(e3))])
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(e3, e1), e3])
+
+
+def rotated(d, rotation):
+    """Directions d (K, 3) in the cube's frame (float64)."""
+    return d if rotation is None else d @ rotation
+
+
 def adaptive_grids(d, ok, rays_per_cell=RAYS_PER_CELL):
-    """Cell grids over the box of the rays' (u, v) on each face they use, about rays_per_cell
-    rays per cell. d (N, 3) directions (any length), ok (N,) the rays to place."""
-    first = d[np.argmax(ok)]
+    """(grids, rotation): cell grids over the box of the rays' (u, v) on each face they use, about
+    rays_per_cell rays per cell, in the frame of ``cube_rotation`` of a sample of the rays.
+    d (N, 3) directions (any length), ok (N,) the rays to place."""
+    valid = np.flatnonzero(ok)
+    rotation = cube_rotation(d[valid[:: max(1, len(valid) // 4096)]])
+    grids = _adaptive_grids(d, ok, rotation, rays_per_cell)
+    return grids, rotation
+
+
+def _adaptive_grids(d_world, ok, rotation, rays_per_cell):
+    d = rotated(d_world[np.argmax(ok)][None], rotation)
+    first = d[0]
     k = int(np.argmax(np.abs(first)))
     face = 2 * k + int(first[k] > 0)
     box = np.array([np.inf, -np.inf, np.inf, -np.inf])
     single = True
-    for part in ray_chunks(len(d), CACHE_RAYS):  # is every valid ray on the first one's face?
-        u, v, on = _on_face(d[part], face)
+    for part in ray_chunks(len(d_world), CACHE_RAYS):  # is every valid ray on the first's face?
+        u, v, on = _on_face(rotated(d_world[part], rotation), face)
         if not (on | ~ok[part]).all():
             single = False
             break
@@ -99,10 +127,11 @@ def adaptive_grids(d, ok, rays_per_cell=RAYS_PER_CELL):
         boxes, counts = {face: box}, {face: int(ok.sum())}
     else:
         boxes, counts = {}, {}
-        for part in ray_chunks(len(d), CACHE_RAYS):
-            faces = ray_faces(d[part])
+        for part in ray_chunks(len(d_world), CACHE_RAYS):
+            dp = rotated(d_world[part], rotation)
+            faces = ray_faces(dp)
             faces[~ok[part]] = -1
-            u, v = face_coordinates(d[part], np.maximum(faces, 0))
+            u, v = face_coordinates(dp, np.maximum(faces, 0))
             for f in np.unique(faces[faces >= 0]):
                 on = faces == f
                 _grow(boxes.setdefault(int(f), np.array([np.inf, -np.inf] * 2)), u[on], v[on])
@@ -118,10 +147,13 @@ def adaptive_grids(d, ok, rays_per_cell=RAYS_PER_CELL):
 
 
 def sphere_grids(eye, centers, radii, cells: int):
-    """About ``cells`` cells over the box of the spheres' footprints on each face: grids that hold
+    """(grids, rotation): about ``cells`` cells over the box of the spheres' footprints on each
+    face, in the frame of ``cube_rotation`` of the directions to the spheres: grids that hold
     every direction from eye that can meet a sphere (rays off them miss), for any ray set."""
     g = np.asarray(centers, np.float64) - np.asarray(eye, np.float64)
     r = np.asarray(radii, np.float64)
+    rotation = cube_rotation(g[:: max(1, len(g) // 4096)])
+    g = rotated(g, rotation)
     boxes, counts = {}, {}
     for f in range(6):
         _, lo_u, hi_u, lo_v, hi_v = face_footprints(f, g, r, (-1.0, 1.0, -1.0, 1.0))
@@ -134,7 +166,7 @@ def sphere_grids(eye, centers, radii, cells: int):
         grid = _grid(f, *boxes[f], max(1, cells * counts[f] // total), offset)
         grids.append(grid)
         offset += grid.nx * grid.ny
-    return grids
+    return grids, rotation
 
 
 def face_footprints(face, g, r, box):
@@ -250,12 +282,14 @@ class CubeMap:
     protocol of core.intersect. Memory: O(K + M + cells) plus O(STEP_RAYS) per worker.
     """
 
-    def __init__(self, eye, centers, radii, grids):
+    def __init__(self, eye, centers, radii, grids, rotation=None):
         """eye (3,), centers (M, 3), radii (M,) (validated); grids: FaceGrids that hold every
         ray to be traced, or every direction that can meet a sphere (``adaptive_grids``,
-        ``sphere_grids``): rays off the grids are reported as misses."""
+        ``sphere_grids``), in the cube frame d' = d @ rotation (None: the world axes): rays off
+        the grids are reported as misses."""
         self.eye = np.asarray(eye, np.float64)
         self.grids = grids
+        self.rotation = rotation
         self.centers = centers
         c = np.asarray(centers, np.float64)
         r = np.asarray(radii, np.float64)
@@ -268,8 +302,9 @@ class CubeMap:
         rank = np.empty(m, np.int64)
         rank[order] = np.arange(m)
         packed = []
+        g_cube = rotated(g, rotation)
         for gr in grids:
-            cell, sphere = self._footprints(gr, g, r)
+            cell, sphere = self._footprints(gr, g_cube, r)
             packed.append(cell * m + rank[sphere])
         packed = np.sort(np.concatenate(packed)) if packed else np.zeros(0, np.int64)
         cell, item_rank = np.divmod(packed, max(m, 1))
@@ -291,8 +326,8 @@ class CubeMap:
         """The cube map for a RaySet whose valid rays share one origin, cells adapted to them."""
         from .bundle import shared_origin
 
-        grids = adaptive_grids(rays.directions, rays.ok)
-        return cls(shared_origin(rays), centers, radii, grids)
+        grids, rotation = adaptive_grids(rays.directions, rays.ok)
+        return cls(shared_origin(rays), centers, radii, grids, rotation)
 
     @staticmethod
     def _footprints(gr, g, r):
@@ -386,7 +421,8 @@ class CubeMap:
         nearest = blocked is None
 
         def work(part: slice):
-            cell = grid_cells(self.grids, rays.directions[part], ok[part])
+            d_cube = rotated(rays.directions[part], self.rotation)
+            cell = grid_cells(self.grids, d_cube, ok[part])
             pos = head[cell]  # rays off the grids (cell -1) meet no sphere
             loc = np.flatnonzero(pos >= 0)
             if len(loc) == 0:

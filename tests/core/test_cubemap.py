@@ -21,7 +21,7 @@ from tests.core.test_intersect_strategies import (
 
 def kept_map(eye, c, r, cells=512):
     c64, r64 = c.astype(np.float64), r.astype(np.float64)
-    return CubeMap(np.asarray(eye, np.float64), c64, r64, sphere_grids(eye, c64, r64, cells))
+    return CubeMap(np.asarray(eye, np.float64), c64, r64, *sphere_grids(eye, c64, r64, cells))
 
 
 @pytest.mark.parametrize("dtype", (np.float64, np.float32))
@@ -45,7 +45,7 @@ def test_rays_off_the_grids_miss_and_other_origins_take_the_usual_path():
     c = rng.uniform(-2, 2, (200, 3)) + [0.0, 30.0, 0.0]  # all on the +y face seen from 0
     r = rng.uniform(0.1, 0.5, 200)
     cube = kept_map([0.0, 0.0, 0.0], c, r)
-    assert [g.face for g in cube.grids] == [3]
+    assert len(cube.grids) == 1
     o = np.zeros((6, 3))
     d = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1], [0, 1, 0.9], [0, 1, 0], [0.01, 1, 0.02]])
     t, i = from_point(cube, o, d.astype(float), occlusion=False)
