@@ -311,8 +311,8 @@ class CubeMap:
         self.items = order[item_rank]
         self.key = key[self.items]
         self.start = np.searchsorted(cell, np.arange(n_cells + 1)).astype(np.int64)
-        self.f = -g  # origin minus centre per sphere: what every pair would compute
         self.radii = r
+        self.radii_given = radii
         self.dist = dist
         self.scale = float(np.abs(self.eye).max() + np.abs(c).max(initial=0) + r.max(initial=0))
         self.extent = (
@@ -397,8 +397,10 @@ class CubeMap:
         map serves many calls."""
         key = np.dtype(dtype).str
         if key not in self._cache:
-            fx, fy, fz = (np.ascontiguousarray(self.f[:, k], dtype) for k in range(3))
-            radii = self.radii.astype(dtype)
+            # o - c as every pair of brute force forms it, in this dtype.
+            f = self.eye.astype(dtype) - np.asarray(self.centers, dtype)
+            fx, fy, fz = (np.ascontiguousarray(f[:, k]) for k in range(3))
+            radii = np.asarray(self.radii_given, dtype)
             # First item of each cell, -1 for an empty cell (and for cell -1: the last entry).
             head = np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1)
             # One row per sphere: what a round needs of it, in one cache line (large scenes).

@@ -164,3 +164,17 @@ def test_kept_maps_merge_ellipsoids_as_the_plain_path(monkeypatch):
     assert (p0 >= 200).any() and (p0 < 200).any()  # ellipsoids and spheres are both seen
     assert np.array_equal(p0, p1) and np.array_equal(t0, t1) and np.array_equal(b0, b1)
     assert (g0 != g1).mean() < 1e-3  # trace_grid's own arithmetic vs the exact roots
+
+
+def test_float32_pairs_see_the_bits_brute_force_sees_far_from_small_spheres():
+    """Far, tiny spheres in float32 (coordinates 2^30 apart): the same bits as brute force."""
+    rng = np.random.default_rng(4)
+    c = (rng.normal(size=(300, 3)) * 1e-3).astype(np.float32)
+    r = rng.uniform(2e-4, 2e-3, 300).astype(np.float32)
+    eye = np.array([1.0e6, 2.5e5, -3.0e5], np.float32)
+    o = np.tile(eye, (5000, 1))
+    d = (c[rng.integers(0, 300, 5000)] + rng.normal(size=(5000, 3)).astype(np.float32) * 1e-3) - o
+    tb, ib = intersect_spheres(o, d, c, r, method="brute")
+    t, i = intersect_spheres(o, d, c, r, method="point")
+    assert (ib >= 0).any()
+    assert np.array_equal(i, ib) and np.array_equal(t, tb)
