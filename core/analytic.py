@@ -159,7 +159,7 @@ class AnalyticBackend:
         eye = self._shared_origin(o)
         if eye is not None:
             t, prim = from_point(
-                self.point_map(eye), o, d, t_min, t_max, occlusion=False, workers=workers
+                self.point_map(eye), o, d, t_min, t_max, occlusion=False, workers=workers, same=True
             )
             t = t.astype(np.float64)
         elif len(centers):
@@ -179,8 +179,8 @@ class AnalyticBackend:
         if self.m >= CAMERA_MAP_SPHERES and grid.pinhole and np.min(t_min) >= 0:
             o, d = grid.rays()
             eye = np.asarray(grid.origin, np.float64)
-            tt, prim = from_point(
-                self.point_map(eye), o, d, t_min, t_max, occlusion=False, workers=workers
+            tt, prim = from_point(  # grid.rays() of a pinhole grid all start at its origin
+                self.point_map(eye), o, d, t_min, t_max, occlusion=False, workers=workers, same=True
             )
             t = tt.astype(np.float64)
             self._merge_ellipsoids(o, d, t, prim, t_min, t_max, workers)
@@ -208,7 +208,7 @@ class AnalyticBackend:
         eye = self._shared_origin(o)
         if eye is not None:
             blocked = from_point(
-                self.point_map(eye), o, d, t_min, t_max, occlusion=True, workers=workers
+                self.point_map(eye), o, d, t_min, t_max, occlusion=True, workers=workers, same=True
             )
         elif len(centers):
             blocked = occluded_spheres(o, d, centers, radii, t_min, t_max, workers=workers)

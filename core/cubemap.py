@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bundle import shared_origin
 from .footprint import PAD
 from .nearest import NO_HIT
 from .parallel import CACHE_RAYS, ray_chunks, run_chunks
@@ -311,9 +312,9 @@ class CubeMap:
         self.items = order[item_rank]
         self.key = key[self.items]
         self.start = np.searchsorted(cell, np.arange(n_cells + 1)).astype(np.int64)
-        self.radii = r
-        self.radii_given = radii
-        self.dist = dist
+        self.radii = radii
+        self.sphere_key = key  # (M,) float64
+        self.holds_eye = dist <= r * (1 + PAD)
         self.scale = float(np.abs(self.eye).max() + np.abs(c).max(initial=0) + r.max(initial=0))
         self.extent = (
             float(r.min(initial=np.inf)),
@@ -324,8 +325,6 @@ class CubeMap:
     @classmethod
     def for_rays(cls, rays, centers, radii):
         """The cube map for a RaySet whose valid rays share one origin, cells adapted to them."""
-        from .bundle import shared_origin
-
         grids, rotation = adaptive_grids(rays.directions, rays.ok)
         return cls(shared_origin(rays), centers, radii, grids, rotation)
 
@@ -370,13 +369,13 @@ class CubeMap:
         Kept per dtype and s_min rounded up to a power of two (a larger s_min only marks fewer
         spheres, which then take the general root)."""
         if not np.isfinite(s_min):
-            return np.zeros(len(self.radii), dtype=bool)
+            return np.zeros(len(self.sphere_key), dtype=bool)
         if s_min > 0:
             s_min = float(2.0 ** np.ceil(np.log2(s_min)))
         key = (np.dtype(dtype).str, s_min)
         if key not in self._cache:
-            entered = self.dist - self.radii > s_min * (1 + PAD) + self._slack(dtype)
-            self._cache[key] = (self.dist > self.radii * (1 + PAD)) & entered
+            entered = self.sphere_key > s_min * (1 + PAD) + self._slack(dtype)
+            self._cache[key] = ~self.holds_eye & entered
         return self._cache[key]
 
     def _next_bounds(self, dtype):
@@ -400,7 +399,7 @@ class CubeMap:
             # o - c as every pair of brute force forms it, in this dtype.
             f = self.eye.astype(dtype) - np.asarray(self.centers, dtype)
             fx, fy, fz = (np.ascontiguousarray(f[:, k]) for k in range(3))
-            radii = np.asarray(self.radii_given, dtype)
+            radii = np.asarray(self.radii, dtype)
             # First item of each cell, -1 for an empty cell (and for cell -1: the last entry).
             head = np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1)
             # One row per sphere: what a round needs of it, in one cache line (large scenes).

@@ -71,10 +71,10 @@ class RaySet:
         return RaySet(*(a[ids] for a in arrays), scaled=self.scaled)
 
 
-def prepare(origins, directions, centers, radii, t_min, t_max, *, checked=None):
+def prepare(origins, directions, centers, radii, t_min, t_max, *, sphere_extent=None):
     """Validate and convert the public arguments; returns (RaySet, centers, radii).
-    checked: for spheres validated before (float arrays), their (smallest radius, largest
-    |centre coordinate| + largest radius): they are not checked again."""
+    sphere_extent: for spheres validated before (float arrays), their (smallest radius, largest
+    |centre coordinate| + largest radius); they are not checked again."""
     dtype = float_dtype(origins, directions, centers, radii)  # t bounds follow the data
     origins = as_points("origins", origins, dtype)
     directions = as_points("directions", directions, dtype)
@@ -83,7 +83,7 @@ def prepare(origins, directions, centers, radii, t_min, t_max, *, checked=None):
             f"directions must have the same shape as origins {origins.shape}; "
             f"got {directions.shape}"
         )
-    if checked is not None:
+    if sphere_extent is not None:
         centers, radii = centers.astype(dtype, copy=False), radii.astype(dtype, copy=False)
     else:
         centers, radii = validate_spheres(centers, radii, dtype)
@@ -95,7 +95,7 @@ def prepare(origins, directions, centers, radii, t_min, t_max, *, checked=None):
     if len(centers) and ok.any():
         o = origins if ok.all() else origins[ok]
         reach = max(float(o.max()), -float(o.min()))
-        r_min, extent = checked or (radii.min(), np.abs(centers).max() + radii.max())
+        r_min, extent = sphere_extent or (radii.min(), np.abs(centers).max() + radii.max())
         scaled = r_min < r_lo or extent + reach > big
     else:
         scaled = False
@@ -200,14 +200,25 @@ def occluded_spheres(
     return blocked
 
 
-def from_point(cubemap, origins, directions, t_min=0.0, t_max=np.inf, *, occlusion, workers=None):
+def from_point(
+    cubemap, origins, directions, t_min=0.0, t_max=np.inf, *, occlusion, workers=None, same=False
+):
     """``intersect_spheres`` (occlusion False: (t, index)) or ``occluded_spheres`` (True:
     blocked) against the spheres of a prebuilt core.cubemap.CubeMap, for rays that start at its
     point: the same answers, with the map built once and reused (e.g. by every tile of a frame).
-    Rays that do not all start there, or have t_min < 0, take the usual strategies."""
+    Rays that do not all start there, or have t_min < 0, take the usual strategies. same: the
+    caller has checked that every origin equals the map's point (it is not checked again)."""
     rays, centers, radii = prepare(
-        origins, directions, cubemap.centers, cubemap.radii, t_min, t_max, checked=cubemap.extent
+        origins,
+        directions,
+        cubemap.centers,
+        cubemap.radii,
+        t_min,
+        t_max,
+        sphere_extent=cubemap.extent,
     )
+    if same:
+        rays._shared["origin"] = cubemap.eye.astype(rays.origins.dtype)
     n = len(rays)
     blocked = np.zeros(n, dtype=bool)
     t = np.full(n, np.inf, dtype=rays.origins.dtype)
