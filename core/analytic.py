@@ -105,7 +105,9 @@ class AnalyticBackend:
             if entry[1] is None:
                 c, r = self.spheres.centers, self.spheres.radii
                 cells = int(np.clip(16 * self.m, *MAP_CELLS))
-                entry[1] = CubeMap(key, c, r, *sphere_grids(key, c, r, cells))
+                cube = CubeMap(key, c, r, *sphere_grids(key, c, r, cells))
+                cube.prepare(np.float64)  # this backend queries in float64
+                entry[1] = cube
         return entry[1]
 
     def prepare_frame(self, eye, pinhole: bool, lights, workers=None) -> None:

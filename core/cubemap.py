@@ -280,7 +280,9 @@ class CubeMap:
 
     ``start`` (cells + 1,) is CSR into ``items`` (K,) sphere indices and ``key`` (K,) |g| - r,
     each cell's list ascending in (key, index). ``nearest`` / ``occluded`` follow the strategy
-    protocol of core.intersect. Memory: O(K + M + cells) plus O(STEP_RAYS) per worker.
+    protocol of core.intersect. Memory: O(K + M + cells), about 48 bytes per item and 80 per
+    sphere once a dtype's tables are built (~165 MB for 1 M spheres seen from outside), plus
+    O(STEP_RAYS) per worker while a query runs.
     """
 
     def __init__(self, eye, centers, radii, grids, rotation=None):
@@ -390,6 +392,10 @@ class CubeMap:
         # Rounded down to float32 (a lower bound stays one), so float32 tables can hold it.
         low = nxt.astype(np.float32)
         return np.where(low > nxt, np.nextafter(low, np.float32(-np.inf)), low)
+
+    def prepare(self, dtype) -> None:
+        """Build the lookup tables of queries in ``dtype`` now (else the first query does)."""
+        self._tables(dtype)
 
     def _tables(self, dtype):
         """The lookup tables of a query in ``dtype``, computed once per dtype and kept: a kept
