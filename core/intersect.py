@@ -1,10 +1,11 @@
 """Public ray-sphere queries: nearest hit and occlusion for N rays against M spheres.
 
-``intersect_spheres`` and ``occluded_spheres`` validate their inputs, normalise the directions
+``intersect_spheres`` and ``occluded_spheres`` validate their inputs, measure the directions
 (t stays in the caller's units), then pick a strategy:
 
 * ``"point"``: every ray starts at one point (camera rays, or shadow rays traced from a point
-  light) - spheres are binned by their footprint on a cube map around that point (core.bundle);
+  light) - spheres are binned by their footprint on a cube map around that point, and each ray
+  tests its cell's spheres nearest first (core.cubemap); ``from_point`` reuses a prebuilt map;
 * ``"parallel"``: every ray has the same direction (orthographic camera, sun shadows) - spheres
   are binned by their footprint on the plane perpendicular to it (core.bundle);
 * ``"grid"``: anything else - a uniform grid over the spheres, traversed by all rays at once
@@ -12,8 +13,10 @@
 * ``"brute"``: every ray against every sphere, in bounded chunks; the reference.
 
 All strategies evaluate the same per-pair arithmetic (core.roots.nearest_root) and the same tie
-rule, so "grid" returns exactly what "brute" returns. Memory: besides the (N,) outputs and an (N, 3)
-copy of the normalised directions, each worker holds O(chunk) temporaries, independent of N.
+rule, so "grid" and "point" return exactly what "brute" returns. Memory: besides the (N,) outputs
+and the (N,) direction lengths and validity, the "grid", "parallel" and "brute" strategies hold an
+(N, 3) copy of the unit directions ("point" divides per step); each worker holds O(chunk)
+temporaries, independent of N.
 """
 
 from __future__ import annotations
