@@ -63,8 +63,8 @@ class AnalyticBackend:
     on first use and kept by the backend (and its restricted views) for all later calls, such
     as the other tiles of a frame; restricted views then trace all spheres: their restriction is
     a culling hint that changes no hit. Camera rays of fewer spheres take the tiled pixel-grid
-    path (core.bundle.trace_grid), faster there (measured: 1000 spheres, 1920x1080: 0.07 s
-    against 0.22 s; 1 M spheres: 4.4 s against 2.3 s).
+    path (core.bundle.trace_grid), faster there (measured, full 1920x1080 frame of the render
+    benchmark, 2 threads: 1000 spheres 0.06 s against 0.19 s; 1 M spheres 4.4 s against 1.7 s).
     """
 
     shadow_epsilon = 2.0**-40  # relative shadow-ray offset for float64 hits (core.shading)
