@@ -25,6 +25,7 @@ from .footprint import PAD, bin_spheres
 from .nearest import NO_HIT
 from .pairs import blocks, rounding_slack, test_candidates
 from .parallel import CACHE_RAYS, ray_chunks, run_chunks
+from .products import dot
 from .roots import choose_root
 from .spheres import float_dtype, validate_spheres
 
@@ -108,11 +109,12 @@ def trace_grid(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, *, worker
         )
         return tt.reshape(h, w), ii.reshape(h, w)
     tracer = _PinholeTracer(grid, centers, radii, t_min, t_max, tmin_px, tmax_px, dtype)
-    n_tiles = tracer.bins.tiles_x * tracer.bins.tiles_y
-    t = np.full((n_tiles, TILE_H * TILE_W), np.inf, dtype=dtype)
-    index = np.full((n_tiles, TILE_H * TILE_W), NO_HIT, dtype=np.int64)
-    run_chunks(lambda tiles: tracer.run(tiles, t, index), tracer.chunks(), workers)
-    return tracer.to_image(t), tracer.to_image(index)
+    shape = (tracer.bins.tiles_y * TILE_H, tracer.bins.tiles_x * TILE_W)
+    t = np.full(shape, np.inf, dtype=dtype)
+    index = np.full(shape, NO_HIT, dtype=np.int64)
+    t_tiles, i_tiles = tracer.tile_view(t), tracer.tile_view(index)
+    run_chunks(lambda tiles: tracer.run(tiles, t_tiles, i_tiles), tracer.chunks(), workers)
+    return np.ascontiguousarray(t[:h, :w]), np.ascontiguousarray(index[:h, :w])
 
 
 class _PinholeTracer:
@@ -160,7 +162,8 @@ class _PinholeTracer:
         return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
 
     def run(self, tiles, t_out, i_out):
-        """Trace tiles [tiles[0], tiles[1]) and write their pixels into t_out, i_out (H, W)."""
+        """Trace tiles [tiles[0], tiles[1]) and write their pixels into t_out, i_out (tile
+        views of the images, see ``tile_view``)."""
         k0, k1 = tiles
         bins = self.bins
         tile_ids = np.arange(k0, k1)
@@ -193,18 +196,21 @@ class _PinholeTracer:
                     sphere[part], pair_tile[part], x0, y0, fast=part is simple
                 )
                 rows = tile_ids[seg_tile]
-                old_t, old_i = t_out[rows], i_out[rows]
+                ty, tx = np.divmod(rows, bins.tiles_x)
+                block = (len(rows), TILE_H, TILE_W)
+                old_t, old_i = (
+                    t_out[ty, tx].reshape(t_seg.shape),
+                    i_out[ty, tx].reshape(i_seg.shape),
+                )
                 better = (t_seg < old_t) | ((t_seg == old_t) & (i_seg < old_i) & (i_seg >= 0))
-                t_out[rows] = np.where(better, t_seg, old_t)
-                i_out[rows] = np.where(better, i_seg, old_i)
+                t_out[ty, tx] = np.where(better, t_seg, old_t).reshape(block)
+                i_out[ty, tx] = np.where(better, i_seg, old_i).reshape(block)
 
-    def to_image(self, tiles):
-        """(tiles, TILE_H·TILE_W) tile-major values as the (height, width) image."""
+    def tile_view(self, image):
+        """The (tiles_y, tiles_x, TILE_H, TILE_W) view of a padded image: [ty, tx] is a tile
+        (writes go to the image; no copy either way)."""
         bins = self.bins
-        img = tiles.reshape(bins.tiles_y, bins.tiles_x, TILE_H, TILE_W).transpose(0, 2, 1, 3)
-        return np.ascontiguousarray(
-            img.reshape(bins.tiles_y * TILE_H, bins.tiles_x * TILE_W)[: self.h, : self.w]
-        )
+        return image.reshape(bins.tiles_y, TILE_H, bins.tiles_x, TILE_W).transpose(0, 2, 1, 3)
 
     def _tile_cones(self, x0, y0):
         """Unit axis (T, 3) and half-angle (T,) in radians of each tile's cone of rays."""
@@ -261,8 +267,8 @@ class _PinholeTracer:
         coef = np.zeros((n, 2, 6))
         coef[:, 0] = (r * r)[:, None] * a_coef - w_coef
         coef[:, 1, 0] = np.einsum("pk,pk->p", f, dc)
-        coef[:, 1, 1] = f @ self.dx
-        coef[:, 1, 2] = f @ self.dy
+        coef[:, 1, 1] = dot(f, self.dx)
+        coef[:, 1, 2] = dot(f, self.dy)
         # einsum, not @: no BLAS threads competing with the tile workers, and deterministic.
         vals = np.einsum("pk,kn->pn", coef.astype(dt).reshape(-1, 6), self.mono)
         vals = vals.reshape(n, 2, -1)
@@ -517,7 +523,7 @@ class ParallelBundle(_CandidateBins):
         e2 = np.cross(d, e1)
         valid = rays.ok
         o = np.where(valid[:, None], rays.origins, 0).astype(np.float64)
-        u, v = o @ e1, o @ e2
+        u, v = dot(o, e1), dot(o, e2)
         u0, v0, du, dv, nx, ny = _screen_grid(u[valid], v[valid], int(valid.sum()))
         ix = np.clip(np.floor((u - u0) / du), 0, nx - 1).astype(np.int64)
         iy = np.clip(np.floor((v - v0) / dv), 0, ny - 1).astype(np.int64)
@@ -527,12 +533,12 @@ class ParallelBundle(_CandidateBins):
         r = radii.astype(np.float64)
         scale = max(nx * du, ny * dv, np.abs(c).max(), np.abs(o[valid]).max())
         reach = r * (1 + PAD) + PAD * scale
-        cu, cv = c @ e1, c @ e2
+        cu, cv = dot(c, e1), dot(c, e2)
         x0, x1, ok_x = _cells(cu - reach, cu + reach, u0, du, nx)
         y0, y1, ok_y = _cells(cv - reach, cv + reach, v0, dv, ny)
         sel = np.flatnonzero(ok_x & ok_y)
         tile, sphere = _expand(sel, x0[sel], x1[sel], y0[sel], y1[sel], nx)
         # Along the ray, sphere j starts no nearer than c·d - r - o·d.
-        depth = c @ d - reach
-        offset = np.where(valid, o @ d, 0.0)
+        depth = dot(c, d) - reach
+        offset = np.where(valid, dot(o, d), 0.0)
         return cls.from_tiles(ray_tile, tile, sphere, nx * ny, depth, offset, np.zeros(0, np.int64))

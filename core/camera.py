@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .bundle import RayGrid
+from .products import transform
 from .scene import Camera
 
 
@@ -145,7 +146,7 @@ def project(camera: Camera | View, points) -> np.ndarray:
     (negative behind the camera); for perspective, x and y are meaningless where depth <= 0.
     """
     v = camera if isinstance(camera, View) else view(camera)
-    p = (np.asarray(points, dtype=np.float64) - v.position) @ v.rotation  # camera space
+    p = transform(np.asarray(points, dtype=np.float64) - v.position, v.rotation)  # camera space
     depth = -p[:, 2]
     if v.ortho:
         u, w = p[:, 0], p[:, 1]
@@ -173,7 +174,7 @@ def screen_bounds(camera: Camera | View, centers, radii):
     sphere lies inside it, and x/z, y/z are monotone on it, so its corners bound the silhouette.
     """
     v = camera if isinstance(camera, View) else view(camera)
-    q = (np.asarray(centers, dtype=np.float64) - v.position) @ v.rotation
+    q = transform(np.asarray(centers, dtype=np.float64) - v.position, v.rotation)
     r = np.asarray(radii, dtype=np.float64)
     x, y, z = q[:, 0], q[:, 1], -q[:, 2]  # z: depth along the view axis
     hidden = (z + r <= v.clip_start) | (z - r >= v.clip_end)

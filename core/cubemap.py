@@ -31,6 +31,7 @@ from .bundle import shared_origin
 from .footprint import PAD
 from .nearest import NO_HIT
 from .parallel import CACHE_RAYS, ray_chunks, run_chunks
+from .products import transform
 from .roots import near_root_outside, nearest_root_xyz, norm3, sphere_c_term
 
 RAYS_PER_CELL = 64  # target rays per cell when the grid adapts to a ray set (measured best)
@@ -98,7 +99,7 @@ def cube_rotation(directions) -> np.ndarray | None:
 
 def rotated(d, rotation):
     """Directions d (K, 3) in the cube's frame (float64)."""
-    return d if rotation is None else d @ rotation
+    return d if rotation is None else transform(d, rotation)
 
 
 def adaptive_grids(d, ok, rays_per_cell=RAYS_PER_CELL):

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .products import dot
+
 PAD = 1e-6  # relative padding of every bound, far above the rounding of the float64 set-up
 
 
@@ -40,8 +42,8 @@ def silhouette_bounds(g, r, d0, du, dv):
     """
     n0 = np.cross(d0, dv)
     n1 = np.cross(du, dv)
-    a = g @ n0
-    b = g @ n1
+    a = dot(g, n0)
+    b = dot(g, n1)
     r2 = r * r
     qa = b * b - r2 * (n1 @ n1)
     qb = a * b - r2 * (n0 @ n1)
@@ -71,7 +73,7 @@ def bin_spheres(eye, d0, dx, dy, width, height, tile_w, tile_h, centers, radii) 
     tiles_y = -(-height // tile_h)
 
     normal = np.cross(dx, dy)
-    side = g @ normal * np.sign(d0 @ normal)
+    side = dot(g, normal) * np.sign(d0 @ normal)
     reach = r * np.linalg.norm(normal) * (1 + PAD)
     front = side > reach
     behind = side < -reach

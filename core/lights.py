@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .products import dot, transform
 from .scene import AreaLight, PointLight, SpotLight, SunLight
 
 
@@ -184,7 +185,7 @@ def spot_attenuation(light: SpotLight, sources, points) -> np.ndarray:
     """(N,) Cycles' spot cone factor for light leaving ``sources`` (N, 3) towards points (N, 3)."""
     m = light.matrix_world[:3, :3]
     ray = np.asarray(points) - sources
-    local = ray @ (m / np.einsum("ij,ij->j", m, m))  # components in the light's own frame
+    local = transform(ray, m / np.einsum("ij,ij->j", m, m))  # components in the light's frame
     local[:, 2] *= -1  # the spot points along local -Z
     z = local[:, 2] / np.maximum(np.linalg.norm(local, axis=1), 1e-300)
     cos_half = np.cos(light.spot_size / 2)
@@ -233,8 +234,8 @@ def _area(light: AreaLight, p, n, u) -> LightSample:
     t = np.linalg.norm(v, axis=1)
     t = np.where(t > 0, t, np.inf)
     direction = v / t[:, None]
-    cos_l = -direction @ ng  # > 0 where p is on the emitting side
-    front = (light.position - p) @ ng <= 0
+    cos_l = -dot(direction, ng)  # > 0 where p is on the emitting side
+    front = dot(light.position - p, ng) <= 0
     inv_area = 1.0 / area if light.normalize else 1.0
     w = inv_area / np.pi * spread_attenuation(light, cos_l)
     w = w * _cos(n, direction) * np.maximum(cos_l, 0) * area / (t * t)

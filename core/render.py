@@ -43,6 +43,7 @@ from .camera import View, ray_grid, screen_bounds, view
 from .frame import BACKGROUND_DEPTH, Frame
 from .lights import is_delta
 from .parallel import default_workers
+from .products import dot
 from .sampling import filter_offsets
 from .scene import RenderSettings, Scene, SunLight
 from .shading import direct_lighting, false_color
@@ -337,7 +338,7 @@ def facing_normals(normals, positions, grid) -> np.ndarray:
     if not (np.any(grid.origin_dx) or np.any(grid.origin_dy)):  # pinhole: d ∝ p - origin
         back = np.einsum("ij,ij->i", normals, positions - grid.origin) > 0
     else:  # orthographic: one direction
-        back = normals @ grid.direction > 0
+        back = dot(normals, grid.direction) > 0
     if back.any():
         normals = normals.copy()
         normals[back] *= -1
@@ -359,12 +360,12 @@ def scene_depth_range(scene: Scene, v: View) -> tuple[float, float]:
     near, far = [], []
     s = scene.spheres
     if len(s):
-        z = (s.centers - v.position) @ fwd
+        z = dot(s.centers - v.position, fwd)
         near.append(np.min(z - s.radii))
         far.append(np.max(z + s.radii))
     e = scene.ellipsoids
     if len(e):
-        z = (e.matrices[:, :3, 3] - v.position) @ fwd
+        z = dot(e.matrices[:, :3, 3] - v.position, fwd)
         ext = np.linalg.norm(e.matrices[:, :3, :3], axis=(1, 2))
         near.append(np.min(z - ext))
         far.append(np.max(z + ext))

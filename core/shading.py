@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import lights as lt
+from .products import dot
 from .sampling import hash_uniform, rotated, splitmix64, stratified
 from .scene import RenderSettings, Scene, SunLight
 
@@ -74,7 +75,7 @@ def shadow_candidates(backend, light, points, distance=None):
         if light.angle > 0:
             return backend
         u = light.matrix_world[:3, 2] / np.linalg.norm(light.matrix_world[:3, 2])
-        s = np.maximum(f @ u, 0.0)  # half-line from q towards the sun
+        s = np.maximum(dot(f, u), 0.0)  # half-line from q towards the sun
         radius = rho
     else:
         if isinstance(light, lt.AreaLight):
@@ -86,7 +87,7 @@ def shadow_candidates(backend, light, points, distance=None):
         length2 = float(axis @ axis)
         if length2 == 0:
             return backend
-        s = np.clip(f @ axis / length2, 0.0, 1.0)
+        s = np.clip(dot(f, axis) / length2, 0.0, 1.0)
         u = axis
         radius = max(rho, extent)
         slack += 1e-7 * float(np.abs(light.position).max())
