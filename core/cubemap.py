@@ -87,9 +87,12 @@ def cube_rotation(directions) -> np.ndarray | None:
     """A rotation R (3, 3) (d' = d @ R) whose +z face holds most of ``directions`` (K, 3), when
     they gather in one cone (their mean unit vector has length > 0.5): then one face, not two or
     three, takes the rays, and the cheap one-face path serves them. None: keep the axes."""
-    u = directions / np.linalg.norm(directions, axis=1, keepdims=True)
-    m = u[np.isfinite(u).all(axis=1)].mean(axis=0) if len(u) else np.zeros(3)
-    if not np.isfinite(m).all() or np.linalg.norm(m) <= 0.5:
+    d = np.asarray(directions, np.float64)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        u = d / np.linalg.norm(d, axis=1, keepdims=True)
+    u = u[np.isfinite(u).all(axis=1)]  # zero, tiny-underflowing or non-finite rows drop out
+    m = u.mean(axis=0) if len(u) else np.zeros(3)
+    if np.linalg.norm(m) <= 0.5:
         return None
     e3 = m / np.linalg.norm(m)
     e1 = np.cross(e3, np.eye(3)[np.argmin(np.abs(e3))])
