@@ -85,15 +85,16 @@ def face_coordinates(d, face):
 
 def cube_rotation(directions) -> np.ndarray | None:
     """A rotation R (3, 3) (d' = d @ R) whose +z face holds most of ``directions`` (K, 3), when
-    they gather in one cone (their mean unit vector has length > 0.5): then one face, not two or
-    three, takes the rays, and the cheap one-face path serves them. None: keep the axes."""
+    they gather in one cone (their mean unit vector has length > 0.5) that spans faces of the
+    unrotated cube: then one face, not two or three, takes the rays, and the cheap one-face path
+    serves them. None: keep the axes."""
     d = np.asarray(directions, np.float64)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         u = d / np.linalg.norm(d, axis=1, keepdims=True)
     u = u[np.isfinite(u).all(axis=1)]  # zero, tiny-underflowing or non-finite rows drop out
     m = u.mean(axis=0) if len(u) else np.zeros(3)
-    if np.linalg.norm(m) <= 0.5:
-        return None
+    if np.linalg.norm(m) <= 0.5 or len(np.unique(ray_faces(u))) == 1:
+        return None  # spread out, or on one face of the unrotated cube already
     e3 = m / np.linalg.norm(m)
     e1 = np.cross(e3, np.eye(3)[np.argmin(np.abs(e3))])
     e1 /= np.linalg.norm(e1)
@@ -105,29 +106,36 @@ def rotated(d, rotation):
     return d if rotation is None else transform(d, rotation)
 
 
-def adaptive_grids(d, ok, rays_per_cell=RAYS_PER_CELL):
+def adaptive_grids(d, ok, rays_per_cell=RAYS_PER_CELL, workers=1):
     """(grids, rotation): cell grids over the box of the rays' (u, v) on each face they use, about
     rays_per_cell rays per cell, in the frame of ``cube_rotation`` of a sample of the rays.
-    d (N, 3) directions (any length), ok (N,) the rays to place."""
+    d (N, 3) directions (any length), ok (N,) the rays to place; the pass over them runs on
+    ``workers`` threads."""
     valid = np.flatnonzero(ok)
     rotation = cube_rotation(d[valid[:: max(1, len(valid) // 4096)]])
-    grids = _adaptive_grids(d, ok, rotation, rays_per_cell)
+    grids = _adaptive_grids(d, ok, rotation, rays_per_cell, workers)
     return grids, rotation
 
 
-def _adaptive_grids(d_world, ok, rotation, rays_per_cell):
+def _adaptive_grids(d_world, ok, rotation, rays_per_cell, workers):
     d = rotated(d_world[np.argmax(ok)][None], rotation)
     first = d[0]
     k = int(np.argmax(np.abs(first)))
     face = 2 * k + int(first[k] > 0)
     box = np.array([np.inf, -np.inf, np.inf, -np.inf])
-    single = True
-    for part in ray_chunks(len(d_world), CACHE_RAYS):  # is every valid ray on the first's face?
+    parts = []  # per step: (every valid ray on the first ray's face, (u, v) of those rays)
+
+    def step(part: slice) -> None:
         u, v, on = _on_face(rotated(d_world[part], rotation), face)
-        if not (on | ~ok[part]).all():
-            single = False
-            break
-        _grow(box, u[on], v[on])
+        u, v = u[on], v[on]
+        extent = (u[[u.argmin(), u.argmax()]], v[[v.argmin(), v.argmax()]]) if len(u) else None
+        parts.append(((on | ~ok[part]).all(), extent))
+
+    run_chunks(step, ray_chunks(len(d_world), CACHE_RAYS), workers)
+    single = all(on_face for on_face, _ in parts)
+    for _, extent in parts:
+        if extent is not None:
+            _grow(box, *extent)
     if single:
         boxes, counts = {face: box}, {face: int(ok.sum())}
     else:
@@ -329,9 +337,10 @@ class CubeMap:
         self._cache = {}  # lookup tables of _run, per dtype (and s_min)
 
     @classmethod
-    def for_rays(cls, rays, centers, radii):
-        """The cube map for a RaySet whose valid rays share one origin, cells adapted to them."""
-        grids, rotation = adaptive_grids(rays.directions, rays.ok)
+    def for_rays(cls, rays, centers, radii, workers=1):
+        """The cube map for a RaySet whose valid rays share one origin, cells adapted to them
+        (the pass over the rays on ``workers`` threads)."""
+        grids, rotation = adaptive_grids(rays.directions, rays.ok, workers=workers)
         return cls(shared_origin(rays), centers, radii, grids, rotation)
 
     @staticmethod

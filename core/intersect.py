@@ -74,8 +74,9 @@ class RaySet:
         return RaySet(*(a[ids] for a in arrays), scaled=self.scaled)
 
 
-def prepare(origins, directions, centers, radii, t_min, t_max, *, sphere_extent=None):
-    """Validate and convert the public arguments; returns (RaySet, centers, radii).
+def prepare(origins, directions, centers, radii, t_min, t_max, *, sphere_extent=None, workers=1):
+    """Validate and convert the public arguments; returns (RaySet, centers, radii); the rays'
+    lengths are measured on ``workers`` threads.
     sphere_extent: for spheres validated before (float arrays), their (smallest radius, largest
     |centre coordinate| + largest radius); they are not checked again."""
     dtype = float_dtype(origins, directions, centers, radii)  # t bounds follow the data
@@ -93,7 +94,7 @@ def prepare(origins, directions, centers, radii, t_min, t_max, *, sphere_extent=
     n = len(origins)
     t_min = as_interval("t_min", t_min, n, dtype)
     t_max = as_interval("t_max", t_max, n, dtype)
-    length, ok = direction_lengths(origins, directions, t_min, t_max)
+    length, ok = direction_lengths(origins, directions, t_min, t_max, workers)
     r_lo, big = safe_range(dtype)
     if len(centers) and ok.any():
         o = origins if ok.all() else origins[ok]
@@ -106,10 +107,10 @@ def prepare(origins, directions, centers, radii, t_min, t_max, *, sphere_extent=
     return rays, centers, radii
 
 
-def direction_lengths(origins, directions, t_min, t_max):
+def direction_lengths(origins, directions, t_min, t_max, workers=None):
     """(length (N,), ok (N,)): the directions' lengths and which rays can hit anything (finite
     origin, finite non-zero direction, non-empty interval); length is 1 where not ok. Computed
-    in cache-sized steps, straight into the outputs."""
+    in cache-sized steps (on ``workers`` threads), straight into the outputs."""
     n = len(directions)
     length = np.empty(n, dtype=directions.dtype)
     ok = np.empty(n, dtype=bool)
@@ -118,10 +119,11 @@ def direction_lengths(origins, directions, t_min, t_max):
     # One scalar interval for all rays (read-only broadcasts): checked once.
     all_in = scalar_bounds and bool(t_min[0] < t_max[0] and not np.isnan(t_min[0]))
     plain_low = r_lo * np.sqrt(3.0)  # |d| above it: its largest component is >= r_lo
-    with np.errstate(over="ignore", invalid="ignore"):
-        for part in ray_chunks(n, CACHE_RAYS):
-            d = directions[part]
-            dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+
+    def step(part: slice) -> None:
+        d = directions[part]
+        dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+        with np.errstate(over="ignore", invalid="ignore"):
             l = np.sqrt(dx * dx + dy * dy + dz * dz)
             if (
                 all_in
@@ -131,7 +133,7 @@ def direction_lengths(origins, directions, t_min, t_max):
             ):  # the common case, decided per step: every ray valid, squares safe
                 length[part] = l
                 ok[part] = True
-                continue
+                return
             good = valid_rays(origins[part], d) & (t_min[part] < t_max[part])
             good &= ~np.isnan(t_min[part])
             # A direction whose largest component is out of the safe range gets scaled norms.
@@ -142,6 +144,8 @@ def direction_lengths(origins, directions, t_min, t_max):
             good &= np.isfinite(l) & (l > 0)
             length[part] = np.where(good, l, 1)
             ok[part] = good
+
+    run_chunks(step, ray_chunks(n, CACHE_RAYS), workers)
     return length, ok
 
 
@@ -168,14 +172,17 @@ def intersect_spheres(
     workers: threads (None: all cores); the result is identical for any number.
     method: "auto" or a strategy named in the module docstring.
     """
-    rays, centers, radii = prepare(origins, directions, centers, radii, t_min, t_max)
+    rays, centers, radii = prepare(
+        origins, directions, centers, radii, t_min, t_max, workers=workers
+    )
     t = np.full(len(rays), np.inf, dtype=rays.origins.dtype)
     index = np.full(len(rays), NO_HIT, dtype=np.int64)
     if len(rays) and len(centers) and rays.ok.any():
         # inf/NaN in the bookkeeping (rays that miss, scenes near the float limits) is handled
         # by design; numpy's warnings about it would only be noise for the caller.
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            strategy(rays, centers, radii, method).nearest(rays, centers, radii, t, index, workers)
+            plan = strategy(rays, centers, radii, method, workers)
+            plan.nearest(rays, centers, radii, t, index, workers)
     return t, index
 
 
@@ -195,11 +202,14 @@ def occluded_spheres(
     Arguments and validation as in ``intersect_spheres``. The answer equals
     ``intersect_spheres(...)[1] >= 0``; strategies may stop early for a ray once it is blocked.
     """
-    rays, centers, radii = prepare(origins, directions, centers, radii, t_min, t_max)
+    rays, centers, radii = prepare(
+        origins, directions, centers, radii, t_min, t_max, workers=workers
+    )
     blocked = np.zeros(len(rays), dtype=bool)
     if len(rays) and len(centers) and rays.ok.any():
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            strategy(rays, centers, radii, method).occluded(rays, centers, radii, blocked, workers)
+            plan = strategy(rays, centers, radii, method, workers)
+            plan.occluded(rays, centers, radii, blocked, workers)
     return blocked
 
 
@@ -219,6 +229,7 @@ def from_point(
         t_min,
         t_max,
         sphere_extent=cubemap.extent,
+        workers=workers,
     )
     if same:
         rays._shared["origin"] = cubemap.eye.astype(rays.origins.dtype)
@@ -232,7 +243,7 @@ def from_point(
         eye = shared_origin(rays)
         plan = cubemap
         if eye is None or not np.array_equal(eye, cubemap.eye) or (rays.t_min[rays.ok] < 0).any():
-            plan = strategy(rays, centers, radii, "auto")
+            plan = strategy(rays, centers, radii, "auto", workers)
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             if occlusion:
                 plan.occluded(rays, centers, radii, blocked, workers)
@@ -241,8 +252,9 @@ def from_point(
     return blocked if occlusion else (t, index)
 
 
-def strategy(rays: RaySet, centers, radii, method: str):
-    """The strategy object for ``method`` ("auto" inspects the rays)."""
+def strategy(rays: RaySet, centers, radii, method: str, workers=1):
+    """The strategy object for ``method`` ("auto" inspects the rays); set-up passes over the
+    rays run on ``workers`` threads."""
     from . import accel, bundle, cubemap
 
     if method not in METHODS:
@@ -265,7 +277,7 @@ def strategy(rays: RaySet, centers, radii, method: str):
             raise ValueError('method="point" needs rays that all start at one point')
         if (rays.t_min[rays.ok] < 0).any():  # the cube map only sees ahead of the point
             return accel.Grid.build(centers, radii)
-        return cubemap.CubeMap.for_rays(rays, centers, radii)
+        return cubemap.CubeMap.for_rays(rays, centers, radii, workers)
     if bundle.shared_direction(rays) is None:
         raise ValueError('method="parallel" needs rays that all have one direction')
     return bundle.ParallelBundle.for_rays(rays, centers, radii)

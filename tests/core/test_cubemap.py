@@ -178,3 +178,18 @@ def test_float32_pairs_see_the_bits_brute_force_sees_far_from_small_spheres():
     t, i = intersect_spheres(o, d, c, r, method="point")
     assert (ib >= 0).any()
     assert np.array_equal(i, ib) and np.array_equal(t, tb)
+
+
+def test_shared_origin_rays_with_whole_steps_of_invalid_rays():
+    """Cache-sized steps holding no valid ray at all (zero directions) leave the grids intact."""
+    from core.parallel import CACHE_RAYS
+
+    rng = np.random.default_rng(8)
+    c, r = overlapping_spheres(rng, 100, np.float64)
+    o, d = shared_origin_rays(rng, [0.5, -30.0, 1.0], 3 * CACHE_RAYS, np.float64)
+    d[: CACHE_RAYS + 100] = 0.0  # the first step (and then some) has no valid ray
+    for workers in (1, 2):
+        t, i = intersect_spheres(o, d, c, r, method="point", workers=workers)
+        tb, ib = intersect_spheres(o, d, c, r, method="grid")
+        assert np.array_equal(i, ib) and np.array_equal(t, tb)
+    assert (ib[CACHE_RAYS + 100 :] >= 0).any() and (ib[: CACHE_RAYS + 100] == -1).all()
