@@ -4,7 +4,9 @@ For rays that all start at one point e (camera rays given as arbitrary direction
 traced from a point light), direction space is the six faces of a cube around e. A direction d
 with major axis k (|d_k| largest) and sign s lies on face (k, s) at the gnomonic coordinates
     u = d_{k+1} / |d_k|,   v = d_{k+2} / |d_k|      (|u|, |v| <= 1, axes cyclic).
-Every face the rays use carries a grid of cells over the box of its rays' (u, v).
+The cube may be turned first (``cube_rotation``) so that a bundle within one cone lies on one
+face. Every face the spheres reach carries a grid of cells over the box of their footprints:
+rays off the grids meet nothing.
 
 Which directions of a face can meet sphere (c, r)? Project onto the plane of axes (k+1, k): the
 ball becomes a disk of radius r around (g_{k+1}, s·g_k), g = c - e, and a direction's projection
@@ -30,11 +32,11 @@ import numpy as np
 from .bundle import shared_origin
 from .footprint import PAD
 from .nearest import NO_HIT
-from .parallel import CACHE_RAYS, ray_chunks, run_chunks
+from .parallel import ray_chunks, run_chunks
 from .products import transform
 from .roots import near_root_outside, nearest_root_xyz, norm3, sphere_c_term
 
-RAYS_PER_CELL = 64  # target rays per cell when the grid adapts to a ray set (measured best)
+RAYS_PER_CELL = 64  # target rays per cell when the grid is sized for a ray set (measured best)
 MAX_CELLS = 1 << 22  # cells over all faces, at most
 # Rays per step of a query: larger steps spend less (GIL-holding) Python time per ray, smaller
 # ones keep their temporaries in cache; measured best for 2 M rays on 1 and 2 threads.
@@ -106,59 +108,6 @@ def rotated(d, rotation):
     return d if rotation is None else transform(d, rotation)
 
 
-def adaptive_grids(d, ok, rays_per_cell=RAYS_PER_CELL, workers=1):
-    """(grids, rotation): cell grids over the box of the rays' (u, v) on each face they use, about
-    rays_per_cell rays per cell, in the frame of ``cube_rotation`` of a sample of the rays.
-    d (N, 3) directions (any length), ok (N,) the rays to place; the pass over them runs on
-    ``workers`` threads."""
-    valid = np.flatnonzero(ok)
-    rotation = cube_rotation(d[valid[:: max(1, len(valid) // 4096)]])
-    grids = _adaptive_grids(d, ok, rotation, rays_per_cell, workers)
-    return grids, rotation
-
-
-def _adaptive_grids(d_world, ok, rotation, rays_per_cell, workers):
-    d = rotated(d_world[np.argmax(ok)][None], rotation)
-    first = d[0]
-    k = int(np.argmax(np.abs(first)))
-    face = 2 * k + int(first[k] > 0)
-    box = np.array([np.inf, -np.inf, np.inf, -np.inf])
-    parts = []  # per step: (every valid ray on the first ray's face, (u, v) of those rays)
-
-    def step(part: slice) -> None:
-        u, v, on = _on_face(rotated(d_world[part], rotation), face)
-        u, v = u[on], v[on]
-        extent = (u[[u.argmin(), u.argmax()]], v[[v.argmin(), v.argmax()]]) if len(u) else None
-        parts.append(((on | ~ok[part]).all(), extent))
-
-    run_chunks(step, ray_chunks(len(d_world), CACHE_RAYS), workers)
-    single = all(on_face for on_face, _ in parts)
-    for _, extent in parts:
-        if extent is not None:
-            _grow(box, *extent)
-    if single:
-        boxes, counts = {face: box}, {face: int(ok.sum())}
-    else:
-        boxes, counts = {}, {}
-        for part in ray_chunks(len(d_world), CACHE_RAYS):
-            dp = rotated(d_world[part], rotation)
-            faces = ray_faces(dp)
-            faces[~ok[part]] = -1
-            u, v = face_coordinates(dp, np.maximum(faces, 0))
-            for f in np.unique(faces[faces >= 0]):
-                on = faces == f
-                _grow(boxes.setdefault(int(f), np.array([np.inf, -np.inf] * 2)), u[on], v[on])
-                counts[int(f)] = counts.get(int(f), 0) + int(on.sum())
-    total = max(1, sum(counts.values()))
-    budget = max(1, min(MAX_CELLS, total // rays_per_cell))
-    grids, offset = [], 0
-    for f in sorted(boxes):
-        grid = _grid(f, *boxes[f], max(1, budget * counts[f] // total), offset)
-        grids.append(grid)
-        offset += grid.nx * grid.ny
-    return grids
-
-
 def sphere_grids(eye, centers, radii, cells: int):
     """(grids, rotation): about ``cells`` cells over the box of the spheres' footprints on each
     face, in the frame of ``cube_rotation`` of the directions to the spheres: grids that hold
@@ -182,6 +131,24 @@ def sphere_grids(eye, centers, radii, cells: int):
     return grids, rotation
 
 
+def _covered_share(grids, d):
+    """The share of the grids' area inside the (u, v) box of directions d (K, 3) on each face."""
+    if not grids or len(d) == 0:
+        return 0.0
+    faces = ray_faces(d)
+    u, v = face_coordinates(d, np.maximum(faces, 0))
+    covered = total = 0.0
+    for g in grids:
+        u1, v1 = g.u0 + g.nx * g.du, g.v0 + g.ny * g.dv
+        total += (u1 - g.u0) * (v1 - g.v0)
+        on = faces == g.face
+        if on.any():
+            w = min(u[on].max(), u1) - max(u[on].min(), g.u0)
+            h = min(v[on].max(), v1) - max(v[on].min(), g.v0)
+            covered += max(w, 0.0) * max(h, 0.0)
+    return covered / total if total > 0 else 0.0
+
+
 def face_footprints(face, g, r, box):
     """(sel, lo_u, hi_u, lo_v, hi_v): the spheres sel (K,) that can meet directions of ``face``
     within box = (u_lo, u_hi, v_lo, v_hi), and their tangent ranges (K,) each, within the box.
@@ -201,27 +168,6 @@ def face_footprints(face, g, r, box):
     lo_v, hi_v, ok_v = tangent_range(gs[:, a2], ax, rs, box[2], box[3])
     on = np.flatnonzero(ok_u & ok_v)
     return sel[on], lo_u[on], hi_u[on], lo_v[on], hi_v[on]
-
-
-def _on_face(d, face):
-    """(u, v, on) of directions d (K, 3) on one face; on: the direction lies on that face."""
-    k = face // 2
-    along = d[:, k] if face % 2 else -d[:, k]
-    side_u, side_v = d[:, (k + 1) % 3], d[:, (k + 2) % 3]
-    on = (along >= np.abs(side_u)) & (along >= np.abs(side_v)) & (along > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return side_u / along, side_v / along, on
-
-
-def _grow(box, u, v):
-    """Extend box [u_lo, u_hi, v_lo, v_hi] (in place) by points (u, v)."""
-    if len(u):
-        box[:] = (
-            min(box[0], u.min()),
-            max(box[1], u.max()),
-            min(box[2], v.min()),
-            max(box[3], v.max()),
-        )
 
 
 def _grid(face, lo_u, hi_u, lo_v, hi_v, cells, offset) -> FaceGrid:
@@ -299,9 +245,8 @@ class CubeMap:
 
     def __init__(self, eye, centers, radii, grids, rotation=None):
         """eye (3,), centers (M, 3), radii (M,) (validated); grids: FaceGrids that hold every
-        ray to be traced, or every direction that can meet a sphere (``adaptive_grids``,
-        ``sphere_grids``), in the cube frame d' = d @ rotation (None: the world axes): rays off
-        the grids are reported as misses."""
+        direction that can meet a sphere (``sphere_grids``), in the cube frame d' = d @ rotation
+        (None: the world axes): rays off the grids meet nothing."""
         self.eye = np.asarray(eye, np.float64)
         self.grids = grids
         self.rotation = rotation
@@ -338,10 +283,25 @@ class CubeMap:
 
     @classmethod
     def for_rays(cls, rays, centers, radii, workers=1):
-        """The cube map for a RaySet whose valid rays share one origin, cells adapted to them
-        (the pass over the rays on ``workers`` threads)."""
-        grids, rotation = adaptive_grids(rays.directions, rays.ok, workers=workers)
-        return cls(shared_origin(rays), centers, radii, grids, rotation)
+        """The cube map for a RaySet whose valid rays share one origin.
+
+        Its grids cover the spheres' footprints (every direction that can meet a sphere, so no
+        pass over the rays is needed first), with about RAYS_PER_CELL rays per cell where a
+        sample of the rays lies: the cell count grows by the share of the grids' area that the
+        sample's box leaves empty. (``workers`` is for the protocol: nothing here is parallel.)
+        """
+        eye = shared_origin(rays)
+        ok = rays.ok
+        n = int(np.count_nonzero(ok))
+        step = max(1, len(ok) // 4096)
+        sample = rays.directions[::step][ok[::step]]
+        cells = max(1, min(MAX_CELLS, n // RAYS_PER_CELL))
+        grids, rotation = sphere_grids(eye, centers, radii, cells)
+        share = _covered_share(grids, rotated(sample, rotation))
+        if 0 < share < 0.5:
+            cells = max(1, min(MAX_CELLS, int(cells / share)))
+            grids, rotation = sphere_grids(eye, centers, radii, cells)
+        return cls(eye, centers, radii, grids, rotation)
 
     @staticmethod
     def _footprints(gr, g, r):

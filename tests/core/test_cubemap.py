@@ -193,3 +193,28 @@ def test_shared_origin_rays_with_whole_steps_of_invalid_rays():
         tb, ib = intersect_spheres(o, d, c, r, method="grid")
         assert np.array_equal(i, ib) and np.array_equal(t, tb)
     assert (ib[CACHE_RAYS + 100 :] >= 0).any() and (ib[: CACHE_RAYS + 100] == -1).all()
+
+
+def test_rays_in_a_corner_of_the_spheres_get_finer_cells_and_the_same_answers():
+    """The point strategy sizes its cells for where a sample of the rays lies: a narrow bundle
+    into a wide cloud gets more cells than its ray count alone asks for, with brute force's
+    answers for every ray (those outside the sample's box included)."""
+    from core.bundle import shared_origin
+    from core.cubemap import CubeMap
+    from core.intersect import prepare
+
+    rng = np.random.default_rng(12)
+    c = rng.uniform([-40, 30, -40], [40, 90, 40], (3000, 3))
+    r = rng.uniform(0.2, 1.0, 3000)
+    o = np.zeros((20000, 3))
+    d = np.column_stack([rng.normal(0, 0.03, 20000), np.ones(20000), rng.normal(0, 0.03, 20000)])
+    d[:50] = rng.uniform(-0.6, 0.6, (50, 3)) + [0, 1, 0]  # a few rays far off the bundle
+    rays, cc, rr = prepare(o, d, c, r, 0.0, np.inf)
+    shared_origin(rays)
+    cube = CubeMap.for_rays(rays, cc, rr)
+    cells = sum(g.nx * g.ny for g in cube.grids)
+    assert cells > 4 * 20000 // 64
+    t, i = intersect_spheres(o, d, c, r, method="point")
+    tb, ib = intersect_spheres(o, d, c, r, method="brute")
+    assert np.array_equal(i, ib) and np.array_equal(t, tb)
+    assert (ib[:50] >= 0).any() and (ib[50:] >= 0).any()
