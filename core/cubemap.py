@@ -282,13 +282,13 @@ class CubeMap:
         self._cache = {}  # lookup tables of _run, per dtype (and s_min)
 
     @classmethod
-    def for_rays(cls, rays, centers, radii, workers=1):
+    def for_rays(cls, rays, centers, radii):
         """The cube map for a RaySet whose valid rays share one origin.
 
         Its grids cover the spheres' footprints (every direction that can meet a sphere, so no
         pass over the rays is needed first), with about RAYS_PER_CELL rays per cell where a
         sample of the rays lies: the cell count grows by the share of the grids' area that the
-        sample's box leaves empty. (``workers`` is for the protocol: nothing here is parallel.)
+        sample's box leaves empty.
         """
         eye = shared_origin(rays)
         ok = rays.ok

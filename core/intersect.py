@@ -181,7 +181,7 @@ def intersect_spheres(
         # inf/NaN in the bookkeeping (rays that miss, scenes near the float limits) is handled
         # by design; numpy's warnings about it would only be noise for the caller.
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            plan = strategy(rays, centers, radii, method, workers)
+            plan = strategy(rays, centers, radii, method)
             plan.nearest(rays, centers, radii, t, index, workers)
     return t, index
 
@@ -208,7 +208,7 @@ def occluded_spheres(
     blocked = np.zeros(len(rays), dtype=bool)
     if len(rays) and len(centers) and rays.ok.any():
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            plan = strategy(rays, centers, radii, method, workers)
+            plan = strategy(rays, centers, radii, method)
             plan.occluded(rays, centers, radii, blocked, workers)
     return blocked
 
@@ -243,7 +243,7 @@ def from_point(
         eye = shared_origin(rays)
         plan = cubemap
         if eye is None or not np.array_equal(eye, cubemap.eye) or (rays.t_min[rays.ok] < 0).any():
-            plan = strategy(rays, centers, radii, "auto", workers)
+            plan = strategy(rays, centers, radii, "auto")
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             if occlusion:
                 plan.occluded(rays, centers, radii, blocked, workers)
@@ -252,9 +252,8 @@ def from_point(
     return blocked if occlusion else (t, index)
 
 
-def strategy(rays: RaySet, centers, radii, method: str, workers=1):
-    """The strategy object for ``method`` ("auto" inspects the rays); set-up passes over the
-    rays run on ``workers`` threads."""
+def strategy(rays: RaySet, centers, radii, method: str):
+    """The strategy object for ``method`` ("auto" inspects the rays)."""
     from . import accel, bundle, cubemap
 
     if method not in METHODS:
@@ -277,7 +276,7 @@ def strategy(rays: RaySet, centers, radii, method: str, workers=1):
             raise ValueError('method="point" needs rays that all start at one point')
         if (rays.t_min[rays.ok] < 0).any():  # the cube map only sees ahead of the point
             return accel.Grid.build(centers, radii)
-        return cubemap.CubeMap.for_rays(rays, centers, radii, workers)
+        return cubemap.CubeMap.for_rays(rays, centers, radii)
     if bundle.shared_direction(rays) is None:
         raise ValueError('method="parallel" needs rays that all have one direction')
     return bundle.ParallelBundle.for_rays(rays, centers, radii)
