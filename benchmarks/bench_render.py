@@ -138,6 +138,14 @@ def child(case: str, count: int, repeat: int, workers) -> dict:
     return result
 
 
+def summary(label: str, res: dict, repeat: int, note: str) -> str:
+    """One line for a case of ours: median and fastest time, peak memory, coverage."""
+    return (
+        f"ours   {label}: median {res['seconds']:.3f} s, fastest {res['fastest']:.3f} s"
+        f" of {repeat} (peak {res['peak_rss_mb']:.0f} MB, coverage {res['coverage']:.2f}{note})"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--case", choices=["all", "thousand", "million"], default="all")
@@ -159,22 +167,14 @@ def main() -> None:
     print(f"{WIDTH}x{HEIGHT}, 1 sample, one point light, hard shadows; cores: {os.cpu_count()}")
     if args.case in ("all", "thousand"):
         ours = child("ours", 1000, args.repeat, args.workers)
-        print(
-            f"ours   1000 spheres: median {ours['seconds']:.3f} s, fastest {ours['fastest']:.3f} s"
-            f" of {args.repeat} (peak {ours['peak_rss_mb']:.0f} MB,"
-            f" coverage {ours['coverage']:.2f})"
-        )
+        print(summary("1000 spheres", ours, args.repeat, ""))
         if not args.no_cycles:
             cyc = child("cycles", 1000, 1, None)
             print(f"Cycles 1000 UV spheres 32x16: {cyc['seconds']:.3f} s")
             print(f"ratio Cycles/ours: {cyc['seconds'] / ours['seconds']:.1f}x (target >= 20x)")
     if args.case in ("all", "million"):
         big = child("ours", 1_000_000, args.repeat, args.workers)
-        print(
-            f"ours   1 M spheres: median {big['seconds']:.3f} s, fastest {big['fastest']:.3f} s"
-            f" of {args.repeat} (peak {big['peak_rss_mb']:.0f} MB,"
-            f" coverage {big['coverage']:.2f}; target < 5 s and < 4096 MB)"
-        )
+        print(summary("1 M spheres", big, args.repeat, "; target < 5 s and < 4096 MB"))
 
 
 if __name__ == "__main__":

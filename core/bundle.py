@@ -395,27 +395,23 @@ class _CandidateBins:
     before the next candidate's bound: no later candidate can be nearer, nor tie.
     """
 
-    def __init__(self, ray_tile, start, items, key, offset, always):
+    def __init__(self, ray_tile, start, items, key, offset):
         self.ray_tile = ray_tile  # (N,) int64 tile of each valid ray, -1 for invalid rays
         self.start = start  # (T + 1,) CSR into items
         self.items = items  # (K,) sphere indices, sorted by key within each tile
         self.key = key  # (K,) float64 distance bound of each item
         self.offset = offset  # (N,) float64 or scalar: subtracted from key for each ray
-        self.always = always  # (A,) spheres every ray tests first
 
     @classmethod
-    def from_tiles(cls, ray_tile, tile, sphere, n_tiles, sphere_key, offset, always):
+    def from_tiles(cls, ray_tile, tile, sphere, n_tiles, sphere_key, offset):
         """Build from (tile, sphere) pairs; sphere_key (M,) is each sphere's distance bound."""
         key = sphere_key[sphere]
         order = np.lexsort((sphere, key, tile))
         start = np.searchsorted(tile[order], np.arange(n_tiles + 1))
-        return cls(ray_tile, start.astype(np.int64), sphere[order], key[order], offset, always)
+        return cls(ray_tile, start.astype(np.int64), sphere[order], key[order], offset)
 
     def _run(self, rays, centers, radii, t, index, blocked, workers):
         valid = np.flatnonzero(self.ray_tile >= 0)
-
-        eye = shared_origin(rays)
-        f_of_sphere = None if eye is None else eye - centers  # exactly what each pair computes
 
         def test(ids, start, count, items):
             for b in blocks(count, PAIR_BLOCK):
@@ -430,19 +426,9 @@ class _CandidateBins:
                     t,
                     index,
                     blocked,
-                    f_of_sphere,
                 )
 
         def work(ids):
-            if len(self.always):
-                test(
-                    ids,
-                    np.zeros(len(ids), np.int64),
-                    np.full(len(ids), len(self.always)),
-                    self.always,
-                )
-                if blocked is not None:
-                    ids = ids[~blocked[ids]]
             tile = self.ray_tile[ids]
             start = self.start[tile]
             end = self.start[tile + 1]
@@ -541,4 +527,4 @@ class ParallelBundle(_CandidateBins):
         # Along the ray, sphere j starts no nearer than c·d - r - o·d.
         depth = dot(c, d) - reach
         offset = np.where(valid, dot(o, d), 0.0)
-        return cls.from_tiles(ray_tile, tile, sphere, nx * ny, depth, offset, np.zeros(0, np.int64))
+        return cls.from_tiles(ray_tile, tile, sphere, nx * ny, depth, offset)

@@ -8,22 +8,19 @@ from .nearest import merge_nearest, segment_nearest
 from .roots import nearest_root
 
 
-def test_candidates(
-    rays, ids, start, count, items, centers, radii, t, index, blocked, f_of_sphere=None
-) -> None:
+def test_candidates(rays, ids, start, count, items, centers, radii, t, index, blocked) -> None:
     """Pair each ray ids[k] with the spheres items[start[k] : start[k] + count[k]].
 
     rays: a core.intersect.RaySet; ids, start, count (K,) int64 with count > 0. For nearest
     queries (blocked is None) the pairs' hits are folded into t, index (N,); for occlusion
-    queries blocked (N,) is set where any pair hits. f_of_sphere (M, 3): origin - centre per
-    sphere when every ray starts at one point (the same numbers, one gather fewer).
+    queries blocked (N,) is set where any pair hits.
     Temporaries: O(count.sum()).
     """
     total = int(count.sum())
     first = np.cumsum(count) - count
     ray = np.repeat(ids, count)
     sphere = items[np.repeat(start - first, count) + np.arange(total)]
-    f = f_of_sphere[sphere] if f_of_sphere is not None else rays.origins[ray] - centers[sphere]
+    f = rays.origins[ray] - centers[sphere]
     tt = nearest_root(
         f,
         rays.unit[ray],
