@@ -183,33 +183,54 @@ def _grid(face, lo_u, hi_u, lo_v, hi_v, cells, offset) -> FaceGrid:
 
 def grid_cells(grids, d, ok):
     """Cell ids (K,) int64 of directions d (K, 3) on ``grids``; -1 off them or where ~ok."""
-    if len(grids) == 1:
-        # One face: a direction of another face that points to this face's side has |u| > 1 or
-        # |v| > 1, off the face's box (which lies within [-1, 1]²), so the sign test suffices.
-        g = grids[0]
-        k = g.face // 2
-        along = d[:, k] if g.face % 2 else -d[:, k]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u, v = d[:, (k + 1) % 3] / along, d[:, (k + 2) % 3] / along
-        face_ok = ok & (along > 0)
-        u0, v0, du, dv, nx, ny, off = g.u0, g.v0, g.du, g.dv, g.nx, g.ny, g.offset
-    else:
-        table = np.full((7, 7), np.nan)  # per face: u0, v0, du, dv, nx, ny, offset; 6: none
-        for g in grids:
-            table[g.face] = (g.u0, g.v0, g.du, g.dv, g.nx, g.ny, g.offset)
-        faces = ray_faces(d)
-        faces[~ok] = -1
-        u, v = face_coordinates(d, np.maximum(faces, 0))
-        per_ray = table[np.where(faces >= 0, faces, 6)]  # (K, 7): one gather
-        u0, v0, du, dv, nx, ny, off = per_ray.T
-        face_ok = faces >= 0
+    table = np.full((7, 7), np.nan)  # per face: u0, v0, du, dv, nx, ny, offset; 6: none
+    for g in grids:
+        table[g.face] = (g.u0, g.v0, g.du, g.dv, g.nx, g.ny, g.offset)
+    faces = ray_faces(d)
+    faces[~ok] = -1
+    u, v = face_coordinates(d, np.maximum(faces, 0))
+    per_ray = table[np.where(faces >= 0, faces, 6)]  # (K, 7): one gather
+    u0, v0, du, dv, nx, ny, off = per_ray.T
     u, v = u.astype(np.float64, copy=False), v.astype(np.float64, copy=False)
     with np.errstate(invalid="ignore"):
         ix = np.floor((u - u0) / du)
         iy = np.floor((v - v0) / dv)
-        inside = face_ok & (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        inside = (faces >= 0) & (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
         cell = off + iy * nx + ix
     return np.where(inside, cell, -1).astype(np.int64)
+
+
+def ring_slots(g: FaceGrid, d):
+    """Slots (K,) int32 of directions d (K, 3) in face grid g framed by a ring of slots:
+    cell (ix, iy) is slot (iy + 1)·(nx + 2) + ix + 1. Directions off the grid, zero, non-finite
+    or pointing away from the face (their gnomonic coordinates are inf or NaN) land on the ring.
+
+    The cell of a direction may differ from ``grid_cells``' only where it lies within rounding
+    of a cell border (a multiply by 1/du instead of a division); every sphere's cells extend
+    beyond its tangent range by far more (core.footprint.PAD), so both cells list it."""
+    k = g.face // 2
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        side = d[:, k] if g.face % 2 else np.negative(d[:, k])
+        along = np.maximum(side, 0.0, dtype=np.float64)
+        inv = np.reciprocal(along, out=along)  # inf where the direction is not on this side
+        slots = None
+        for axis, lo, step, n in (((k + 1) % 3, g.u0, g.du, g.nx), ((k + 2) % 3, g.v0, g.dv, g.ny)):
+            x = d[:, axis] * inv
+            x -= lo - step  # ring column / row 0 lies one cell before the grid
+            x *= 1.0 / step
+            np.fmax(x, 0.0, out=x)  # NaN -> 0: the ring
+            np.fmin(x, n + 1.0, out=x)
+            i = x.astype(np.int32)
+            slots = i if slots is None else slots + i * np.int32(g.nx + 2)
+    return slots
+
+
+def ring_heads(g: FaceGrid, head) -> np.ndarray:
+    """(slots,) int32: per ring slot of face grid g (``ring_slots``) its cell's ``head`` entry,
+    -1 on the ring."""
+    ring = np.full((g.ny + 2, g.nx + 2), -1, np.int32)
+    ring[1:-1, 1:-1] = head[g.offset : g.offset + g.nx * g.ny].reshape(g.ny, g.nx)
+    return ring.reshape(-1)
 
 
 def tangent_range(g_side, g_axis, r, lo, hi):
@@ -325,8 +346,8 @@ class CubeMap:
         return gr.offset + cy * gr.nx + cx, sel[j]
 
     def nearest(self, rays, centers, radii, t, index, workers=None):
-        """Nearest hits of rays (a core.intersect.RaySet starting at ``eye`` and lying on the
-        grids) written into t, index (N,)."""
+        """Nearest hits of rays (a core.intersect.RaySet starting at ``eye``) written into t,
+        index (N,), which hold (inf, NO_HIT) on entry (rays that meet nothing keep them)."""
         self._run(rays, t, index, None, workers)
 
     def occluded(self, rays, centers, radii, blocked, workers=None):
@@ -383,11 +404,14 @@ class CubeMap:
             head = np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1)
             # One row per sphere: what a round needs of it, in one cache line (large scenes).
             rows = np.stack([fx, fy, fz, radii, sphere_c_term(fx, fy, fz, radii)], axis=1)
+            head = np.append(head, -1).astype(np.int32)
+            if len(self.grids) == 1:  # one face: looked up by ring slot (cheaper than cells)
+                head = ring_heads(self.grids[0], head)
             self._cache[key] = (
                 rows,
                 self.items.astype(np.int32),
                 self._next_bounds(dtype).astype(dtype),
-                np.append(head, -1).astype(np.int32),
+                head,
             )
         return self._cache[key]
 
@@ -402,8 +426,12 @@ class CubeMap:
 
         def work(part: slice):
             d_cube = rotated(rays.directions[part], self.rotation)
-            cell = grid_cells(self.grids, d_cube, ok[part])
-            pos = head[cell]  # rays off the grids (cell -1) meet no sphere
+            if len(self.grids) == 1:
+                pos = head[ring_slots(self.grids[0], d_cube)]
+                pos[~ok[part]] = -1
+            else:
+                pos = head[grid_cells(self.grids, d_cube, ok[part])]
+            # rays off the grids (cell -1, the ring) meet no sphere
             loc = np.flatnonzero(pos >= 0)
             if len(loc) == 0:
                 return
@@ -413,9 +441,8 @@ class CubeMap:
             dx, dy, dz = (rays.directions[ids, k] / length for k in range(3))  # = rays.unit[ids]
             t_lo = None if short else rays.t_min[ids]
             s_max = t_hi * length
-            if nearest:
-                t_loc = np.full(part.stop - part.start, np.inf, dtype=dtype)
-                i_loc = np.full(part.stop - part.start, NO_HIT, dtype=np.int64)
+            if nearest:  # the caller's (inf, NO_HIT) arrays, written in place
+                t_loc, i_loc = t[part], index[part]
             first = True
             while True:
                 s = items[pos]
@@ -457,8 +484,5 @@ class CubeMap:
                 length, t_hi, s_max = length[keep], t_hi[keep], s_max[keep]
                 if t_lo is not None:
                     t_lo = t_lo[keep]
-            if nearest:
-                t[part] = t_loc
-                index[part] = i_loc
 
         run_chunks(work, ray_chunks(len(rays), STEP_RAYS), workers)

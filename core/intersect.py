@@ -68,6 +68,12 @@ class RaySet:
             self._shared["unit"] = unit
         return self._shared["unit"]
 
+    def starts_behind(self) -> bool:
+        """Whether some valid ray has t_min < 0."""
+        if self.t_min.strides == (0,):  # a scalar bound
+            return len(self) > 0 and bool(self.t_min[0] < 0) and bool(self.ok.any())
+        return bool((self.t_min[self.ok] < 0).any())
+
     def subset(self, ids) -> RaySet:
         """The rays ids, as a RaySet of their own."""
         arrays = (self.origins, self.directions, self.length, self.t_min, self.t_max, self.ok)
@@ -94,23 +100,30 @@ def prepare(origins, directions, centers, radii, t_min, t_max, *, sphere_extent=
     n = len(origins)
     t_min = as_interval("t_min", t_min, n, dtype)
     t_max = as_interval("t_max", t_max, n, dtype)
-    length, ok = direction_lengths(origins, directions, t_min, t_max, workers)
+    length, ok, common = direction_lengths(origins, directions, t_min, t_max, workers)
     r_lo, big = safe_range(dtype)
     if len(centers) and ok.any():
-        o = origins if ok.all() else origins[ok]
-        reach = max(float(o.max()), -float(o.min()))
+        if common is not None:
+            reach = float(np.abs(common).max())
+        else:
+            o = origins if ok.all() else origins[ok]
+            reach = max(float(o.max()), -float(o.min()))
         r_min, extent = sphere_extent or (radii.min(), np.abs(centers).max() + radii.max())
         scaled = r_min < r_lo or extent + reach > big
     else:
         scaled = False
     rays = RaySet(origins, directions, length, t_min, t_max, ok, bool(scaled))
+    if common is not None:  # found on the way: the rays' one origin (core.bundle.shared_origin)
+        rays._shared["origin"] = common
     return rays, centers, radii
 
 
 def direction_lengths(origins, directions, t_min, t_max, workers=None):
-    """(length (N,), ok (N,)): the directions' lengths and which rays can hit anything (finite
-    origin, finite non-zero direction, non-empty interval); length is 1 where not ok. Computed
-    in cache-sized steps (on ``workers`` threads), straight into the outputs."""
+    """(length (N,), ok (N,), common): the directions' lengths and which rays can hit anything
+    (finite origin, finite non-zero direction, non-empty interval); length is 1 where not ok;
+    common: the one origin (3,) of all rays when they are all ok and share it, else None (no
+    such origin, or not known: core.bundle.shared_origin looks). Computed in cache-sized steps
+    (on ``workers`` threads), straight into the outputs."""
     n = len(directions)
     length = np.empty(n, dtype=directions.dtype)
     ok = np.empty(n, dtype=bool)
@@ -119,21 +132,24 @@ def direction_lengths(origins, directions, t_min, t_max, workers=None):
     # One scalar interval for all rays (read-only broadcasts): checked once.
     all_in = scalar_bounds and bool(t_min[0] < t_max[0] and not np.isnan(t_min[0]))
     plain_low = r_lo * np.sqrt(3.0)  # |d| above it: its largest component is >= r_lo
+    first = origins[0].copy() if n else None
+    first_finite = n > 0 and bool(np.isfinite(first).all())
+    shares = []  # per step: True when every ray is ok and starts at ``first``
 
     def step(part: slice) -> None:
         d = directions[part]
         dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
         with np.errstate(over="ignore", invalid="ignore"):
             l = np.sqrt(dx * dx + dy * dy + dz * dz)
-            if (
-                all_in
-                and l.min() > plain_low
-                and l.max() < big
-                and np.isfinite(origins[part].sum())
-            ):  # the common case, decided per step: every ray valid, squares safe
-                length[part] = l
-                ok[part] = True
-                return
+            if all_in and l.min() > plain_low and l.max() < big:
+                same = first_finite and bool((origins[part] == first).all())
+                if same or np.isfinite(origins[part].sum()):
+                    # the common case, decided per step: every ray valid, squares safe
+                    length[part] = l
+                    ok[part] = True
+                    shares.append(same)
+                    return
+            shares.append(False)
             good = valid_rays(origins[part], d) & (t_min[part] < t_max[part])
             good &= ~np.isnan(t_min[part])
             # A direction whose largest component is out of the safe range gets scaled norms.
@@ -146,7 +162,7 @@ def direction_lengths(origins, directions, t_min, t_max, workers=None):
             ok[part] = good
 
     run_chunks(step, ray_chunks(n, CACHE_RAYS), workers)
-    return length, ok
+    return length, ok, first if shares and all(shares) else None
 
 
 def intersect_spheres(
@@ -242,7 +258,7 @@ def from_point(
 
         eye = shared_origin(rays)
         plan = cubemap
-        if eye is None or not np.array_equal(eye, cubemap.eye) or (rays.t_min[rays.ok] < 0).any():
+        if eye is None or not np.array_equal(eye, cubemap.eye) or rays.starts_behind():
             plan = strategy(rays, centers, radii, "auto")
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             if occlusion:
@@ -274,7 +290,7 @@ def strategy(rays: RaySet, centers, radii, method: str):
     if method == "point":
         if bundle.shared_origin(rays) is None:
             raise ValueError('method="point" needs rays that all start at one point')
-        if (rays.t_min[rays.ok] < 0).any():  # the cube map only sees ahead of the point
+        if rays.starts_behind():  # the cube map only sees ahead of the point
             return accel.Grid.build(centers, radii)
         return cubemap.CubeMap.for_rays(rays, centers, radii)
     if bundle.shared_direction(rays) is None:

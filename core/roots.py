@@ -86,10 +86,10 @@ def near_root_outside(f, d, radius, c_term, length, t_max):
     px, py, pz = fx - b * dx, fy - b * dy, fz - b * dz
     l = np.sqrt(px * px + py * py + pz * pz)
     disc = (radius - l) * (radius + l)
-    q = np.sqrt(np.maximum(disc, 0)) - b
     with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.sqrt(disc) - b  # NaN where Δ < 0: then t is NaN, and fails t < t_max
         t = np.minimum(c_term / q, q) / length
-    return np.where((disc >= 0) & (b < 0) & (t < t_max), t, np.array(np.inf, dtype=t.dtype))
+    return np.where((b < 0) & (t < t_max), t, np.array(np.inf, dtype=t.dtype))
 
 
 def sphere_c_term(fx, fy, fz, radius):

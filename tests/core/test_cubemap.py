@@ -9,7 +9,7 @@ import pytest
 
 from core import analytic
 from core.bundle import RayGrid
-from core.cubemap import CubeMap, sphere_grids
+from core.cubemap import CubeMap, grid_cells, ring_heads, ring_slots, sphere_grids
 from core.intersect import from_point, intersect_spheres, occluded_spheres
 from tests.core.test_intersect_strategies import (
     EYES,
@@ -218,3 +218,33 @@ def test_rays_in_a_corner_of_the_spheres_get_finer_cells_and_the_same_answers():
     tb, ib = intersect_spheres(o, d, c, r, method="brute")
     assert np.array_equal(i, ib) and np.array_equal(t, tb)
     assert (ib[:50] >= 0).any() and (ib[50:] >= 0).any()
+
+
+@pytest.mark.parametrize("dtype", (np.float64, np.float32))
+def test_ring_slots_find_the_cells_of_grid_cells(dtype):
+    """The one-face lookup (ring slots) and the general one (cell ids) agree on every direction
+    not within rounding of a cell border: on the grid, off it, on the other side of the eye,
+    zero and non-finite directions (these land on the ring: no candidates)."""
+    rng = np.random.default_rng(5)
+    c, r = overlapping_spheres(rng, 300, np.float64)
+    eye = np.asarray(EYES["outside"])
+    cube = kept_map(eye, c, r)
+    (grid,) = cube.grids
+    d = rng.normal(size=(20000, 3))
+    d[:10000] = rng.uniform(-10, 10, (10000, 3)) - eye
+    d[:5] = [[0, 0, 0], [np.nan, 1, 0], [np.inf, 0, 0], [0, -np.inf, 0], [0, -1e-300, 0]]
+    d = d.astype(dtype)
+    ok = np.isfinite(d).all(axis=1) & (np.abs(d).max(axis=1) > 0)
+    head = np.arange(grid.nx * grid.ny + 1, dtype=np.int32)  # each cell its own id; -1 row
+    head[-1] = -1
+    via_ring = ring_heads(grid, head)[ring_slots(grid, d)]
+    via_cells = head[grid_cells([grid], d, ok)]
+    k = grid.face // 2
+    along = d[:, k].astype(np.float64) * grid.sign
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = (d[:, (k + 1) % 3] / along - grid.u0) / grid.du
+        v = (d[:, (k + 2) % 3] / along - grid.v0) / grid.dv
+        border = (np.abs(u - np.round(u)) < 1e-6) | (np.abs(v - np.round(v)) < 1e-6)
+    assert np.array_equal(via_ring[~border], via_cells[~border])
+    assert (via_cells[:5] == -1).all() and (via_ring[:5] == -1).all()
+    assert (via_cells >= 0).sum() > 5000 and (via_cells < 0).sum() > 5000
