@@ -423,6 +423,7 @@ class CubeMap:
         outside = self._outside(dtype, s_min)
         short = outside.all() and not rays.scaled  # every pair takes the near-root path
         nearest = blocked is None
+        scalar_hi = rays.t_max.strides == (0,) and len(rays) > 0  # one t_max: kept a scalar
 
         def work(part: slice):
             d_cube = rotated(rays.directions[part], self.rotation)
@@ -437,10 +438,11 @@ class CubeMap:
                 return
             pos = pos[loc]
             ids = loc + part.start
-            length, t_hi = rays.length[ids], rays.t_max[ids]
+            length = rays.length[ids]
             dx, dy, dz = (rays.directions[ids, k] / length for k in range(3))  # = rays.unit[ids]
             t_lo = None if short else rays.t_min[ids]
-            s_max = t_hi * length
+            t_hi = rays.t_max[0] if scalar_hi else rays.t_max[ids]
+            s_max = np.inf if scalar_hi and np.isinf(t_hi) else t_hi * length
             if nearest:  # the caller's (inf, NO_HIT) arrays, written in place
                 t_loc, i_loc = t[part], index[part]
             first = True
@@ -481,7 +483,11 @@ class CubeMap:
                 first = False
                 loc, ids, pos = loc[keep], ids[keep], pos[keep] + 1
                 dx, dy, dz = dx[keep], dy[keep], dz[keep]
-                length, t_hi, s_max = length[keep], t_hi[keep], s_max[keep]
+                length = length[keep]
+                if not scalar_hi:
+                    t_hi = t_hi[keep]
+                if np.ndim(s_max):
+                    s_max = s_max[keep]
                 if t_lo is not None:
                     t_lo = t_lo[keep]
 
