@@ -228,15 +228,24 @@ class AnalyticBackend:
         """Base colour, pass index and object id of each hit (misses: 0, 0, -1)."""
         if len(self) == 0:
             return default_surface(hits)
-        h = hits.primitive >= 0
-        p = np.where(h, hits.primitive, 0)
-        color = np.take(self.colors, p, axis=0)
-        color[~h] = 0.0
+        h = np.flatnonzero(hits.primitive >= 0)
+        n = len(hits.primitive)
+        out = Surface(
+            np.zeros((n, 3)), np.zeros(n, np.int64), np.full(n, -1, np.int64), np.zeros(n)
+        )
+        at = self.surface_at(hits.primitive[h])
+        for name in ("color", "pass_index", "object_id", "scale"):
+            getattr(out, name)[h] = getattr(at, name)
+        return out
+
+    def surface_at(self, primitive: np.ndarray) -> Surface:
+        """The Surface of hits on the given primitives (K,) (ids >= 0, no misses): what
+        ``surface`` gives for them, without the rows of the misses (the renderer's path)."""
         return Surface(
-            color=color,
-            pass_index=np.where(h, np.take(self.pass_index, p), 0),
-            object_id=np.where(h, np.take(self.object_id, p), -1),
-            scale=np.where(h, np.take(self.scale, p), 0.0),
+            color=np.take(self.colors, primitive, axis=0),
+            pass_index=np.take(self.pass_index, primitive),
+            object_id=np.take(self.object_id, primitive),
+            scale=np.take(self.scale, primitive),
         )
 
     # -- helpers ------------------------------------------------------------------------------
@@ -298,17 +307,17 @@ def _globalize(prim: np.ndarray, ids) -> np.ndarray:
 
 def grid_rays(grid: RayGrid, index: np.ndarray):
     """(origins (K, 3), directions (K, 3)) of the grid rays with the given flat indices (K,)."""
-    d = _grid_field(grid.direction, grid.direction_dx, grid.direction_dy, grid)
-    d = np.take(d, index, axis=0)
+    y, x = np.divmod(np.asarray(index, np.int64), grid.width)
+    y, x = y.astype(np.float64)[:, None], x.astype(np.float64)[:, None]
+    d = _grid_field(grid.direction, grid.direction_dx, grid.direction_dy, x, y)
     if not (np.any(grid.origin_dx) or np.any(grid.origin_dy)):  # pinhole: one origin
         return np.broadcast_to(grid.origin, (len(index), 3)), d
-    o = _grid_field(grid.origin, grid.origin_dx, grid.origin_dy, grid)
-    return np.take(o, index, axis=0), d
+    return _grid_field(grid.origin, grid.origin_dx, grid.origin_dy, x, y), d
 
 
-def _grid_field(base, dx, dy, grid: RayGrid) -> np.ndarray:
-    """base + x·dx + y·dy for every pixel, (width·height, 3) row-major."""
-    ys = np.arange(grid.height, dtype=np.float64)[:, None, None]
-    xs = np.arange(grid.width, dtype=np.float64)[None, :, None]
-    rows = base + ys * dy  # (H, 1, 3)
-    return (rows + xs * dx).reshape(-1, 3)
+def _grid_field(base, dx, dy, x, y) -> np.ndarray:
+    """(base + y·dy) + x·dx (K, 3) at pixels x, y (K, 1)."""
+    field = y * dy
+    field += base
+    field += x * dx
+    return field

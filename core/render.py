@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .analytic import AnalyticBackend, default_surface
+from .analytic import AnalyticBackend, Surface, default_surface
 from .camera import View, ray_grid, screen_bounds, view
 from .frame import BACKGROUND_DEPTH, Frame
 from .lights import is_delta
@@ -269,9 +269,17 @@ def render_tile(
     )
     k = len(offsets)
     world = scene.world.color * scene.world.strength
-    rgb = np.zeros((n, 3))
-    covered = np.zeros(n)  # samples that hit something
-    normal = np.zeros((n, 3)) if "normal" in settings.passes else None
+    transparent = scene.world.film_transparent
+    combined = np.empty((n, 4), dtype=np.float32)
+    want_normal = "normal" in settings.passes
+    if k == 1:  # one sample: colours and normals go straight into the float32 passes
+        combined[:, :3] = 0.0 if transparent else world
+        combined[:, 3] = 0.0 if transparent else 1.0
+        normal = np.zeros((n, 3), np.float32) if want_normal else None
+    else:  # sums over the samples, averaged at the end
+        rgb = np.zeros((n, 3))
+        covered = np.zeros(n)  # samples that hit something
+        normal = np.zeros((n, 3)) if want_normal else None
     depth = np.full(n, BACKGROUND_DEPTH, dtype=np.float32)
     index_ob = np.zeros(n, dtype=np.float32)
     sphere_id = np.full(n, -1, dtype=np.int32)
@@ -282,7 +290,7 @@ def render_tile(
         hit = np.flatnonzero(hits.primitive >= 0)
         if len(hit) == 0:
             continue
-        surf = backend.surface(hits) if hasattr(backend, "surface") else default_surface(hits)
+        surf = hit_surface(backend, hits, hit)
         position = np.take(hits.position, hit, axis=0)
         nrm = facing_normals(np.take(hits.normal, hit, axis=0), position, grid)
         if settings.shading == "SHADED":
@@ -290,44 +298,65 @@ def render_tile(
             pixel = (y + tile.y0).astype(np.uint64) * np.uint64(v.width) + (x + tile.x0)
             keys = pixel * np.uint64(k) + np.uint64(s)  # a sample's identity, never its tile's
             if surf.scale is not None:
-                scale = np.take(surf.scale, hit)
+                scale = surf.scale
             else:
                 scale = np.linalg.norm(position, axis=1)
-            albedo = np.take(surf.color, hit, axis=0)
             color = direct_lighting(
-                backend, scene, settings, position, nrm, albedo, scale, keys, workers
+                backend, scene, settings, position, nrm, surf.color, scale, keys, workers
             )
         else:
-            color = false_color(
-                settings.shading, nrm, hits.t[hit], surf.object_id[hit], depth_range
-            )
-        if s == 0:  # the accumulators are still zero; data passes from this sample, as Cycles
+            color = false_color(settings.shading, nrm, hits.t[hit], surf.object_id, depth_range)
+        if s == 0:  # data passes from the first sample, as Cycles
+            depth[hit] = np.take(hits.t, hit)
+            index_ob[hit] = surf.pass_index
+            sphere_id[hit] = surf.object_id
+        if k == 1:
+            combined[hit, :3] = color
+            if transparent:
+                combined[hit, 3] = 1.0
+            if normal is not None:
+                normal[hit] = nrm
+        elif s == 0:  # the accumulators are still zero
             rgb[hit] = color
             covered[hit] = 1.0
             if normal is not None:
                 normal[hit] = nrm
-            depth[hit] = np.take(hits.t, hit)
-            index_ob[hit] = np.take(surf.pass_index, hit)
-            sphere_id[hit] = np.take(surf.object_id, hit)
         else:
             rgb[hit] += color
             covered[hit] += 1.0
             if normal is not None:
                 normal[hit] += nrm
-    combined = np.empty((n, 4), dtype=np.float32)
-    if scene.world.film_transparent:
-        combined[:, :3] = rgb / k
-        combined[:, 3] = covered / k
-    else:
-        combined[:, :3] = (rgb + (k - covered)[:, None] * world) / k
-        combined[:, 3] = 1.0
+    if k > 1:
+        if transparent:
+            combined[:, :3] = rgb / k
+            combined[:, 3] = covered / k
+        else:
+            combined[:, :3] = (rgb + (k - covered)[:, None] * world) / k
+            combined[:, 3] = 1.0
+        if normal is not None:
+            normal = (normal / k).astype(np.float32)
     return TileResult(
         tile=tile,
         combined=combined.reshape(h, w, 4),
         depth=depth.reshape(h, w),
-        normal=None if normal is None else (normal / k).astype(np.float32).reshape(h, w, 3),
+        normal=None if normal is None else normal.reshape(h, w, 3),
         index_ob=index_ob.reshape(h, w),
         sphere_id=sphere_id.reshape(h, w),
+    )
+
+
+def hit_surface(backend, hits, hit):
+    """The Surface (core.analytic) of the hits ``hit`` (K,) (indices of rays that hit): the
+    backend's ``surface_at`` of their primitives where it has one, else its ``surface`` (or the
+    default grey) taken at them."""
+    if hasattr(backend, "surface_at"):
+        return backend.surface_at(np.take(hits.primitive, hit))
+    surf = backend.surface(hits) if hasattr(backend, "surface") else default_surface(hits)
+    return Surface(
+        color=np.take(surf.color, hit, axis=0),
+        pass_index=np.take(surf.pass_index, hit),
+        object_id=np.take(surf.object_id, hit),
+        scale=None if surf.scale is None else np.take(surf.scale, hit),
     )
 
 
