@@ -123,7 +123,10 @@ class AnalyticBackend:
         """The one finite origin of all rays (N, 3) when point maps are on, else None."""
         if not self.point_maps or len(origins) == 0:
             return None
-        eye = shared_row(origins, np.ones(len(origins), dtype=bool))
+        if origins.strides[0] == 0:  # a broadcast of one point
+            eye = origins[0].copy()
+        else:
+            eye = shared_row(origins, np.ones(len(origins), dtype=bool))
         return eye if eye is not None and np.isfinite(eye).all() else None
 
     def restricted(self, spheres: np.ndarray) -> AnalyticBackend:

@@ -136,7 +136,8 @@ def direction_lengths(origins, directions, t_min, t_max, workers=None):
     first_finite = n > 0 and bool(np.isfinite(first).all())
     # first, repeated over a step's flat (contiguous) origins: a compare without broadcasting
     # over rows of 3 (numpy's slow case)
-    tiled = np.tile(first, min(n, CACHE_RAYS)) if first_finite else None
+    one_row = n > 1 and origins.strides[0] == 0  # a broadcast of one point
+    tiled = np.tile(first, min(n, CACHE_RAYS)) if first_finite and not one_row else None
     shares = []  # per step: True when every ray is ok and starts at ``first``
 
     def step(part: slice) -> None:
@@ -145,8 +146,11 @@ def direction_lengths(origins, directions, t_min, t_max, workers=None):
         with np.errstate(over="ignore", invalid="ignore"):
             l = np.sqrt(dx * dx + dy * dy + dz * dz)
             if all_in and l.min() > plain_low and l.max() < big:
-                flat = origins[part].reshape(-1)
-                same = first_finite and bool((flat == tiled[: len(flat)]).all())
+                if one_row or not first_finite:
+                    same = first_finite
+                else:
+                    flat = origins[part].reshape(-1)
+                    same = bool((flat == tiled[: len(flat)]).all())
                 if same or np.isfinite(origins[part].sum()):
                     # the common case, decided per step: every ray valid, squares safe
                     length[part] = l

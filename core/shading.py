@@ -149,20 +149,14 @@ def visible_delta(backend, light, s, p, n, scale, shadows, workers) -> np.ndarra
         end = np.take(n, lit, axis=0)
         end *= off[:, None]
         end += np.take(p, lit, axis=0)
-        origins = np.broadcast_to(pos, end.shape)
+        origins = np.broadcast_to(np.asarray(pos, np.float64), end.shape)  # never copied out
         directions = end - pos
-        t_min, t_max = np.zeros(len(lit)), np.ones(len(lit))
+        t_min, t_max = 0.0, 1.0
     else:  # sun: one shared direction
         origins = p[lit] + n[lit] * shadow_offset(scale[lit], None, epsilon_of(backend))[:, None]
         directions = np.broadcast_to(s.direction[0], origins.shape)
         t_min, t_max = np.zeros(len(lit)), np.full(len(lit), np.inf)
-    blocked = backend.occluded(
-        np.ascontiguousarray(origins),
-        np.ascontiguousarray(directions),
-        t_min,
-        t_max,
-        workers=workers,
-    )
+    blocked = backend.occluded(origins, directions, t_min, t_max, workers=workers)
     vis[lit[blocked]] = 0.0
     return vis
 

@@ -22,10 +22,14 @@ def float_dtype(*arrays) -> np.dtype:
 
 
 def as_points(name: str, value, dtype) -> np.ndarray:
-    """``value`` as a contiguous (K, 3) array of ``dtype``; ValueError naming ``name`` if not."""
+    """``value`` as a contiguous (K, 3) array of ``dtype``, or as the read-only broadcast of
+    one point it already is (np.broadcast_to(p, (K, 3)): rows of stride 0, never copied out);
+    ValueError naming ``name`` if not."""
     arr = np.asarray(value)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must have shape (K, 3); got {arr.shape}")
+    if arr.strides[0] == 0 and len(arr) > 1 and arr.dtype == dtype:
+        return arr
     return np.ascontiguousarray(arr, dtype=dtype)
 
 

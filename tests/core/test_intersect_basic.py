@@ -87,3 +87,25 @@ def test_dtypes_are_kept_and_promoted():
     c32, r32 = np.zeros((1, 3), np.float32), np.ones(1, np.float32)
     assert intersect_spheres(o32, d32, c32, r32)[0].dtype == np.float32
     assert intersect_spheres(o32, d32, c32, np.ones(1))[0].dtype == np.float64
+
+
+@pytest.mark.parametrize("point", ([0.5, -30.0, 2.0], [np.nan, 0.0, 0.0]), ids=("eye", "nan"))
+@pytest.mark.parametrize("dtype", (np.float64, np.float32))
+def test_broadcast_origins_answer_like_copied_ones(point, dtype):
+    """One point broadcast to every ray (np.broadcast_to, never copied out) gives what the
+    materialised origins give, with any workers and bounds (a NaN point: every ray misses)."""
+    rng = np.random.default_rng(3)
+    c = rng.uniform(-10, 10, (200, 3)).astype(dtype)
+    r = rng.uniform(0.2, 1.0, 200).astype(dtype)
+    d = (rng.uniform(-10, 10, (5000, 3)) - np.nan_to_num(point)).astype(dtype)
+    shared = np.broadcast_to(np.asarray(point, dtype), d.shape)
+    copied = np.ascontiguousarray(shared)
+    t_max = rng.uniform(0.5, 2.0, len(d)).astype(dtype)
+    for hi in (np.inf, t_max):
+        t0, i0 = intersect_spheres(copied, d, c, r, 0.0, hi, method="brute")
+        for workers in (1, 2):
+            t, i = intersect_spheres(shared, d, c, r, 0.0, hi, workers=workers)
+            assert np.array_equal(i, i0) and np.array_equal(t, t0)
+            blocked = occluded_spheres(shared, d, c, r, 0.0, hi, workers=workers)
+            assert np.array_equal(blocked, i0 >= 0)
+    assert (i0 >= 0).any() == bool(np.isfinite(point).all())
