@@ -280,15 +280,18 @@ class AnalyticBackend:
         else:
             s, os_, ds, ps = h[sph], o[sph], d[sph], ph[sph]
         if len(s):
+            # column by column (numpy's (K, 1) x (K, 3) broadcasts are its slow case)
             c = np.take(self.spheres.centers, ps, axis=0)
-            v = os_ - c
-            v += np.take(t, s)[:, None] * ds
-            length = np.sqrt(np.einsum("ij,ij->i", v, v))
-            v /= np.where(length > 0, length, 1.0)[:, None]
-            normal[s] = v
-            v *= np.take(self.spheres.radii, ps)[:, None]
-            v += c
-            position[s] = v
+            ts, rs = np.take(t, s), np.take(self.spheres.radii, ps)
+            v = [(os_[:, k] - c[:, k]) + ts * ds[:, k] for k in range(3)]
+            length = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            length[length == 0] = 1.0
+            nrm, pos = np.empty((len(s), 3)), np.empty((len(s), 3))
+            for k in range(3):
+                nrm[:, k] = v[k] / length
+                pos[:, k] = nrm[:, k] * rs + c[:, k]
+            normal[s] = nrm
+            position[s] = pos
         if not sph.all():
             e = ~sph
             pe, ne = ell.surface(
@@ -311,7 +314,7 @@ def _globalize(prim: np.ndarray, ids) -> np.ndarray:
 def grid_rays(grid: RayGrid, index: np.ndarray):
     """(origins (K, 3), directions (K, 3)) of the grid rays with the given flat indices (K,)."""
     y, x = np.divmod(np.asarray(index, np.int64), grid.width)
-    y, x = y.astype(np.float64)[:, None], x.astype(np.float64)[:, None]
+    y, x = y.astype(np.float64), x.astype(np.float64)
     d = _grid_field(grid.direction, grid.direction_dx, grid.direction_dy, x, y)
     if not (np.any(grid.origin_dx) or np.any(grid.origin_dy)):  # pinhole: one origin
         return np.broadcast_to(grid.origin, (len(index), 3)), d
@@ -319,8 +322,8 @@ def grid_rays(grid: RayGrid, index: np.ndarray):
 
 
 def _grid_field(base, dx, dy, x, y) -> np.ndarray:
-    """(base + y·dy) + x·dx (K, 3) at pixels x, y (K, 1)."""
-    field = y * dy
-    field += base
-    field += x * dx
+    """(base + y·dy) + x·dx (K, 3) at pixels x, y (K,)."""
+    field = np.empty((len(x), 3))
+    for k in range(3):  # column by column (numpy's (K, 1) x (3,) broadcasts are its slow case)
+        field[:, k] = (base[k] + y * dy[k]) + x * dx[k]
     return field

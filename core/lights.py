@@ -95,7 +95,7 @@ def sample(light, points, normals, u=None) -> LightSample:
     the point on a light with extent (ignored, may be None, for delta lights)."""
     p = np.asarray(points, dtype=np.float64)
     n = np.asarray(normals, dtype=np.float64)
-    if u is None:
+    if u is None and not is_delta(light):  # delta lights ignore u
         u = np.full((len(p), 2), 0.5)
     if isinstance(light, SunLight):
         return _sun(light, p, n, u)
@@ -129,17 +129,24 @@ def _sun(light: SunLight, p, n, u) -> LightSample:
 def _sphere_or_disk(light, p, n, u) -> LightSample:
     """Point and spot lights (Cycles' point.h): a point, a disk facing p, or a sphere."""
     c = light.position
-    v = c - p
-    d2 = np.einsum("ij,ij->i", v, v)
     r = light.radius
-    if r == 0:
+    if r == 0:  # column by column: (K, 3) x (3,) broadcasts are numpy's slow case
+        v = np.empty_like(p)
+        for k in range(3):
+            v[:, k] = c[k] - p[:, k]
+        d2 = v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1] + v[:, 2] * v[:, 2]
         with np.errstate(divide="ignore"):
             inv_d = np.where(d2 > 0, 1.0 / np.sqrt(d2), 0.0)
-        v *= inv_d[:, None]  # now the unit direction
-        cos = np.maximum(np.einsum("ij,ij->i", n, v), 0.0)
+        cos = np.zeros(len(p))
+        for k in range(3):
+            v[:, k] *= inv_d  # now the unit direction
+            cos += n[:, k] * v[:, k]
+        np.maximum(cos, 0.0, out=cos)
         inv_area = 0.25 if light.normalize else 1.0
         w = (inv_area / np.pi) * cos * inv_d * inv_d
         return LightSample(v, np.broadcast_to(c, p.shape), w)
+    v = c - p
+    d2 = np.einsum("ij,ij->i", v, v)
     dist = np.sqrt(d2)
     inv_area = 1.0 / (4 * np.pi * r * r) if light.normalize else 1.0
     radiance = inv_area / np.pi

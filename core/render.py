@@ -365,7 +365,8 @@ def facing_normals(normals, positions, grid) -> np.ndarray:
     ray sees a surface from inside (camera in a sphere, or a sphere cut open by clip_start), as
     Cycles shades back faces."""
     if not (np.any(grid.origin_dx) or np.any(grid.origin_dy)):  # pinhole: d ∝ p - origin
-        back = np.einsum("ij,ij->i", normals, positions - grid.origin) > 0
+        o = grid.origin  # column by column: (K, 3) x (3,) broadcasts are numpy's slow case
+        back = sum(normals[:, k] * (positions[:, k] - o[k]) for k in range(3)) > 0
     else:  # orthographic: one direction
         back = dot(normals, grid.direction) > 0
     if back.any():
