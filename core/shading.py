@@ -124,7 +124,8 @@ def direct_lighting(
             irr = soft_irradiance(
                 blockers, light, index, settings, p, n, scale, keys, shadows, workers
             )
-        radiance += irr[:, None] * lt.radiant_scale(light)[None, :]
+        for k, power in enumerate(lt.radiant_scale(light)):  # columns: no (K, 1) broadcasts
+            radiance[:, k] += irr * power
     radiance *= np.asarray(albedo, dtype=np.float64) / np.pi
     if settings.ambient_occlusion:
         world = scene.world.color * scene.world.strength
@@ -146,11 +147,11 @@ def visible_delta(backend, light, s, p, n, scale, shadows, workers) -> np.ndarra
     if s.position is not None:  # point / spot: trace from the light to the lifted point
         pos = light.position
         off = shadow_offset(np.take(scale, lit), pos, epsilon_of(backend))
-        end = np.take(n, lit, axis=0)
-        end *= off[:, None]
-        end += np.take(p, lit, axis=0)
-        origins = np.broadcast_to(np.asarray(pos, np.float64), end.shape)  # never copied out
-        directions = end - pos
+        n_lit, p_lit = np.take(n, lit, axis=0), np.take(p, lit, axis=0)
+        directions = np.empty_like(n_lit)  # to the lifted point p + off·n, column by column
+        for k in range(3):
+            directions[:, k] = (n_lit[:, k] * off + p_lit[:, k]) - pos[k]
+        origins = np.broadcast_to(np.asarray(pos, np.float64), directions.shape)  # no copies
         t_min, t_max = 0.0, 1.0
     else:  # sun: one shared direction
         origins = p[lit] + n[lit] * shadow_offset(scale[lit], None, epsilon_of(backend))[:, None]
