@@ -425,37 +425,43 @@ class CubeMap:
         nearest = blocked is None
         scalar_hi = rays.t_max.strides == (0,) and len(rays) > 0  # one t_max: kept a scalar
 
+        all_ok = bool(ok.all())
+        take = np.take  # 1-D gathers: np.take is faster than fancy indexing
+
         def work(part: slice):
             d_cube = rotated(rays.directions[part], self.rotation)
             if len(self.grids) == 1:
-                pos = head[ring_slots(self.grids[0], d_cube)]
-                pos[~ok[part]] = -1
+                pos = take(head, ring_slots(self.grids[0], d_cube))
+                if not all_ok:
+                    pos[~ok[part]] = -1
             else:
-                pos = head[grid_cells(self.grids, d_cube, ok[part])]
+                pos = take(head, grid_cells(self.grids, d_cube, ok[part]))
             # rays off the grids (cell -1, the ring) meet no sphere
-            loc = np.flatnonzero(pos >= 0)
+            loc = np.flatnonzero(pos >= 0)  # rays of the part still going
             if len(loc) == 0:
                 return
-            pos = pos[loc]
-            ids = loc + part.start
-            length = rays.length[ids]
-            dx, dy, dz = (rays.directions[ids, k] / length for k in range(3))  # = rays.unit[ids]
-            t_lo = None if short else rays.t_min[ids]
-            t_hi = rays.t_max[0] if scalar_hi else rays.t_max[ids]
+            pos = take(pos, loc)
+            length = take(rays.length[part], loc)
+            directions = rays.directions[part]
+            dx, dy, dz = (directions[loc, k] / length for k in range(3))  # = rays.unit
+            t_lo = None if short else take(rays.t_min[part], loc)
+            t_hi = rays.t_max[0] if scalar_hi else take(rays.t_max[part], loc)
             s_max = np.inf if scalar_hi and np.isinf(t_hi) else t_hi * length
             if nearest:  # the caller's (inf, NO_HIT) arrays, written in place
                 t_loc, i_loc = t[part], index[part]
+            else:
+                b_loc = blocked[part]
             first = True
             while True:
-                s = items[pos]
-                row = np.take(table, s, axis=0)
+                s = take(items, pos)
+                row = take(table, s, axis=0)
                 f, radius, c_term = (row[:, 0], row[:, 1], row[:, 2]), row[:, 3], row[:, 4]
-                bound = next_bound[pos]
+                bound = take(next_bound, pos)
                 if short or outside[s].all() and not rays.scaled:
                     tt = near_root_outside(f, (dx, dy, dz), radius, c_term, length, t_hi)
                 else:
                     if t_lo is None:
-                        t_lo = rays.t_min[ids]
+                        t_lo = take(rays.t_min[part], loc)
                     c = None if rays.scaled else c_term
                     tt = nearest_root_xyz(
                         f, (dx, dy, dz), radius, length, t_lo, t_hi, rays.scaled, c
@@ -467,7 +473,7 @@ class CubeMap:
                         i_loc[loc] = np.where(tt < np.inf, s, NO_HIT)
                         best = tt
                     else:
-                        bt, bi = t_loc[loc], i_loc[loc]
+                        bt, bi = take(t_loc, loc), take(i_loc, loc)
                         better = (tt < bt) | ((tt == bt) & (s < bi) & (tt < np.inf))
                         best = np.where(better, tt, bt)
                         t_loc[loc] = best
@@ -475,20 +481,20 @@ class CubeMap:
                     go_on &= best * length >= bound
                 else:
                     hit = np.isfinite(tt)
-                    blocked[ids[hit]] = True
+                    b_loc[loc[hit]] = True
                     go_on &= ~hit
                 keep = np.flatnonzero(go_on)
                 if len(keep) == 0:
                     break
                 first = False
-                loc, ids, pos = loc[keep], ids[keep], pos[keep] + 1
-                dx, dy, dz = dx[keep], dy[keep], dz[keep]
-                length = length[keep]
+                loc, pos = take(loc, keep), take(pos, keep) + 1
+                dx, dy, dz = take(dx, keep), take(dy, keep), take(dz, keep)
+                length = take(length, keep)
                 if not scalar_hi:
-                    t_hi = t_hi[keep]
+                    t_hi = take(t_hi, keep)
                 if np.ndim(s_max):
-                    s_max = s_max[keep]
+                    s_max = take(s_max, keep)
                 if t_lo is not None:
-                    t_lo = t_lo[keep]
+                    t_lo = take(t_lo, keep)
 
         run_chunks(work, ray_chunks(len(rays), STEP_RAYS), workers)

@@ -144,7 +144,11 @@ def direction_lengths(origins, directions, t_min, t_max, workers=None):
         d = directions[part]
         dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
         with np.errstate(over="ignore", invalid="ignore"):
-            l = np.sqrt(dx * dx + dy * dy + dz * dz)
+            l = length[part]  # computed in place: (dx² + dy²) + dz², then the root
+            np.multiply(dx, dx, out=l)
+            l += dy * dy
+            l += dz * dz
+            np.sqrt(l, out=l)
             if all_in and l.min() > plain_low and l.max() < big:
                 if one_row or not first_finite:
                     same = first_finite
@@ -153,7 +157,6 @@ def direction_lengths(origins, directions, t_min, t_max, workers=None):
                     same = bool((flat == tiled[: len(flat)]).all())
                 if same or np.isfinite(origins[part].sum()):
                     # the common case, decided per step: every ray valid, squares safe
-                    length[part] = l
                     ok[part] = True
                     shares.append(same)
                     return
