@@ -269,13 +269,14 @@ class AnalyticBackend:
 
     def _hits(self, h, o, d, t, prim) -> Hits:
         """The Hits record of N rays given their nearest (t, prim) and the rays o, d (K, 3) of the
-        K hits h (indices into N)."""
+        K hits h (ascending indices into N); position and normal are given at the hits only."""
         n = len(t)
-        position = np.zeros((n, 3))
-        normal = np.zeros((n, 3))
-        ph = prim[h]
+        position = np.empty((len(h), 3))
+        normal = np.empty((len(h), 3))
+        ph = np.take(prim, h)
         sph = ph < self.m
-        if sph.all():
+        every = bool(sph.all())
+        if every:
             s, os_, ds, ps = h, o, d, ph
         else:
             s, os_, ds, ps = h[sph], o[sph], d[sph], ph[sph]
@@ -286,22 +287,26 @@ class AnalyticBackend:
             v = [(os_[:, k] - c[:, k]) + ts * ds[:, k] for k in range(3)]
             length = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
             length[length == 0] = 1.0
-            nrm, pos = np.empty((len(s), 3)), np.empty((len(s), 3))
+            if every:  # straight into the record
+                nrm, pos = normal, position
+            else:
+                nrm, pos = np.empty((len(s), 3)), np.empty((len(s), 3))
             for k in range(3):
                 nrm[:, k] = v[k] / length
                 pos[:, k] = nrm[:, k] * rs + c[:, k]
-            normal[s] = nrm
-            position[s] = pos
-        if not sph.all():
+            if not every:
+                normal[sph] = nrm
+                position[sph] = pos
+        if not every:
             e = ~sph
             pe, ne = ell.surface(
                 o[e], d[e], t[h[e]], ph[e] - self.m, self.ellipsoids.matrices, self.maps
             )
-            position[h[e]] = pe
-            normal[h[e]] = ne
+            position[e] = pe
+            normal[e] = ne
         obj = np.full(n, -1, dtype=np.int64)
         obj[h] = np.take(self.object_id, ph)
-        return Hits(t=t, primitive=prim, object=obj, position=position, normal=normal)
+        return Hits(t=t, primitive=prim, object=obj, rows=(h, position, normal))
 
 
 def _globalize(prim: np.ndarray, ids) -> np.ndarray:

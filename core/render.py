@@ -287,16 +287,17 @@ def render_tile(
     for s, offset in enumerate(offsets):
         grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
         hits = camera_hits(camera_backend, grid, v, workers)
-        hit = np.flatnonzero(hits.primitive >= 0)
+        hit, position, nrm = hits.at_hits()
         if len(hit) == 0:
             continue
         surf = hit_surface(backend, hits, hit)
-        position = np.take(hits.position, hit, axis=0)
-        nrm = facing_normals(np.take(hits.normal, hit, axis=0), position, grid)
+        nrm = facing_normals(nrm, position, grid)
         if settings.shading == "SHADED":
-            y, x = np.divmod(hit, w)
-            pixel = (y + tile.y0).astype(np.uint64) * np.uint64(v.width) + (x + tile.x0)
-            keys = pixel * np.uint64(k) + np.uint64(s)  # a sample's identity, never its tile's
+            keys = None  # seeds of the samples of lights with extent and of AO, if any
+            if settings.ambient_occlusion or not all(is_delta(li) for li in scene.lights):
+                y, x = np.divmod(hit, w)
+                pixel = (y + tile.y0).astype(np.uint64) * np.uint64(v.width) + (x + tile.x0)
+                keys = pixel * np.uint64(k) + np.uint64(s)  # a sample's identity, not its tile's
             if surf.scale is not None:
                 scale = surf.scale
             else:

@@ -108,7 +108,8 @@ def direct_lighting(
     workers=1,
 ) -> np.ndarray:
     """Outgoing radiance (N, 3) of Lambert points (N, 3) with unit normals (N, 3), albedo (N, 3),
-    error scale (N,) (see module docstring) and integer keys (N,) seeding their samples."""
+    error scale (N,) (see module docstring) and integer keys (N,) seeding their samples (None
+    will do when no light has extent and ambient occlusion is off: nothing is sampled)."""
     p = np.asarray(points, dtype=np.float64)
     n = np.asarray(normals, dtype=np.float64)
     radiance = np.zeros((len(p), 3))
