@@ -47,16 +47,19 @@ class Frame:
     sphere_id: np.ndarray | None = None
 
     @classmethod
-    def allocate(cls, width: int, height: int, passes) -> Frame:
-        """An empty frame (background values) with the named passes."""
+    def allocate(cls, width: int, height: int, passes, filled: bool = True) -> Frame:
+        """A frame with the named passes, holding background values (filled=False: undefined,
+        for a caller that writes every pixel)."""
 
         def make(name, shape, fill, dtype=np.float32):
-            return np.full(shape, fill, dtype=dtype) if name in passes else None
+            if name not in passes:
+                return None
+            return np.full(shape, fill, dtype=dtype) if filled else np.empty(shape, dtype)
 
         return cls(
             width=width,
             height=height,
-            combined=np.zeros((height, width, 4), np.float32),
+            combined=(np.zeros if filled else np.empty)((height, width, 4), np.float32),
             depth=make("depth", (height, width), BACKGROUND_DEPTH),
             normal=make("normal", (height, width, 3), 0.0),
             index_ob=make("index_ob", (height, width), 0.0),

@@ -109,7 +109,8 @@ def render(
     if not store and on_tile is None:
         raise ValueError("store=False needs on_tile (otherwise nothing is kept)")
     v = view(scene.camera)
-    frame = Frame.allocate(v.width, v.height, settings.passes) if store else None
+    # every pixel of the frame is written by its tile (no partial frame is ever returned)
+    frame = Frame.allocate(v.width, v.height, settings.passes, filled=False) if store else None
     jobs = deque(tiles(v.width, v.height, settings.tile_size))
     total = len(jobs)
     workers = default_workers() if workers is None else int(workers)
