@@ -151,17 +151,17 @@ def tessellation_of(extraction) -> tuple[np.ndarray, np.ndarray]:
 
     scene = extraction.scene
     object_id = np.concatenate([scene.spheres.object_id, scene.ellipsoids.object_id])
-    names = [extraction.names[i] for i in np.asarray(extraction.instance_names)[object_id]]
-    cache: dict[str, tuple[int, int]] = {}
-    seg = np.zeros(len(names), np.int64)
-    rng = np.zeros(len(names), np.int64)
-    for i, name in enumerate(names):
-        if name not in cache:
-            obj = bpy.data.objects.get(name)
-            found = uv_tessellation(obj.data) if obj is not None and obj.type == "MESH" else None
-            cache[name] = found or (0, 0)
-        seg[i], rng[i] = cache[name]
-    return seg, rng
+    # one look per source object (a point cloud's million spheres share one name)
+    used, per_primitive = np.unique(
+        np.asarray(extraction.instance_names)[object_id], return_inverse=True
+    )
+    found = np.zeros((len(used), 2), np.int64)
+    for k, name_index in enumerate(used):
+        obj = bpy.data.objects.get(extraction.names[name_index])
+        grid = uv_tessellation(obj.data) if obj is not None and obj.type == "MESH" else None
+        found[k] = grid or (0, 0)
+    seg, rng = found[per_primitive.reshape(-1)].T
+    return seg.copy(), rng.copy()
 
 
 def tessellations(extracted, override) -> tuple[np.ndarray, np.ndarray]:

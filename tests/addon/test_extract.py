@@ -463,3 +463,21 @@ def test_bulk_geometry_nodes_instances_of_a_cube_go_to_the_hybrid_meshes(addon, 
     if addon.module("core.mesh").embreex_available():
         backend = addon.module("hybrid").other_mesh_backend(bulk)
         assert len(backend) == 7 * 12
+
+
+def test_each_primitive_gets_the_tessellation_of_its_own_object(addon, fresh_scene):
+    from blender_scripts.compare import tessellation_of
+
+    add_camera()
+    add_uv_sphere("A", segments=8, rings=4, location=(-3, 0, 0))
+    add_uv_sphere("B", segments=16, rings=8, location=(3, 0, 0))
+    add_uv_sphere("C", segments=12, rings=6, location=(0, 0, -3)).scale = (1, 2, 1)  # ellipsoid
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=0.7, location=(0, 0, 3))
+    found = extract(addon)
+    seg, rng = tessellation_of(found)
+    scene = found.scene
+    object_id = np.concatenate([scene.spheres.object_id, scene.ellipsoids.object_id])
+    names = [found.names[i] for i in np.asarray(found.instance_names)[object_id]]
+    expected = {"A": (8, 4), "B": (16, 8), "C": (12, 6), "Icosphere": (0, 0)}
+    assert sorted(names) == sorted(expected)
+    assert [(int(s), int(r)) for s, r in zip(seg, rng, strict=True)] == [expected[n] for n in names]
