@@ -15,7 +15,9 @@ median of ``--repeat`` runs, all closest hit of every pixel's ray:
 * brute force: every ray against every sphere, on a subset of rays, extrapolated;
 * embreex 4.4: the same spheres as Blender-style 32x16 UV meshes (one indexed TriangleMesh),
   closest hit with output=1, 1 and 2 threads (2 Python threads over halves of the rays: embreex
-  releases the GIL); meshing and BVH build timed separately.
+  releases the GIL); meshing and BVH build timed separately. The shared-origin target compares
+  core auto (shuffled rays) with embreex on the camera-ordered rays, its faster case; embreex on
+  the same shuffled rays is printed beside it.
 
 Then the general path alone: ``--general-rays`` random rays (origins in the box, random
 directions) against ``--general-spheres`` spheres of the same density.
@@ -147,6 +149,9 @@ def main(argv=None) -> int:
         tfar, sec = median_time(lambda k=threads: embree_trace(emb, o32, d32, k), rep)
         rows.append((f"embreex trace, {threads} thread(s)", sec, ""))
     hit_mesh = tfar < 1e30
+    o32_s, d32_s = o32[shuffle], d32[shuffle]
+    _, sec = median_time(lambda: embree_trace(emb, o32_s, d32_s, 2), rep)
+    rows.append(("embreex trace, 2 thread(s), the shuffled rays", sec, "as core auto's"))
 
     print("\n| path | seconds | Mrays/s | note |\n|---|---|---|---|")
     for name, sec, note in rows:
@@ -167,6 +172,8 @@ def main(argv=None) -> int:
     )
     auto = by["core auto (shared origin -> cube-map bundle), 2 threads"]
     print(f"| auto shared-origin path vs embreex trace 2 thr | {emb2 / auto:.2f}x | >= 2x |")
+    emb2_s = by["embreex trace, 2 thread(s), the shuffled rays"]
+    print(f"| the same, both on the shuffled rays | {emb2_s / auto:.2f}x | |")
     general = by["core general (grid), 2 threads"]
     print(f"| general grid vs embreex trace 2 thr | {emb2 / general:.2f}x | |")
     print(
