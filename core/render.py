@@ -274,8 +274,8 @@ def render_tile(
     combined = np.empty((n, 4), dtype=np.float32)
     want_normal = "normal" in settings.passes
     if k == 1:  # one sample: colours and normals go straight into the float32 passes
-        combined[:, :3] = 0.0 if transparent else world
-        combined[:, 3] = 0.0 if transparent else 1.0
+        for c, value in enumerate((0.0,) * 4 if transparent else (*world, 1.0)):
+            combined[:, c] = value  # column fills: numpy broadcasts rows of 3 slowly
         normal = np.zeros((n, 3), np.float32) if want_normal else None
     else:  # sums over the samples, averaged at the end
         rgb = np.zeros((n, 3))
@@ -313,16 +313,16 @@ def render_tile(
             index_ob[hit] = surf.pass_index
             sphere_id[hit] = surf.object_id
         if k == 1:
-            combined[hit, :3] = color
+            scatter_columns(combined, hit, color)
             if transparent:
                 combined[hit, 3] = 1.0
             if normal is not None:
-                normal[hit] = nrm
+                scatter_columns(normal, hit, nrm)
         elif s == 0:  # the accumulators are still zero
-            rgb[hit] = color
+            scatter_columns(rgb, hit, color)
             covered[hit] = 1.0
             if normal is not None:
-                normal[hit] = nrm
+                scatter_columns(normal, hit, nrm)
         else:
             rgb[hit] += color
             covered[hit] += 1.0
@@ -345,6 +345,13 @@ def render_tile(
         index_ob=index_ob.reshape(h, w),
         sphere_id=sphere_id.reshape(h, w),
     )
+
+
+def scatter_columns(target, rows, values) -> None:
+    """target[rows, :C] = values (K, C), one column at a time: numpy scatters (K, 3) rows,
+    with a dtype cast, several times slower than three (K,) columns."""
+    for c in range(values.shape[1]):
+        target[rows, c] = values[:, c]
 
 
 def hit_surface(backend, hits, hit):
