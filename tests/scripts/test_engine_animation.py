@@ -9,7 +9,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from exr_reader import read_exr
+from exr import read_exr
 from script_helpers import REPO, make_sphere_blend, needs_extract
 from test_render_end_to_end import expected_mask
 

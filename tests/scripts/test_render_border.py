@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from exr_reader import read_exr
+from exr import read_exr
 from script_helpers import make_sphere_blend, needs_extract
 
 bpy = pytest.importorskip("bpy")

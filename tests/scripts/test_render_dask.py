@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from exr_reader import read_exr
+from exr import read_exr
 from script_helpers import make_sphere_blend, needs_extract
 
 pytest.importorskip("bpy")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from exr_reader import read_exr
+from exr import read_exr
 from script_helpers import REPO, make_sphere_blend, needs_extract
 
 pytest.importorskip("bpy")
@@ -52,8 +52,7 @@ def test_script_render_equals_the_engines_f12_render(script, tmp_path):
     assert made.returncode == 0 and engine_exr.exists(), made.stderr
     result = script("render.py", blend, "-o", script_exr, "--samples", "4", "--quiet")
     assert result.returncode == 0, result.stderr
-    engine = {k.lstrip("."): v for k, v in read_exr(engine_exr).items()}  # Blender 5: ".R"
-    ours = {k.lstrip("."): v for k, v in read_exr(script_exr).items()}
+    engine, ours = read_exr(engine_exr), read_exr(script_exr)
     assert set(engine) == set(ours) == {"R", "G", "B", "A"}
     assert np.ptp(ours["R"]) > 0.1  # not a blank image
     for channel in "RGBA":

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from exr_reader import read_exr
+from exr import read_exr
 from script_helpers import add_front_camera, needs_extract
 
 bpy = pytest.importorskip("bpy")

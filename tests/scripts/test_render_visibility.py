@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from exr_reader import read_exr
+from exr import read_exr
 from script_helpers import REPO, add_front_camera, needs_extract
 
 bpy = pytest.importorskip("bpy")
@@ -148,7 +148,7 @@ def test_objects_hidden_only_in_viewport_render_and_hidden_in_render_do_not(scri
 def test_always_never_override_and_scene_tolerance_are_obeyed(script, tmp_path):
     blend = tmp_path / "override.blend"
     code = (
-        f"import sys; sys.path[:0] = [{str(HERE)!r}, {str(REPO)!r}]; "
+        f"import sys; sys.path[:0] = [{str(HERE)!r}, {str(HERE.parent)!r}, {str(REPO)!r}]; "
         f"import test_render_visibility as t; t.override_blend({str(blend)!r})"
     )
     made = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
