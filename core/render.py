@@ -44,7 +44,7 @@ from .frame import BACKGROUND_DEPTH, Frame
 from .lights import is_delta
 from .parallel import default_workers
 from .products import dot
-from .sampling import filter_offsets
+from .sampling import filter_offsets, filter_support
 from .scene import RenderSettings, Scene, SunLight
 from .shading import direct_lighting, false_color
 
@@ -218,7 +218,8 @@ def tile_spheres(scene: Scene, settings: RenderSettings, tile_list: list[Tile]):
     if len(s) == 0:
         return [np.zeros(0, np.int64)] * len(tile_list)
     x0, x1, y0, y1, everywhere, hidden = screen_bounds(v, s.centers, s.radii)
-    margin = settings.filter_width / 2 + 1.0  # sub-pixel sample offsets, and then some
+    # the farthest sub-pixel sample offset of the pixel filter, and then some
+    margin = filter_support(settings.filter_type, settings.filter_width) + 1.0
     with np.errstate(invalid="ignore"):
         keep = ~hidden & ~everywhere & (x1 >= -margin) & (x0 <= v.width + margin)
         keep &= (y1 >= -margin) & (y0 <= v.height + margin)

@@ -7,6 +7,12 @@
 * ``filter_offsets(n, filter_type, width, seed)``: the camera's sub-pixel sample offsets, drawn by
   importance sampling the pixel filter as Cycles does (separable 1-D filter table; every sample
   weighs the same). n = 1 is the pixel centre.
+
+The pixel filters are Cycles' (intern/cycles/scene/film.cpp, ``filter_table``): for the user's
+filter width w (``scene.cycles.filter_width``) Cycles builds its table over a span of k·w, k = 1
+for Box, 3 for Gaussian and 2 for Blackman-Harris, evaluates ``filter_func_*(x, k·w)`` there and
+offsets the samples by up to k·w/2 from the pixel centre (``filter_support``). So Blackman-Harris
+at w = 1.5 reaches 1.5 px either side, and Gaussian is exp(-8 x²/w²) (σ = w/4) out to 1.5·w.
 """
 
 from __future__ import annotations
@@ -69,23 +75,56 @@ def rotated(base: np.ndarray, shift: np.ndarray) -> np.ndarray:
     return u - np.floor(u)
 
 
+#: Cycles' filter table spans this many filter widths (film.cpp ``filter_table``).
+FILTER_SPAN = {"BLACKMAN_HARRIS": 2.0, "GAUSSIAN": 3.0, "BOX": 1.0}
+
+
+def _span(filter_type: str, width: float) -> float:
+    if filter_type not in FILTER_SPAN:
+        names = ", ".join(repr(name) for name in FILTER_SPAN)
+        raise ValueError(f"filter_type must be one of {names}; got {filter_type!r}")
+    return FILTER_SPAN[filter_type] * width
+
+
+def filter_support(filter_type: str, width: float) -> float:
+    """The largest |offset| (px, from the pixel centre) a sample of the pixel filter of width
+    ``width`` (Cycles' filter_width) can get: width/2 (Box), width (Blackman-Harris), 1.5·width
+    (Gaussian)."""
+    return _span(filter_type, width) / 2
+
+
 def blackman_harris(x: np.ndarray, width: float) -> np.ndarray:
-    """Cycles' Blackman-Harris pixel filter at offset x (px) from the pixel centre, for |x| <=
-    width/2 (0 outside)."""
-    v = 2.0 * np.pi * (np.asarray(x) / width + 0.5)
+    """Cycles' Blackman-Harris pixel filter of filter width ``width`` (px) at offset x (px) from
+    the pixel centre: ``filter_func_blackman_harris(x, 2·width)``, one window over |x| <= width
+    (0 outside)."""
+    x = np.asarray(x, dtype=np.float64)
+    span = _span("BLACKMAN_HARRIS", width)
+    v = 2.0 * np.pi * (x / span + 0.5)
     f = 0.35875 - 0.48829 * np.cos(v) + 0.14128 * np.cos(2 * v) - 0.01168 * np.cos(3 * v)
-    return np.where(np.abs(x) <= width / 2, f, 0.0)
+    return np.where(np.abs(x) <= span / 2, f, 0.0)
+
+
+def gaussian(x: np.ndarray, width: float) -> np.ndarray:
+    """Cycles' Gaussian pixel filter of filter width ``width`` (px) at offset x (px) from the
+    pixel centre: ``filter_func_gaussian(x, 3·width)`` = exp(-2 (6x / (3·width))²) =
+    exp(-8 x² / width²), a Gaussian of σ = width/4 cut at |x| <= 1.5·width (6σ; 0 outside)."""
+    x = np.asarray(x, dtype=np.float64)
+    span = _span("GAUSSIAN", width)
+    v = x * (6.0 / span)
+    return np.where(np.abs(x) <= span / 2, np.exp(-2.0 * v * v), 0.0)
+
+
+_FILTER_FUNCTIONS = {"BLACKMAN_HARRIS": blackman_harris, "GAUSSIAN": gaussian}
 
 
 def filter_inverse_cdf(u: np.ndarray, filter_type: str, width: float) -> np.ndarray:
     """Offsets (px, from the pixel centre) distributed as the 1-D filter, for u in [0, 1)."""
     u = np.asarray(u, dtype=np.float64)
+    half = filter_support(filter_type, width)  # also validates filter_type
     if filter_type == "BOX":
         return (u - 0.5) * width
-    if filter_type != "BLACKMAN_HARRIS":
-        raise ValueError(f"filter_type must be 'BLACKMAN_HARRIS' or 'BOX'; got {filter_type!r}")
-    x = np.linspace(-width / 2, width / 2, 4097)
-    f = blackman_harris(x, width)
+    x = np.linspace(-half, half, 4097)
+    f = _FILTER_FUNCTIONS[filter_type](x, width)
     cdf = np.concatenate([[0.0], np.cumsum((f[1:] + f[:-1]) / 2)])
     cdf /= cdf[-1]
     return np.interp(u, cdf, x)

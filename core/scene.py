@@ -411,17 +411,18 @@ class Scene:
 
 
 SHADING_MODES = ("SHADED", "NORMAL", "DEPTH", "INDEX")
-FILTERS = ("BLACKMAN_HARRIS", "BOX")
+FILTERS = ("BLACKMAN_HARRIS", "GAUSSIAN", "BOX")
 PASSES = ("combined", "depth", "normal", "index_ob", "sphere_id")
 
 
 @dataclass
 class RenderSettings:
-    """How to render. samples per pixel (1: pixel centres); filter_type 'BLACKMAN_HARRIS' | 'BOX'
-    and filter_width in px (Cycles' pixel_filter_type / filter_width); shading 'SHADED' | 'NORMAL'
-    | 'DEPTH' | 'INDEX' (what Combined shows); shadows on/off; light_samples: shadow samples per
-    shading point for lights with a size (stratified, seeded); ambient_occlusion with ao_samples
-    and ao_distance (world lighting, off by default); seed (Cycles' seed); tile_size in px;
+    """How to render. samples per pixel (1: pixel centres); filter_type 'BLACKMAN_HARRIS' |
+    'GAUSSIAN' | 'BOX' and filter_width in px, meant as Cycles' pixel_filter_type / filter_width
+    (core.sampling); shading 'SHADED' | 'NORMAL' | 'DEPTH' | 'INDEX' (what Combined shows);
+    shadows on/off; light_samples: shadow samples per shading point for lights with a size
+    (stratified, seeded); ambient_occlusion with ao_samples and ao_distance (world lighting, off
+    by default); seed (Cycles' seed); tile_size in px;
     passes: which of PASSES the Frame carries ('combined' always; fewer passes, less memory)."""
 
     samples: int = 1

@@ -52,7 +52,7 @@ def test_spheres_defaults_and_copies():
         (lambda: Scene("camera"), r"scene.camera: expected a Camera"),
         (lambda: RenderSettings(samples=0), r"settings.samples = 0"),
         (lambda: RenderSettings(shading="WIRE"), r"settings.shading = 'WIRE'"),
-        (lambda: RenderSettings(filter_type="GAUSSIAN"), r"settings.filter_type"),
+        (lambda: RenderSettings(filter_type="MITCHELL"), r"settings.filter_type = 'MITCHELL'"),
         (lambda: RenderSettings(passes=("depth",)), r"settings.passes"),
     ],
 )
