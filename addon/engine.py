@@ -12,7 +12,7 @@ import numpy as np
 from .core.frame import BLENDER_PASSES
 from .extract import ExtractionError, camera_from_projection, extract
 from .hybrid import scene_backend
-from .render_job import TileJob, settings_from_props
+from .render_job import TileJob, settings_from_scene
 
 INDEX_PASS = "Object Index" if bpy.app.version >= (5, 0, 0) else "IndexOB"
 # Blender pass name -> (channels, channel ids, type, the view layer's switch, Frame pass).
@@ -65,7 +65,7 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
         frame_passes = ["combined"] + [PASSES[name][4] for name in data_passes]
         try:
             extraction = extract(depsgraph, props.tolerance, camera_object=self.camera_override)
-            settings = settings_from_props(props, passes=frame_passes)
+            settings = settings_from_scene(scene, passes=frame_passes)
             # F12 renders the analytic spheres, or their meshes with the Mesh backend (Compare
             # is a panel tool: its second image has no place in a Render Result).
             found = scene_backend(
@@ -136,7 +136,7 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
                 scene.camera = viewport_camera(
                     view3d.view_matrix, view3d.window_matrix, region.width, region.height
                 )
-            settings = settings_from_props(props, passes=["combined"])
+            settings = settings_from_scene(depsgraph.scene, passes=["combined"])
             settings.samples = 1
             backend = scene_backend(extraction, "ANALYTIC", props.trace_meshes).backend
             job = TileJob(scene, settings, backend=backend)

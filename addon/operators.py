@@ -14,7 +14,7 @@ from .compare_job import IMAGE_NAMES, compare_spheres
 from .extract import ExtractionError, extract, viewport_hidden_names, viewport_hidden_summary
 from .hybrid import scene_backend
 from .image import IMAGE_NAME, frame_to_image, restore_image, show_image, snapshot_image
-from .render_job import TileJob, settings_from_props
+from .render_job import TileJob, settings_from_scene
 
 STEP_SECONDS = 0.1  # render tiles for this long per timer event
 IMAGE_REFRESH_SECONDS = 0.5  # copy the partial frame into the image this often
@@ -50,7 +50,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         try:
             self._extraction = extract(depsgraph, props.tolerance, percentage)
             passes = ("combined", "depth", "normal", "index_ob", "sphere_id")
-            settings = settings_from_props(props, passes=passes)
+            settings = settings_from_scene(context.scene, passes=passes)
             scene = self._extraction.scene
             self._jobs = []
             self._backends = {}

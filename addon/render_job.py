@@ -6,6 +6,8 @@ from __future__ import annotations
 import time
 from collections import deque
 
+import numpy as np
+
 from .core.analytic import AnalyticBackend
 from .core.camera import view
 from .core.frame import Frame
@@ -13,16 +15,92 @@ from .core.parallel import default_workers
 from .core.render import Tile, place, render_tile, tiles
 from .core.scene import RenderSettings
 
+#: What a scene without Cycles' settings (``scene.cycles``) renders with: Cycles' defaults.
+DEFAULT_FILTER_TYPE = "BLACKMAN_HARRIS"
+DEFAULT_FILTER_WIDTH = 1.5
+DEFAULT_SEED = 0
+
+_MASK32 = 0xFFFFFFFF
+_INT_MAX = np.float32(2147483647)  # (float)INT_MAX, as Cycles multiplies it
+
+
+def _rot(x: int, k: int) -> int:
+    return ((x << k) | (x >> (32 - k))) & _MASK32
+
+
+def hash_uint2(kx: int, ky: int) -> int:
+    """Cycles' ``hash_uint2`` (util/hash.h: Bob Jenkins' lookup3 ``final``) on uint32."""
+    a = b = c = (0xDEADBEEF + (2 << 2) + 13) & _MASK32
+    b = (b + ky) & _MASK32
+    a = (a + kx) & _MASK32
+    c ^= b
+    c = (c - _rot(b, 14)) & _MASK32
+    a ^= c
+    a = (a - _rot(c, 11)) & _MASK32
+    b ^= a
+    b = (b - _rot(a, 25)) & _MASK32
+    c ^= b
+    c = (c - _rot(b, 16)) & _MASK32
+    a ^= c
+    a = (a - _rot(c, 4)) & _MASK32
+    b ^= a
+    b = (b - _rot(a, 14)) & _MASK32
+    c ^= b
+    c = (c - _rot(b, 24)) & _MASK32
+    return c
+
+
+def cycles_seed(seed: int, animated: bool = False, frame: int = 0, subframe: float = 0.0) -> int:
+    """The seed Cycles renders a frame with (intern/cycles/blender/sync.cpp, sync_integrator):
+    ``scene.cycles.seed``, or with ``use_animated_seed`` hash_uint2(frame_current, seed), plus
+    hash_uint2((int)(subframe * INT_MAX), seed) on a subframe; as an unsigned 32-bit value."""
+    if not animated:
+        return int(seed)
+    value = hash_uint2(frame, seed)
+    if subframe != 0.0:
+        sub = int(np.float32(subframe) * _INT_MAX)
+        value = (value + hash_uint2(sub, seed)) & _MASK32
+    return value
+
+
+def settings_from_scene(scene, tile_size: int = 64, passes=None, props=None) -> RenderSettings:
+    """core RenderSettings for a Blender scene: the add-on's settings (``props``, by default
+    ``scene.analytic_spheres``; without them the core defaults) for samples, shading and
+    shadows, and Cycles' anti-aliasing from ``scene.cycles`` when Cycles is there: the pixel
+    filter (pixel_filter_type, filter_width) and the seed of the scene's current frame
+    (seed, use_animated_seed); without ``scene.cycles``, Cycles' defaults. Every place that
+    renders a Blender scene (operators, the engine, the scripts) builds its settings here."""
+    if props is None:
+        props = getattr(scene, "analytic_spheres", None)
+    values = {"tile_size": tile_size}
+    if passes is not None:
+        values["passes"] = tuple(passes)
+    if props is not None:
+        values.update(samples=props.samples, shading=props.shading, shadows=props.shadows)
+    cycles = getattr(scene, "cycles", None) if scene is not None else None
+    if cycles is None:
+        values.update(
+            filter_type=DEFAULT_FILTER_TYPE, filter_width=DEFAULT_FILTER_WIDTH, seed=DEFAULT_SEED
+        )
+    else:
+        values.update(
+            filter_type=cycles.pixel_filter_type,
+            filter_width=float(cycles.filter_width),
+            seed=cycles_seed(
+                cycles.seed,
+                bool(getattr(cycles, "use_animated_seed", False)),
+                scene.frame_current,
+                float(getattr(scene, "frame_subframe", 0.0)),
+            ),
+        )
+    return RenderSettings(**values)
+
 
 def settings_from_props(props, tile_size: int = 64, passes=None) -> RenderSettings:
-    """core RenderSettings from the scene's AnalyticSpheresSettings."""
-    extra = {} if passes is None else {"passes": tuple(passes)}
-    return RenderSettings(
-        samples=props.samples,
-        shading=props.shading,
-        shadows=props.shadows,
-        tile_size=tile_size,
-        **extra,
+    """core RenderSettings from the scene's AnalyticSpheresSettings: ``settings_from_scene`` of
+    the scene that owns them (``props.id_data``), so Cycles' pixel filter and seed apply too."""
+    return settings_from_scene(
+        getattr(props, "id_data", None), tile_size=tile_size, passes=passes, props=props
     )
 
 

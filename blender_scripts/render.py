@@ -219,16 +219,15 @@ def in_render_depsgraph(scene, fn):
 
 def render_settings(project, args, bpy_scene):
     """core.scene.RenderSettings as the add-on's engine makes them: the add-on's one settings
-    function (``render_job.settings_from_props`` of the scene's Analytic Spheres settings, saved
-    in the .blend) with the script's --samples and passes."""
+    function (``render_job.settings_from_scene``: the scene's Analytic Spheres settings saved in
+    the .blend when the add-on registered them, Cycles' pixel filter and the seed of the scene's
+    current frame) with the script's --samples and passes. Call it after ``frame_set``: an
+    animated seed changes with the frame."""
     import dataclasses
 
     passes = tuple(FRAME_ATTRIBUTES[p] for p in getattr(args, "passes", ["combined"]))
-    props = getattr(bpy_scene, "analytic_spheres", None)
-    if props is None:  # an add-on build without registered settings
-        return project.core.scene.RenderSettings(samples=args.samples, passes=passes)
     render_job = importlib.import_module(f"{project.__name__}.render_job")
-    settings = render_job.settings_from_props(props, tile_size=256, passes=passes)
+    settings = render_job.settings_from_scene(bpy_scene, tile_size=256, passes=passes)
     return dataclasses.replace(settings, samples=args.samples)
 
 
@@ -721,7 +720,6 @@ def main(argv=None) -> int:
         f"{args.backend} backend, frames {frames[0]}..{frames[-1]}",
         quiet=args.quiet,
     )
-    settings = render_settings(project, args, scene)
     report = {
         "source": source,
         "width": width,
@@ -732,11 +730,12 @@ def main(argv=None) -> int:
         "frames": [],
     }
     if args.backend == "compare":
-        return compare_job(project, scene, settings, args, output, report)
+        return compare_job(project, scene, args, output, report)
     # All frames (and the report) appear together at the end, or none on a failure.
     with cli.staged_outputs(output.parent) as stage:
         for frame_number in frames:
             scene.frame_set(frame_number)
+            settings = render_settings(project, args, scene)  # per frame: an animated seed
             extracted = extract(
                 project,
                 scene,
@@ -775,7 +774,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def compare_job(project, scene, settings, args, output: Path, report: dict) -> int:
+def compare_job(project, scene, args, output: Path, report: dict) -> int:
     """--backend compare: the analytic render to ``output`` (with its passes), the mesh render to
     ``<stem>_mesh<suffix>``, heatmaps to ``<stem>_<heatmap>.png``, the report to --report or
     ``<stem>_report.json``."""
@@ -783,6 +782,7 @@ def compare_job(project, scene, settings, args, output: Path, report: dict) -> i
 
     if args.frame is not None:
         scene.frame_set(args.frame)
+    settings = render_settings(project, args, scene)
     extracted = extract(project, scene, with_meshes=True, hybrid=True)
     result = compare.run_comparison(project, extracted, settings, args)
     with cli.staged_outputs(output.parent) as stage:  # all files, or none on a failure

@@ -1,5 +1,6 @@
 """render.py and the add-on's render engine (F12) make the same image of the same .blend: the
-scripts take their settings from the add-on's one settings function (render_job)."""
+scripts take their settings from the add-on's one settings function (render_job), Cycles' pixel
+filter and (animated) seed included."""
 
 from __future__ import annotations
 
@@ -29,6 +30,11 @@ bpy.ops.wm.open_mainfile(filepath={blend!r})
 scene = bpy.context.scene
 scene.analytic_spheres.shading = "NORMAL"
 scene.analytic_spheres.samples = 4
+# Cycles' anti-aliasing, saved in the .blend: both must render with it
+scene.cycles.pixel_filter_type = "GAUSSIAN"
+scene.cycles.filter_width = 2.5
+scene.cycles.seed = 7
+scene.cycles.use_animated_seed = True
 scene.render.engine = "ANALYTIC_SPHERES"
 settings = scene.render.image_settings
 if hasattr(settings, "media_type"):
