@@ -25,7 +25,7 @@ from .footprint import PAD, bin_spheres
 from .nearest import NO_HIT
 from .pairs import blocks, rounding_slack, test_candidates
 from .parallel import CACHE_RAYS, ray_chunks, run_chunks
-from .products import dot
+from .products import cross, dot
 from .roots import choose_root
 from .spheres import float_dtype, validate_spheres
 
@@ -260,7 +260,7 @@ class _PinholeTracer:
         f = self.f[sphere]
         centre = self.d0 + (x0 + self.cx)[:, None] * self.dx + (y0 + self.cy)[:, None] * self.dy
         dc = centre[pair_tile]
-        wc, w1, w2 = np.cross(f, dc), np.cross(f, self.dx), np.cross(f, self.dy)
+        wc, w1, w2 = cross(f, dc), cross(f, self.dx), cross(f, self.dy)
         a_coef = self._quadratic(dc, self.dx, self.dy)  # (P, 6): |d|²
         w_coef = self._quadratic(wc, w1, w2)  # (P, 6): |w|²
         r = self.r[sphere]
@@ -504,9 +504,9 @@ class ParallelBundle(_CandidateBins):
     @classmethod
     def for_rays(cls, rays, centers, radii):
         d = shared_direction(rays).astype(np.float64)
-        e1 = np.cross(d, np.eye(3)[np.argmin(np.abs(d))])
+        e1 = cross(d, np.eye(3)[np.argmin(np.abs(d))])
         e1 /= np.linalg.norm(e1)
-        e2 = np.cross(d, e1)
+        e2 = cross(d, e1)
         valid = rays.ok
         o = np.where(valid[:, None], rays.origins, 0).astype(np.float64)
         u, v = dot(o, e1), dot(o, e2)

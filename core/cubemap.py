@@ -33,7 +33,7 @@ from .bundle import shared_origin
 from .footprint import PAD
 from .nearest import NO_HIT
 from .parallel import ray_chunks, run_chunks
-from .products import transform
+from .products import cross, transform
 from .roots import near_root_outside, nearest_root_xyz, norm3, sphere_c_term
 
 RAYS_PER_CELL = 64  # target rays per cell when the grid is sized for a ray set (measured best)
@@ -98,9 +98,9 @@ def cube_rotation(directions) -> np.ndarray | None:
     if np.linalg.norm(m) <= 0.5 or len(np.unique(ray_faces(u))) == 1:
         return None  # spread out, or on one face of the unrotated cube already
     e3 = m / np.linalg.norm(m)
-    e1 = np.cross(e3, np.eye(3)[np.argmin(np.abs(e3))])
+    e1 = cross(e3, np.eye(3)[np.argmin(np.abs(e3))])
     e1 /= np.linalg.norm(e1)
-    return np.column_stack([e1, np.cross(e3, e1), e3])
+    return np.column_stack([e1, cross(e3, e1), e3])
 
 
 def rotated(d, rotation):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .products import dot
+from .products import cross, dot
 
 PAD = 1e-6  # relative padding of every bound, far above the rounding of the float64 set-up
 
@@ -40,8 +40,8 @@ def silhouette_bounds(g, r, d0, du, dv):
     Returns (lo (M,), hi (M,), ok (M,)): ok is False where the sphere crosses the camera plane
     (its range is unbounded).
     """
-    n0 = np.cross(d0, dv)
-    n1 = np.cross(du, dv)
+    n0 = cross(d0, dv)
+    n1 = cross(du, dv)
     a = dot(g, n0)
     b = dot(g, n1)
     r2 = r * r
@@ -72,7 +72,7 @@ def bin_spheres(eye, d0, dx, dy, width, height, tile_w, tile_h, centers, radii) 
     tiles_x = -(-width // tile_w)
     tiles_y = -(-height // tile_h)
 
-    normal = np.cross(dx, dy)
+    normal = cross(dx, dy)
     side = dot(g, normal) * np.sign(d0 @ normal)
     reach = r * np.linalg.norm(normal) * (1 + PAD)
     front = side > reach

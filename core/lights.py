@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .products import dot, transform
+from .products import cross, dot, transform
 from .scene import AreaLight, PointLight, SpotLight, SunLight
 
 
@@ -65,9 +65,9 @@ def radiant_scale(light) -> np.ndarray:
 def orthonormal_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (N, 3) completing unit ``axis`` (N, 3) to an orthonormal basis."""
     a = np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
-    e1 = np.cross(axis, a)
+    e1 = cross(axis, a)
     e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    return e1, np.cross(axis, e1)
+    return e1, cross(axis, e1)
 
 
 def cone_directions(axis: np.ndarray, cos_max, u: np.ndarray) -> np.ndarray:
