@@ -91,6 +91,8 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
         except (ValueError, MemoryError) as error:
             self.report({"ERROR"}, f"Render failed: {error}")
             return
+        finally:
+            job.close()
         self.update_progress(1.0)
         # The Render Result covers the border only (Blender's coordinates are relative to it).
         _, _, width, height = job.region
@@ -140,9 +142,12 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
             settings.samples = 1
             backend = scene_backend(extraction, "ANALYTIC", props.trace_meshes).backend
             job = TileJob(scene, settings, backend=backend)
-            while job.step():
-                if self.test_break():
-                    return
+            try:
+                while job.step():
+                    if self.test_break():
+                        return
+            finally:
+                job.close()
         except (ExtractionError, ValueError) as error:
             self.report({"WARNING"}, str(error))
             self._viewport_pixels = None

@@ -70,9 +70,10 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         return True
 
     def _step(self) -> bool:
-        """One tile; True while tiles remain (in any of the jobs)."""
+        """One step of the current job (a tile per worker); True while tiles remain (in any of
+        the jobs)."""
         more = self._job.step()
-        self._tiles_done += 1
+        self._tiles_done = sum(job.total - len(job.pending) for _, job in self._jobs)
         if not more:
             remaining = [job for _, job in self._jobs if not job.done]
             if remaining:
@@ -157,8 +158,14 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
             f"mesh/analytic time {props.last_speed_ratio:.2f}x"
         )
 
+    def _close_jobs(self) -> None:
+        """Stop the jobs' worker threads (finished jobs have stopped theirs already)."""
+        for _, job in getattr(self, "_jobs", []):
+            job.close()
+
     def _cancel(self, context) -> None:
         """Esc: drop the partial frame; the image keeps its previous content."""
+        self._close_jobs()
         self._job = None
         self._jobs = []
         self.report({"WARNING"}, "Render cancelled")
@@ -174,6 +181,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
                     self._cancel(context)
                     return {"CANCELLED"}
         except (ValueError, MemoryError) as error:
+            self._close_jobs()
             self.report({"ERROR"}, f"Render failed: {error}")
             return {"CANCELLED"}
         self._finish(context)
@@ -195,6 +203,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def _stop_modal(self, context) -> None:
+        self._close_jobs()
         window_manager = context.window_manager
         if self._timer is not None:
             window_manager.event_timer_remove(self._timer)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from .core.analytic import AnalyticBackend
 from .core.camera import view
 from .core.frame import Frame
 from .core.parallel import default_workers
-from .core.render import Tile, place, render_tile, tiles
+from .core.render import Tile, place, prepare_backend, render_tile, tile_spheres, tiles
 from .core.scene import RenderSettings
 
 #: What a scene without Cycles' settings (``scene.cycles``) renders with: Cycles' defaults.
@@ -63,16 +64,17 @@ def cycles_seed(seed: int, animated: bool = False, frame: int = 0, subframe: flo
     return value
 
 
-def settings_from_scene(scene, tile_size: int = 64, passes=None, props=None) -> RenderSettings:
+def settings_from_scene(scene, tile_size=None, passes=None, props=None) -> RenderSettings:
     """core RenderSettings for a Blender scene: the add-on's settings (``props``, by default
     ``scene.analytic_spheres``; without them the core defaults) for samples, shading and
     shadows, and Cycles' anti-aliasing from ``scene.cycles`` when Cycles is there: the pixel
     filter (pixel_filter_type, filter_width) and the seed of the scene's current frame
     (seed, use_animated_seed); without ``scene.cycles``, Cycles' defaults. Every place that
-    renders a Blender scene (operators, the engine, the scripts) builds its settings here."""
+    renders a Blender scene (operators, the engine, the scripts) builds its settings here.
+    tile_size None: the core's default."""
     if props is None:
         props = getattr(scene, "analytic_spheres", None)
-    values = {"tile_size": tile_size}
+    values = {} if tile_size is None else {"tile_size": tile_size}  # None: core's default
     if passes is not None:
         values["passes"] = tuple(passes)
     if props is not None:
@@ -96,7 +98,7 @@ def settings_from_scene(scene, tile_size: int = 64, passes=None, props=None) -> 
     return RenderSettings(**values)
 
 
-def settings_from_props(props, tile_size: int = 64, passes=None) -> RenderSettings:
+def settings_from_props(props, tile_size=None, passes=None) -> RenderSettings:
     """core RenderSettings from the scene's AnalyticSpheresSettings: ``settings_from_scene`` of
     the scene that owns them (``props.id_data``), so Cycles' pixel filter and seed apply too."""
     return settings_from_scene(
@@ -105,8 +107,11 @@ def settings_from_props(props, tile_size: int = 64, passes=None) -> RenderSettin
 
 
 class TileJob:
-    """Render ``scene`` (core.scene.Scene) tile by tile into ``frame``. Pixels are identical to
-    ``core.render.render(scene, settings)`` (every sample is seeded by its global pixel)."""
+    """Render ``scene`` (core.scene.Scene) tile by tile into ``frame``, a few tiles per ``step``
+    (one per worker thread, so the modal operator's steps stay short). Pixels are identical to
+    ``core.render.render(scene, settings)``: the same tiles (the frame's grid of
+    ``settings.tile_size``, cut to the region), the same per-tile sphere culling and kept cube
+    maps for an analytic backend, and every sample seeded by its global pixel."""
 
     def __init__(self, scene, settings: RenderSettings, backend=None, workers=None, region=None):
         """region: (x0, y0, width, height) in px, rows from the top: render only that part of
@@ -116,6 +121,7 @@ class TileJob:
         self.backend = AnalyticBackend.from_scene(scene) if backend is None else backend
         self.workers = default_workers() if workers is None else workers
         v = view(scene.camera)
+        self.view = v
         self.frame = Frame.allocate(v.width, v.height, settings.passes)
         x0, y0, width, height = (0, 0, v.width, v.height) if region is None else region
         if (
@@ -128,12 +134,20 @@ class TileJob:
         ):
             raise ValueError(f"region {region} is not inside the {v.width}x{v.height} frame")
         self.region = (x0, y0, width, height)
-        self.pending = deque(
-            Tile(x0 + t.x0, y0 + t.y0, t.width, t.height)
-            for t in tiles(width, height, settings.tile_size)
-        )
+        x1, y1 = x0 + width, y0 + height
+        inside = [  # the frame's tiles, cut to the region (a cut tile keeps its tile's culling)
+            Tile(max(t.x0, x0), max(t.y0, y0), w, h)
+            for t in tiles(v.width, v.height, settings.tile_size)
+            if (w := min(t.x0 + t.width, x1) - max(t.x0, x0)) > 0
+            and (h := min(t.y0 + t.height, y1) - max(t.y0, y0)) > 0
+        ]
+        analytic = isinstance(self.backend, AnalyticBackend)
+        culled = tile_spheres(scene, settings, inside) if analytic else None
+        self.pending = deque(zip(inside, culled or [None] * len(inside), strict=True))
         self.total = len(self.pending)
         self.seconds = 0.0
+        self._prepared = False
+        self._pool = None
 
     def region_pass(self, name: str):
         """A Frame pass (e.g. "combined") cropped to the region, rows from the top."""
@@ -157,11 +171,42 @@ class TileJob:
         return int(pixels * self.settings.samples)
 
     def step(self) -> bool:
-        """Render the next tile into the frame; True while tiles remain."""
+        """Render the next tiles (one per worker, at once) into the frame; True while tiles
+        remain. The first step also builds what every tile shares (the kept cube maps)."""
         if self.pending:
             start = time.perf_counter()
-            tile = self.pending.popleft()
-            place(self.frame, render_tile(self.scene, self.settings, tile, self.backend,
-                                          self.workers))  # fmt: skip
+            if not self._prepared:
+                prepare_backend(self.backend, self.scene, self.settings, self.view, self.workers)
+                self._prepared = True
+            batch = [self.pending.popleft() for _ in range(min(self.workers, len(self.pending)))]
+            if len(batch) == 1:  # the last tiles, or one worker: its threads work inside it
+                ((tile, spheres),) = batch
+                results = [
+                    render_tile(
+                        self.scene, self.settings, tile, self.backend, self.workers, spheres
+                    )
+                ]
+            else:
+                if self._pool is None:
+                    self._pool = ThreadPoolExecutor(max_workers=self.workers)
+                results = list(
+                    self._pool.map(
+                        lambda job: render_tile(
+                            self.scene, self.settings, job[0], self.backend, 1, job[1]
+                        ),
+                        batch,
+                    )
+                )
+            for result in results:
+                place(self.frame, result)
             self.seconds += time.perf_counter() - start
+        if not self.pending:
+            self.close()
         return bool(self.pending)
+
+    def close(self) -> None:
+        """Stop the worker threads (a finished job closes itself; call this when abandoning
+        one, e.g. on cancel). Idempotent."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None

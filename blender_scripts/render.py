@@ -227,7 +227,7 @@ def render_settings(project, args, bpy_scene):
 
     passes = tuple(FRAME_ATTRIBUTES[p] for p in getattr(args, "passes", ["combined"]))
     render_job = importlib.import_module(f"{project.__name__}.render_job")
-    settings = render_job.settings_from_scene(bpy_scene, tile_size=256, passes=passes)
+    settings = render_job.settings_from_scene(bpy_scene, passes=passes)
     return dataclasses.replace(settings, samples=args.samples)
 
 

@@ -435,7 +435,7 @@ class RenderSettings:
     ao_samples: int = 16
     ao_distance: float = 10.0
     seed: int = 0
-    tile_size: int = 256
+    tile_size: int = 384  # measured best at 1920x1080 on 2 threads (1000 and 1 M spheres)
     passes: tuple = PASSES
 
     def __post_init__(self):

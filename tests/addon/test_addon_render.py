@@ -9,6 +9,8 @@ from exr import read_exr
 from helpers import add_camera, add_light, add_uv_sphere, render_engine_exr, use_float_exr
 from mathutils import Vector
 
+from core.scene import RenderSettings
+
 
 def small_scene():
     add_camera(location=(0.0, -8.0, 0.5), rotation=(np.pi / 2, 0.0, 0.0), lens=40.0)
@@ -110,7 +112,8 @@ def test_cancel_leaves_previous_image_and_figures(addon, fresh_scene):
     image.pixels.foreach_get(before)
     figures = scene.analytic_spheres.last_seconds
     bpy.data.objects["Big"].location.x += 0.5  # a new render would differ
-    scene.render.resolution_x = 400  # 7 x 1 tiles of 64 px
+    # 64 tiles in a row: more than any machine's workers (a step renders a tile per worker)
+    scene.render.resolution_x = 64 * RenderSettings().tile_size
     assert bpy.ops.analytic_spheres.render(cancel_after_tiles=2) == {"CANCELLED"}
     after = np.empty(40 * 30 * 4, np.float32)
     image.pixels.foreach_get(after)
@@ -542,3 +545,29 @@ def test_result_image_keeps_its_pixels_after_save_and_reload(addon, fresh_scene,
         reloaded = np.empty(40 * 30 * 4, np.float32)
         image.pixels.foreach_get(reloaded)
         np.testing.assert_array_equal(reloaded, rendered)
+
+
+@pytest.mark.parametrize("workers,region", [(2, None), (3, (17, 9, 101, 77)), (1, (0, 0, 5, 3))])
+def test_tile_job_is_core_render_over_many_tiles_threads_and_regions(
+    addon, fresh_scene, workers, region
+):
+    """The panel's and the engine's tile steps (a tile per worker, culling, kept maps) give the
+    pixels of core.render, for any worker count and render border, and stop their threads."""
+    scene = small_scene()
+    scene.render.resolution_x, scene.render.resolution_y = 160, 120
+    extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
+    render_job = addon.module("render_job")
+    passes = ("combined", "depth", "normal", "index_ob", "sphere_id")
+    settings = render_job.settings_from_scene(scene, tile_size=32, passes=passes)
+    reference = addon.module("core.render").render(extracted.scene, settings, workers=1)
+    job = render_job.TileJob(extracted.scene, settings, workers=workers, region=region)
+    steps = 1
+    while job.step():
+        steps += 1
+    assert job.done and job.fraction == 1.0 and job._pool is None
+    assert steps == -(-job.total // workers)  # one tile per worker and step
+    x0, y0, width, height = job.region
+    for name in passes:
+        expected = getattr(reference, name)[y0 : y0 + height, x0 : x0 + width]
+        np.testing.assert_array_equal(job.region_pass(name), expected)
+    assert (reference.sphere_id >= 0).mean() > 0.05  # the spheres are in view
