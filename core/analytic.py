@@ -20,7 +20,7 @@ import numpy as np
 
 from . import ellipsoids as ell
 from .bundle import RayGrid, shared_row, trace_grid
-from .cubemap import CubeMap, sphere_grids
+from .cubemap import CubeMap
 from .hits import Hits
 from .intersect import from_point, intersect_spheres, occluded_spheres
 from .parallel import run_chunks
@@ -95,29 +95,31 @@ class AnalyticBackend:
         """Whether rays from one point take kept cube maps (see the class docstring)."""
         return self.m >= POINT_MAP_SPHERES
 
-    def point_map(self, origin) -> CubeMap:
-        """The kept cube map of all spheres around ``origin`` (3,), built on first use (maps of
+    def point_map(self, origin, reach: float = 0.0) -> CubeMap:
+        """The kept cube map of all spheres around ``origin`` (3,), for rays from it (reach 0)
+        or from within ``reach`` of it (core.cubemap.CubeMap), built on first use (maps of
         different points may be built by different threads at once)."""
-        key = tuple(float(x) for x in origin)
+        key = (*(float(x) for x in origin), float(reach))
         with self._maps_lock:
             entry = self._maps.setdefault(key, [threading.Lock(), None])
         with entry[0]:
             if entry[1] is None:
                 c, r = self.spheres.centers, self.spheres.radii
                 cells = int(np.clip(16 * self.m, *MAP_CELLS))
-                cube = CubeMap(key, c, r, *sphere_grids(key, c, r, cells))
+                cube = CubeMap.around(key[:3], c, r, cells, reach)
                 cube.prepare(np.float64)  # this backend queries in float64
                 entry[1] = cube
         return entry[1]
 
     def prepare_frame(self, eye, pinhole: bool, lights, workers=None) -> None:
         """Build, at once on ``workers`` threads, the cube maps a frame will ask for: the
-        camera's at ``eye`` (pinhole cameras, large scenes) and one per point in ``lights``
-        (positions of point / spot lights whose shadow rays are traced from the light)."""
-        points = [np.asarray(p, np.float64) for p in lights] if self.point_maps else []
+        camera's at ``eye`` (pinhole cameras, large scenes) and one per (position, reach) in
+        ``lights`` (the lights whose shadow rays are traced from the light: reach 0 for a point
+        or spot light without size, else the distance its samples may lie from its position)."""
+        maps = [(np.asarray(p, np.float64), float(q)) for p, q in lights] if self.point_maps else []
         if pinhole and self.m >= CAMERA_MAP_SPHERES:
-            points.append(np.asarray(eye, np.float64))
-        run_chunks(self.point_map, points, workers)
+            maps.append((np.asarray(eye, np.float64), 0.0))
+        run_chunks(lambda job: self.point_map(*job), maps, workers)
 
     def _shared_origin(self, origins):
         """The one finite origin of all rays (N, 3) when point maps are on, else None."""
@@ -204,14 +206,21 @@ class AnalyticBackend:
         o, d = grid_rays(grid, h)
         return self._hits(h, o, d, t, prim)
 
-    def occluded(self, origins, directions, t_min, t_max, workers=None) -> np.ndarray:
-        """(N,) bool: something lies on the ray with t in (t_min, t_max)."""
+    def occluded(self, origins, directions, t_min, t_max, workers=None, near=None) -> np.ndarray:
+        """(N,) bool: something lies on the ray with t in (t_min, t_max). near: (point (3,),
+        reach), a hint that every ray starts within reach of point (shadow rays traced from the
+        samples of a light with a size): with point maps on, they go through its kept cube map
+        (rays that do not all start there take the usual paths: the hint never changes an
+        answer)."""
         o = np.asarray(origins, dtype=np.float64)
         d = np.asarray(directions, dtype=np.float64)
         blocked = np.zeros(len(o), dtype=bool)
         centers, radii, _ = self._spheres()
-        eye = self._shared_origin(o)
-        if eye is not None:
+        eye = None if near is not None else self._shared_origin(o)
+        if near is not None and self.point_maps and len(o):
+            cube = self.point_map(*near)
+            blocked = from_point(cube, o, d, t_min, t_max, occlusion=True, workers=workers)
+        elif eye is not None:
             blocked = from_point(
                 self.point_map(eye), o, d, t_min, t_max, occlusion=True, workers=workers, same=True
             )

@@ -15,12 +15,18 @@ distance from e). That gives the exact tangent range of u (the silhouette's boun
 likewise of v; the sphere is listed in the cells of that rectangle. Spheres holding e cover
 everything.
 
-Each cell lists its spheres by ``key`` = |g| - r, a lower bound of any hit's distance. Rays test
-their cell's list one candidate per round, nearest key first, with the exact per-pair arithmetic
-of core.roots (so results equal brute force bit for bit), and stop as soon as their best hit (or
-their interval's end) lies before the next key: nothing later can be nearer, nor tie. So a ray
-usually tests one or two spheres, however deep its cell's list. Rays keep their order (no sort of
-the rays) and are processed in cache-sized steps; each round gathers from small tables only.
+Rays from anywhere within a ball of radius ``reach`` around e (shadow rays traced from the
+samples of a light with a size) use the same map built for the spheres grown by reach: a ray
+from o that meets sphere (c, r) has a parallel from e that meets (c, r + reach), no nearer than
+|c - e| - r - reach; each pair then forms o - c from its own ray's origin.
+
+Each cell lists its spheres by ``key`` = |g| - r (- reach), a lower bound of any hit's
+distance. Rays test their cell's list one candidate per round, nearest key first, with the exact
+per-pair arithmetic of core.roots (so results equal brute force bit for bit), and stop as soon
+as their best hit (or their interval's end) lies before the next key: nothing later can be
+nearer, nor tie. So a ray usually tests one or two spheres, however deep its cell's list. Rays
+keep their order (no sort of the rays) and are processed in cache-sized steps; each round
+gathers from small tables only.
 """
 
 from __future__ import annotations
@@ -264,11 +270,18 @@ class CubeMap:
     O(STEP_RAYS) per worker while a query runs.
     """
 
-    def __init__(self, eye, centers, radii, grids, rotation=None):
+    def __init__(self, eye, centers, radii, grids, rotation=None, reach=0.0):
         """eye (3,), centers (M, 3), radii (M,) (validated); grids: FaceGrids that hold every
-        direction that can meet a sphere (``sphere_grids``), in the cube frame d' = d @ rotation
-        (None: the world axes): rays off the grids meet nothing."""
+        direction that can meet a sphere grown by ``reach`` (``sphere_grids``), in the cube
+        frame d' = d @ rotation (None: the world axes): rays off the grids meet nothing.
+
+        reach > 0: the rays start anywhere within ``reach`` of eye (shadow rays traced from the
+        points of a light with a size). A ray from o, |o - eye| <= reach, that meets sphere
+        (c, r) has a parallel from eye that meets the ball (c, r + reach), at no smaller
+        distance than |c - eye| - r - reach: so spheres are binned and keyed grown by reach,
+        and each pair forms f = o - c from its own ray's origin."""
         self.eye = np.asarray(eye, np.float64)
+        self.reach = float(reach)
         self.grids = grids
         self.rotation = rotation
         self.centers = centers
@@ -276,7 +289,8 @@ class CubeMap:
         r = np.asarray(radii, np.float64)
         g = c - self.eye
         dist = norm3(g[:, 0], g[:, 1], g[:, 2])  # no overflow at the ends of the float range
-        key = dist - r
+        r_grown = r + self.reach
+        key = dist - r_grown
         n_cells = sum(gr.nx * gr.ny for gr in grids)
         m = len(r)
         order = np.lexsort((np.arange(m), key))  # rank -> sphere
@@ -285,7 +299,7 @@ class CubeMap:
         packed = []
         g_cube = rotated(g, rotation)
         for gr in grids:
-            cell, sphere = self._footprints(gr, g_cube, r)
+            cell, sphere = self._footprints(gr, g_cube, r_grown)
             packed.append(cell * m + rank[sphere])
         packed = np.sort(np.concatenate(packed)) if packed else np.zeros(0, np.int64)
         cell, item_rank = np.divmod(packed, max(m, 1))
@@ -294,13 +308,38 @@ class CubeMap:
         self.start = np.searchsorted(cell, np.arange(n_cells + 1)).astype(np.int64)
         self.radii = radii
         self.sphere_key = key  # (M,) float64
-        self.holds_eye = dist <= r * (1 + PAD)
-        self.scale = float(np.abs(self.eye).max() + np.abs(c).max(initial=0) + r.max(initial=0))
+        self.holds_eye = dist <= r_grown * (1 + PAD)  # (a ray's origin may lie in the sphere)
+        self.scale = float(
+            np.abs(self.eye).max() + self.reach + np.abs(c).max(initial=0) + r.max(initial=0)
+        )
         self.extent = (
             float(r.min(initial=np.inf)),
             float(np.abs(c).max(initial=0) + r.max(initial=0)),
         )
         self._cache = {}  # lookup tables of _run, per dtype (and s_min)
+
+    @classmethod
+    def around(cls, eye, centers, radii, cells: int, reach: float = 0.0) -> CubeMap:
+        """The cube map of all spheres for rays from eye (reach 0) or from within ``reach`` of
+        it, with about ``cells`` cells over the (grown) spheres' footprints."""
+        eye = np.asarray(eye, np.float64)
+        grown = np.asarray(radii, np.float64) + float(reach)
+        return cls(eye, centers, radii, *sphere_grids(eye, centers, grown, cells), reach=reach)
+
+    def holds_origins(self, origins, ok) -> bool:
+        """Whether every ok origin (N, 3) lies within ``reach`` of eye (reach 0: is eye)."""
+        if self.reach == 0:
+            from .bundle import shared_row
+
+            eye = shared_row(origins, ok)
+            return eye is not None and bool(np.array_equal(eye, self.eye))
+        worst = 0.0
+        for part in ray_chunks(len(origins), STEP_RAYS):
+            o = origins[part][ok[part]]
+            if len(o):
+                q = [o[:, k] - self.eye[k] for k in range(3)]
+                worst = max(worst, float(np.max(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])))
+        return bool(np.sqrt(worst) <= self.reach)
 
     @classmethod
     def for_rays(cls, rays, centers, radii):
@@ -396,14 +435,18 @@ class CubeMap:
         map serves many calls."""
         key = np.dtype(dtype).str
         if key not in self._cache:
-            # o - c as every pair of brute force forms it, in this dtype.
-            f = self.eye.astype(dtype) - np.asarray(self.centers, dtype)
-            fx, fy, fz = (np.ascontiguousarray(f[:, k]) for k in range(3))
             radii = np.asarray(self.radii, dtype)
+            if self.reach == 0:  # o - c as every pair of brute force forms it, in this dtype
+                f = self.eye.astype(dtype) - np.asarray(self.centers, dtype)
+                fx, fy, fz = (np.ascontiguousarray(f[:, k]) for k in range(3))
+                c_term = sphere_c_term(fx, fy, fz, radii)
+            else:  # -c: each pair adds its ray's origin (o + (-c) is o - c, bit for bit)
+                fx, fy, fz = (-np.asarray(self.centers, dtype)[:, k] for k in range(3))
+                c_term = np.full(len(radii), np.nan, dtype)
             # First item of each cell, -1 for an empty cell (and for cell -1: the last entry).
             head = np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1)
             # One row per sphere: what a round needs of it, in one cache line (large scenes).
-            rows = np.stack([fx, fy, fz, radii, sphere_c_term(fx, fy, fz, radii)], axis=1)
+            rows = np.stack([fx, fy, fz, radii, c_term], axis=1)
             head = np.append(head, -1).astype(np.int32)
             if len(self.grids) == 1:  # one face: looked up by ring slot (cheaper than cells)
                 head = ring_heads(self.grids[0], head)
@@ -426,6 +469,7 @@ class CubeMap:
         scalar_hi = rays.t_max.strides == (0,) and len(rays) > 0  # one t_max: kept a scalar
 
         all_ok = bool(ok.all())
+        ball = self.reach > 0  # rays from within reach of eye: f from each ray's origin
         take = np.take  # 1-D gathers: np.take is faster than fancy indexing
 
         def work(part: slice):
@@ -444,6 +488,9 @@ class CubeMap:
             length = take(rays.length[part], loc)
             directions = rays.directions[part]
             dx, dy, dz = (directions[loc, k] / length for k in range(3))  # = rays.unit
+            if ball:  # each ray's own origin
+                origins = rays.origins[part]
+                ox, oy, oz = (origins[loc, k] for k in range(3))
             t_lo = None if short else take(rays.t_min[part], loc)
             t_hi = rays.t_max[0] if scalar_hi else take(rays.t_max[part], loc)
             s_max = np.inf if scalar_hi and np.isinf(t_hi) else t_hi * length
@@ -456,6 +503,9 @@ class CubeMap:
                 s = take(items, pos)
                 row = take(table, s, axis=0)
                 f, radius, c_term = (row[:, 0], row[:, 1], row[:, 2]), row[:, 3], row[:, 4]
+                if ball:
+                    f = (ox + f[0], oy + f[1], oz + f[2])
+                    c_term = None if rays.scaled else sphere_c_term(*f, radius)
                 bound = take(next_bound, pos)
                 if short or outside[s].all() and not rays.scaled:
                     tt = near_root_outside(f, (dx, dy, dz), radius, c_term, length, t_hi)
@@ -489,6 +539,8 @@ class CubeMap:
                 first = False
                 loc, pos = take(loc, keep), take(pos, keep) + 1
                 dx, dy, dz = take(dx, keep), take(dy, keep), take(dz, keep)
+                if ball:
+                    ox, oy, oz = take(ox, keep), take(oy, keep), take(oz, keep)
                 length = take(length, keep)
                 if not scalar_hi:
                     t_hi = take(t_hi, keep)

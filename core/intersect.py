@@ -245,9 +245,10 @@ def from_point(
 ):
     """``intersect_spheres`` (occlusion False: (t, index)) or ``occluded_spheres`` (True:
     blocked) against the spheres of a prebuilt core.cubemap.CubeMap, for rays that start at its
-    point: the same answers, with the map built once and reused (e.g. by every tile of a frame).
-    Rays that do not all start there, or have t_min < 0, take the usual strategies. same: the
-    caller has checked that every origin equals the map's point (it is not checked again)."""
+    point (or, for a map with ``reach``, within reach of it): the same answers, with the map
+    built once and reused (e.g. by every tile of a frame). Rays that do not all start there, or
+    have t_min < 0, take the usual strategies. same: the caller has checked that every origin
+    equals the map's point (it is not checked again; ignored for maps with reach)."""
     rays, centers, radii = prepare(
         origins,
         directions,
@@ -258,7 +259,7 @@ def from_point(
         sphere_extent=cubemap.extent,
         workers=workers,
     )
-    if same:
+    if same and cubemap.reach == 0:
         rays._shared["origin"] = cubemap.eye.astype(rays.origins.dtype)
     n = len(rays)
     blocked = np.zeros(n, dtype=bool)
@@ -267,9 +268,13 @@ def from_point(
     if n and len(centers) and rays.ok.any():
         from .bundle import shared_origin
 
-        eye = shared_origin(rays)
+        if cubemap.reach == 0:
+            eye = shared_origin(rays)
+            usable = eye is not None and np.array_equal(eye, cubemap.eye)
+        else:  # a map for rays from a ball around its point
+            usable = cubemap.holds_origins(rays.origins, rays.ok)
         plan = cubemap
-        if eye is None or not np.array_equal(eye, cubemap.eye) or rays.starts_behind():
+        if not usable or rays.starts_behind():
             plan = strategy(rays, centers, radii, "auto")
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             if occlusion:

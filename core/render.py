@@ -45,8 +45,8 @@ from .lights import is_delta
 from .parallel import default_workers
 from .products import dot
 from .sampling import filter_offsets, filter_support
-from .scene import RenderSettings, Scene, SunLight
-from .shading import direct_lighting, false_color
+from .scene import RenderSettings, Scene
+from .shading import direct_lighting, false_color, shadow_ball
 
 
 class RenderCancelled(Exception):
@@ -182,15 +182,16 @@ def render(
 
 def prepare_backend(backend, scene: Scene, settings: RenderSettings, v: View, workers) -> None:
     """Let an analytic backend build what every tile will share (its kept cube maps: the
-    camera's, and those of point / spot lights whose hard shadows are traced from the light)."""
+    camera's, and those of the point, spot and area lights, whose shadow rays are traced from
+    the light: core.shading.shadow_ball)."""
     if not isinstance(backend, AnalyticBackend):
         return
     lights = []
     if settings.shadows and settings.shading == "SHADED":
         lights = [
-            light.position
+            ball
             for light in scene.lights
-            if light.cast_shadow and is_delta(light) and not isinstance(light, SunLight)
+            if light.cast_shadow and (ball := shadow_ball(light)) is not None
         ]
     eye = ray_grid(v, 0, 0, 1, 1).origin
     backend.prepare_frame(eye, not v.ortho, lights, workers)

@@ -49,6 +49,24 @@ def epsilon_of(backend) -> float:
     return float(getattr(backend, "shadow_epsilon", UNKNOWN_BACKEND_OFFSET))
 
 
+def shadow_ball(light):
+    """(position (3,), reach) of the ball that holds every sample of a point, spot or area light
+    (reach 0 for a point or spot light without size): their shadow rays are traced from the
+    light, and start within reach of its position. None for a sun."""
+    if isinstance(light, SunLight):
+        return None
+    if isinstance(light, lt.AreaLight):
+        _, len_u, _, len_v, _ = lt.area_extent(light)
+        extent = 0.5 * float(np.hypot(len_u, len_v))
+    else:
+        extent = float(light.radius)
+    if extent == 0:
+        return light.position, 0.0
+    position = np.asarray(light.position, np.float64)
+    # widened past the samples' rounding (they lie on or inside the light)
+    return position, extent * (1 + 1e-6) + 1e-12 * (float(np.abs(position).max()) + extent)
+
+
 def shadow_candidates(backend, light, points, distance=None):
     """A restricted view of an analytic backend holding only the spheres that can block rays
     from ``points`` (N, 3) to ``light`` (or, with ``light`` None, rays shorter than ``distance``
@@ -58,9 +76,9 @@ def shadow_candidates(backend, light, points, distance=None):
     the ball and the light."""
     if not callable(getattr(backend, "restricted", None)) or backend.active is not None:
         return backend
-    delta_point = light is not None and lt.is_delta(light) and not isinstance(light, SunLight)
-    if delta_point and getattr(backend, "point_maps", False):
-        return backend  # its shadow rays share the light's point: a kept cube map culls them
+    from_light = light is not None and not isinstance(light, SunLight)
+    if from_light and getattr(backend, "point_maps", False):
+        return backend  # its shadow rays start at (or near) the light: a kept cube map culls
     centers, radii = backend.spheres.centers, backend.spheres.radii
     if len(centers) == 0 or len(points) == 0:
         return backend
@@ -172,20 +190,25 @@ def soft_irradiance(backend, light, index, settings, p, n, scale, keys, shadows,
     finite = not isinstance(light, SunLight)
     extra = light.position if finite else None
     lift = p + n * shadow_offset(scale, extra, epsilon_of(backend))[:, None]
+    # Rays towards a finite light are traced from its sample to the lifted point (t in (0, 1)),
+    # like a point light's: they all start within the light's ball, whose kept cube map serves
+    # them where the backend keeps maps.
+    hint = {"near": shadow_ball(light)} if finite and getattr(backend, "point_maps", False) else {}
     for k in range(count):
         s = lt.sample(light, p, n, rotated(base[k : k + 1], shift)[:, 0])
         w = s.weight
         if shadows:
             lit = np.flatnonzero(w > 0)
             if len(lit):
-                o = lift[lit]
                 if finite:
-                    d = s.position[lit] - o
-                    hi = np.ones(len(lit))
+                    o = s.position[lit]
+                    d = lift[lit] - o
+                    hi = 1.0
                 else:
+                    o = lift[lit]
                     d = s.direction[lit]
-                    hi = np.full(len(lit), np.inf)
-                blocked = backend.occluded(o, d, np.zeros(len(lit)), hi, workers=workers)
+                    hi = np.inf
+                blocked = backend.occluded(o, d, 0.0, hi, workers=workers, **hint)
                 w = w.copy()
                 w[lit[blocked]] = 0.0
         total += w

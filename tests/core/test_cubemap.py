@@ -135,6 +135,56 @@ def test_renders_are_the_same_pixels_with_and_without_kept_maps(monkeypatch, lig
     assert np.allclose(plain.depth[lit], all_kept.depth[lit], rtol=1e-6)
 
 
+@pytest.mark.parametrize("kind", ("point", "spot", "area"))
+def test_soft_shadows_through_a_light_ball_map_are_the_same_pixels(monkeypatch, kind):
+    """Lights with a size: their shadow rays start on the light, within its ball, and go
+    through the ball's kept cube map; the pixels equal those of the plain paths, with one
+    sphere (nearly) touching the light and one inside its ball."""
+    from core.render import render
+    from core.scene import (
+        AreaLight,
+        Camera,
+        PointLight,
+        RenderSettings,
+        Scene,
+        Spheres,
+        SpotLight,
+        World,
+    )
+
+    rng = np.random.default_rng(4)
+    c = rng.uniform([-5, -3, -3], [5, 3, 3], (300, 3))
+    r = rng.uniform(0.15, 0.6, 300)
+    light = np.eye(4)
+    light[:3, 3] = (1.0, 2.0, 6.0)
+    c[0], r[0] = (1.0, 2.0, 4.79), 0.2  # 0.01 below the light's ball
+    c[1], r[1] = (1.3, 2.0, 6.0), 0.1  # inside the ball (and a point light's sphere)
+    make = {
+        "point": lambda: PointLight(light, energy=800.0, radius=1.0),
+        "spot": lambda: SpotLight(light, energy=800.0, radius=0.8, spot_size=2.5),
+        "area": lambda: AreaLight(light, energy=800.0, shape="RECTANGLE", size=1.5, size_y=0.7),
+    }
+    cam = np.eye(4)
+    cam[:3, 3] = (0.0, 0.0, 16.0)
+    scene = Scene(
+        Camera(cam, lens=35, resolution_x=120, resolution_y=68),
+        Spheres(c, r, rng.uniform(0.2, 0.9, (300, 3))),
+        lights=[make[kind]()],
+        world=World((0.05, 0.05, 0.05)),
+    )
+    settings = RenderSettings(samples=1, shadows=True, light_samples=4, tile_size=64)
+    monkeypatch.setattr(analytic, "POINT_MAP_SPHERES", 10**9)
+    plain = render(scene, settings)
+    unshadowed = render(scene, RenderSettings(samples=1, shadows=False, tile_size=64))
+    shadowed = unshadowed.combined[..., 0] > plain.combined[..., 0] + 1e-3
+    assert shadowed.mean() > 0.02
+    monkeypatch.setattr(analytic, "POINT_MAP_SPHERES", 64)
+    backend = analytic.AnalyticBackend.from_scene(scene)
+    kept = render(scene, settings, workers=2, backend=backend)
+    assert np.array_equal(plain.combined, kept.combined)
+    assert [key[3] > 0 for key in backend._maps] == [True]  # one ball map, used
+
+
 def test_kept_maps_merge_ellipsoids_as_the_plain_path(monkeypatch):
     from core.scene import Ellipsoids, Spheres
 
@@ -248,3 +298,36 @@ def test_ring_slots_find_the_cells_of_grid_cells(dtype):
     assert np.array_equal(via_ring[~border], via_cells[~border])
     assert (via_cells[:5] == -1).all() and (via_ring[:5] == -1).all()
     assert (via_cells >= 0).sum() > 5000 and (via_cells < 0).sum() > 5000
+
+
+@pytest.mark.parametrize(
+    "eye,reach", [((0.5, -30, 2), 0.3), ((0, 0, 0), 0.5), ((3, 1, -2), 2.0)], ids=str
+)
+def test_a_ball_map_answers_like_brute_force_for_rays_from_its_ball(eye, reach):
+    """Rays from anywhere within reach of the map's point (on the ball's surface too), in all
+    directions, with and without t_max: brute force's t and index bit for bit; a ray set with
+    an origin outside the ball takes the usual paths (the same answers again)."""
+    rng = np.random.default_rng(12)
+    c, r = overlapping_spheres(rng, 500, np.float64)
+    eye = np.asarray(eye, np.float64)
+    cube = CubeMap.around(eye, c, r, 4096, reach * (1 + 1e-9))
+    n = 12000
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    o = eye + u * reach * rng.uniform(0, 1, n)[:, None] ** (1 / 3)
+    o[:50] = eye + u[:50] * reach  # on the surface
+    d = rng.uniform(-10, 10, (n, 3)) - o
+    d[n // 2 :] = rng.normal(size=(n - n // 2, 3))
+    assert cube.holds_origins(o, np.ones(n, bool))
+    for t_max in (np.inf, rng.uniform(0.2, 1.5, n)):
+        tb, ib = intersect_spheres(o, d, c, r, 0.0, t_max, method="brute")
+        t, i = from_point(cube, o, d, 0.0, t_max, occlusion=False, workers=2)
+        assert np.array_equal(i, ib) and np.array_equal(t, tb)
+        blocked = from_point(cube, o, d, 0.0, t_max, occlusion=True)
+        assert np.array_equal(blocked, ib >= 0)
+    assert 0.1 < (ib >= 0).mean() < 0.9
+    o[7] = eye + u[7] * reach * 1.01  # one origin outside: not the map's rays
+    assert not cube.holds_origins(o, np.ones(n, bool))
+    tb, ib = intersect_spheres(o, d, c, r, method="brute")
+    t, i = from_point(cube, o, d, occlusion=False)
+    assert np.array_equal(i, ib) and np.array_equal(t, tb)
