@@ -328,11 +328,6 @@ class CubeMap:
 
     def holds_origins(self, origins, ok) -> bool:
         """Whether every ok origin (N, 3) lies within ``reach`` of eye (reach 0: is eye)."""
-        if self.reach == 0:
-            from .bundle import shared_row
-
-            eye = shared_row(origins, ok)
-            return eye is not None and bool(np.array_equal(eye, self.eye))
         worst = 0.0
         for part in ray_chunks(len(origins), STEP_RAYS):
             o = origins[part][ok[part]]
