@@ -3,6 +3,7 @@
     python benchmarks/bench_render.py              # 1000 spheres vs Cycles, then 1 M spheres
     python benchmarks/bench_render.py --no-cycles  # ours only
     python benchmarks/bench_render.py --case million
+    python benchmarks/bench_render.py --case thousand --light-radius 0.25  # soft shadows
 
 1920×1080, one point light with hard shadows, 1 sample per pixel. Cycles renders the same
 spheres as 32×16 UV-sphere meshes (linked duplicates of one mesh), 1 sample, direct light only;
@@ -40,7 +41,7 @@ def scene_arrays(count: int, seed: int = 0):
     return centers, radii, colors, extent
 
 
-def core_scene(count: int):
+def core_scene(count: int, light_radius: float = 0.0):
     from core.scene import Camera, PointLight, Scene, Spheres, World
 
     centers, radii, colors, extent = scene_arrays(count)
@@ -51,16 +52,16 @@ def core_scene(count: int):
     return Scene(
         Camera(cam, lens=35, resolution_x=WIDTH, resolution_y=HEIGHT, clip_end=1e5),
         Spheres(centers, radii, colors),
-        lights=[PointLight(light, energy=2000.0 * extent**2)],
+        lights=[PointLight(light, energy=2000.0 * extent**2, radius=light_radius)],
         world=World((0.05, 0.05, 0.05)),
     )
 
 
-def run_ours(count: int, repeat: int, workers) -> dict:
+def run_ours(count: int, repeat: int, workers, light_radius: float = 0.0) -> dict:
     from core.render import render
     from core.scene import RenderSettings
 
-    scene = core_scene(count)
+    scene = core_scene(count, light_radius)
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -74,11 +75,11 @@ def run_ours(count: int, repeat: int, workers) -> dict:
     }
 
 
-def run_cycles(count: int) -> dict:
+def run_cycles(count: int, light_radius: float = 0.0) -> dict:
     import bpy
     from mathutils import Matrix
 
-    scene = core_scene(count)
+    scene = core_scene(count, light_radius)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bs = bpy.context.scene
     bs.render.engine = "CYCLES"
@@ -105,7 +106,7 @@ def run_cycles(count: int) -> dict:
     bs.collection.objects.link(cam)
     bs.camera = cam
     ld = bpy.data.lights.new("light", "POINT")
-    ld.energy, ld.shadow_soft_size = scene.lights[0].energy, 0.0
+    ld.energy, ld.shadow_soft_size = scene.lights[0].energy, light_radius
     lo = bpy.data.objects.new("light", ld)
     lo.matrix_world = Matrix(scene.lights[0].matrix_world.tolist())
     bs.collection.objects.link(lo)
@@ -115,7 +116,7 @@ def run_cycles(count: int) -> dict:
     return {"seconds": time.perf_counter() - t0}
 
 
-def child(case: str, count: int, repeat: int, workers) -> dict:
+def child(case: str, count: int, repeat: int, workers, light_radius: float = 0.0) -> dict:
     """Run one case in a fresh process; returns its result plus peak RSS in MB."""
     cmd = [
         sys.executable,
@@ -126,6 +127,8 @@ def child(case: str, count: int, repeat: int, workers) -> dict:
         str(count),
         "--repeat",
         str(repeat),
+        "--light-radius",
+        str(light_radius),
     ]
     if workers is not None:
         cmd += ["--workers", str(workers)]
@@ -153,27 +156,48 @@ def main() -> None:
     ap.add_argument("--spheres", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument(
+        "--light-radius",
+        type=float,
+        default=0.0,
+        help="the point light's radius (Blender's shadow_soft_size): > 0 renders soft shadows, "
+        "ours with the default light samples per pixel, Cycles with its 1 sample",
+    )
     ap.add_argument("--child", choices=["ours", "cycles"], help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
         res = (
-            run_ours(args.spheres, args.repeat, args.workers)
+            run_ours(args.spheres, args.repeat, args.workers, args.light_radius)
             if args.child == "ours"
-            else (run_cycles(args.spheres))
+            else (run_cycles(args.spheres, args.light_radius))
         )
         res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(json.dumps(res))
         return
-    print(f"{WIDTH}x{HEIGHT}, 1 sample, one point light, hard shadows; cores: {os.cpu_count()}")
+    if args.light_radius < 0:
+        raise SystemExit(f"bench_render: --light-radius must be >= 0; got {args.light_radius}")
+    from core.scene import RenderSettings
+
+    radius = args.light_radius
+    shadows = (
+        "hard shadows"
+        if radius == 0
+        else (
+            f"soft shadows (radius {radius:g}; ours {RenderSettings().light_samples} light samples "
+            "per pixel, Cycles 1)"
+        )
+    )
+    print(f"{WIDTH}x{HEIGHT}, 1 sample, one point light, {shadows}; cores: {os.cpu_count()}")
     if args.case in ("all", "thousand"):
-        ours = child("ours", 1000, args.repeat, args.workers)
+        ours = child("ours", 1000, args.repeat, args.workers, radius)
         print(summary("1000 spheres", ours, args.repeat, ""))
         if not args.no_cycles:
-            cyc = child("cycles", 1000, 1, None)
+            cyc = child("cycles", 1000, 1, None, radius)
             print(f"Cycles 1000 UV spheres 32x16: {cyc['seconds']:.3f} s")
-            print(f"ratio Cycles/ours: {cyc['seconds'] / ours['seconds']:.1f}x (target >= 20x)")
+            target = " (target >= 20x)" if radius == 0 else " (Cycles: 1 noisy sample)"
+            print(f"ratio Cycles/ours: {cyc['seconds'] / ours['seconds']:.1f}x{target}")
     if args.case in ("all", "million"):
-        big = child("ours", 1_000_000, args.repeat, args.workers)
+        big = child("ours", 1_000_000, args.repeat, args.workers, radius)
         print(summary("1 M spheres", big, args.repeat, "; target < 5 s and < 4096 MB"))
 
 
