@@ -59,8 +59,9 @@ class AnalyticBackend:
     """Spheres (core.scene.Spheres) and ellipsoids (core.scene.Ellipsoids), traced exactly.
 
     With at least POINT_MAP_SPHERES spheres, rays that share an origin (pinhole camera rays,
-    shadow rays traced from a point light) go through one core.cubemap.CubeMap per origin, built
-    on first use and kept by the backend (and its restricted views) for all later calls, such
+    shadow rays traced from a point light), or start within a light's ball (``occluded``'s
+    ``near``: shadow rays traced from the samples of a light with a size), go through one
+    core.cubemap.CubeMap per origin (and reach), built on first use and kept by the backend (and its restricted views) for all later calls, such
     as the other tiles of a frame; restricted views then trace all spheres: their restriction is
     a culling hint that changes no hit. Camera rays of fewer spheres take the tiled pixel-grid
     path (core.bundle.trace_grid), faster there (measured, full 1920x1080 frame of the render
