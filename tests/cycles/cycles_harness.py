@@ -92,20 +92,7 @@ def render_cycles(
     scene: Scene, samples=16, filter_type="BLACKMAN_HARRIS", filter_width=1.5, seed=0
 ) -> np.ndarray:
     """Cycles' Combined pass of ``scene`` as an (H, W, 4) float32 image, top row first."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    bs = bpy.context.scene
-    bs.render.engine = "CYCLES"
-    c = bs.cycles
-    c.device = "CPU"
-    c.samples = samples
-    c.use_denoising = False
-    c.use_adaptive_sampling = False
-    c.seed = seed
-    c.max_bounces = 0
-    c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 0
-    c.volume_bounces = c.transparent_max_bounces = 0
-    c.pixel_filter_type = filter_type
-    c.filter_width = filter_width
+    bs = cycles_scene(samples, filter_type, filter_width, seed)
     cam = scene.camera
     r = bs.render
     r.resolution_x, r.resolution_y = cam.resolution_x, cam.resolution_y
@@ -138,6 +125,33 @@ def render_cycles(
         bs.collection.objects.link(_spheres_object(scene.spheres))
     for i, light in enumerate(scene.lights):
         bs.collection.objects.link(_light_object(light, i))
+    return rendered_rgba(bs)
+
+
+def cycles_scene(samples, filter_type="BLACKMAN_HARRIS", filter_width=1.5, seed=0):
+    """A fresh empty Blender scene rendering with Cycles on the CPU, direct light only (no
+    bounces), no denoising or adaptive sampling, with this pixel filter and seed."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bs = bpy.context.scene
+    bs.render.engine = "CYCLES"
+    c = bs.cycles
+    c.device = "CPU"
+    c.samples = samples
+    c.use_denoising = False
+    c.use_adaptive_sampling = False
+    c.seed = seed
+    c.max_bounces = 0
+    c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 0
+    c.volume_bounces = c.transparent_max_bounces = 0
+    c.pixel_filter_type = filter_type
+    c.filter_width = filter_width
+    return bs
+
+
+def rendered_rgba(bs) -> np.ndarray:
+    """Render Blender scene ``bs`` (through a float EXR, so nothing is clamped) → its Combined
+    pass as an (H, W, 4) float32 image, top row first."""
+    r = bs.render
     r.image_settings.file_format = "OPEN_EXR"
     r.image_settings.color_depth = "32"
     with tempfile.TemporaryDirectory() as tmp:

@@ -2,13 +2,12 @@
 straight edge is the filter's CDF there, so the sample offsets of core.sampling must spread as
 Cycles' do for each pixel_filter_type and filter_width."""
 
-import os
-import tempfile
-
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
+
+from cycles_harness import cycles_scene, rendered_rgba  # noqa: E402
 
 from core.sampling import filter_inverse_cdf  # noqa: E402
 
@@ -18,17 +17,7 @@ WIDTH_PX, HEIGHT_PX, SAMPLES = 40, 4, 2048
 def cycles_edge_alpha(filter_type, filter_width):
     """Alpha per pixel column (mean over the rows) of Cycles' render of a half-plane x < 0 seen
     from above by an orthographic camera 1 px per unit: pixel i's centre is at x = i - 19.5."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    cycles = scene.cycles
-    cycles.device = "CPU"
-    cycles.samples = SAMPLES
-    cycles.use_denoising = False
-    cycles.use_adaptive_sampling = False
-    cycles.max_bounces = 0
-    cycles.pixel_filter_type = filter_type
-    cycles.filter_width = filter_width
+    scene = cycles_scene(SAMPLES, filter_type, filter_width)
     r = scene.render
     r.resolution_x, r.resolution_y, r.resolution_percentage = WIDTH_PX, HEIGHT_PX, 100
     r.film_transparent = True
@@ -43,16 +32,7 @@ def cycles_edge_alpha(filter_type, filter_width):
     camera_object.location = (0.0, 0.0, 5.0)
     scene.collection.objects.link(camera_object)
     scene.camera = camera_object
-    r.image_settings.file_format = "OPEN_EXR"
-    r.image_settings.color_depth = "32"
-    with tempfile.TemporaryDirectory() as tmp:
-        r.filepath = os.path.join(tmp, "edge.exr")
-        bpy.ops.render.render(write_still=True)
-        image = bpy.data.images.load(r.filepath)
-        pixels = np.empty(WIDTH_PX * HEIGHT_PX * 4, np.float32)
-        image.pixels.foreach_get(pixels)
-        bpy.data.images.remove(image)
-    return pixels.reshape(HEIGHT_PX, WIDTH_PX, 4)[..., 3].mean(axis=0)
+    return rendered_rgba(scene)[..., 3].mean(axis=0)
 
 
 @pytest.mark.parametrize(
