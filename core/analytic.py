@@ -61,9 +61,10 @@ class AnalyticBackend:
     With at least POINT_MAP_SPHERES spheres, rays that share an origin (pinhole camera rays,
     shadow rays traced from a point light), or start within a light's ball (``occluded``'s
     ``near``: shadow rays traced from the samples of a light with a size), go through one
-    core.cubemap.CubeMap per origin (and reach), built on first use and kept by the backend (and its restricted views) for all later calls, such
-    as the other tiles of a frame; restricted views then trace all spheres: their restriction is
-    a culling hint that changes no hit. Camera rays of fewer spheres take the tiled pixel-grid
+    core.cubemap.CubeMap per origin (and reach), built on first use and kept by the backend
+    (and its restricted views) for all later calls, such as the other tiles of a frame;
+    restricted views then trace all spheres: their restriction is a culling hint that changes
+    no hit. Camera rays of fewer spheres take the tiled pixel-grid
     path (core.bundle.trace_grid), faster there (measured, full 1920x1080 frame of the render
     benchmark, 2 threads: 1000 spheres 0.06 s against 0.19 s; 1 M spheres 4.4 s against 1.7 s).
     """
