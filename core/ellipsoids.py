@@ -7,8 +7,11 @@ unit direction d'/|d'| and length |d'| (t stays in the caller's units). The worl
 inverse transpose applied to the unit-sphere normal: n = normalize(A⁻ᵀ p'), and the hit point is
 reprojected onto the surface: p = A·normalize(p') + b.
 
-Cost: every ray against every ellipsoid, in blocks of bounded size (ellipsoids are the few
-non-uniformly scaled objects of a scene; millions of spheres go through core.intersect).
+Cost: ellipsoids are the few non-uniformly scaled objects of a scene (millions of spheres go
+through core.intersect), so each ray meets them one by one, in ray steps of bounded size; but
+only rays whose segment (t_min, t_max), cut at the nearest hit so far, comes within the
+ellipsoid's bounding sphere (centre b, radius the largest singular value of A) take its exact
+test — a few column-wise operations per ray and ellipsoid for all others.
 """
 
 from __future__ import annotations
@@ -18,13 +21,20 @@ import numpy as np
 from .parallel import run_chunks
 from .roots import nearest_root
 
-PAIRS = 1 << 18  # ray-ellipsoid pairs evaluated at once (bounded temporaries)
+STEP_RAYS = 1 << 15  # rays per step (bounded temporaries)
+BOUND_PAD = 1e-6  # relative widening of the bounding spheres, far above their rounding
 
 
 def inverse_maps(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(K, 4, 4) unit-sphere → world matrices → (A⁻¹ (K, 3, 3), b (K, 3))."""
     a = matrices[:, :3, :3]
     return np.linalg.inv(a), matrices[:, :3, 3].copy()
+
+
+def bounding_radii(matrices: np.ndarray) -> np.ndarray:
+    """(K,) radius of a sphere around b holding each ellipsoid: A's largest singular value."""
+    a = np.asarray(matrices, dtype=np.float64)[:, :3, :3]
+    return np.linalg.svd(a, compute_uv=False)[:, 0] if len(a) else np.zeros(0)
 
 
 def intersect_ellipsoids(origins, directions, matrices, t_min, t_max, workers=None, maps=None):
@@ -42,25 +52,41 @@ def intersect_ellipsoids(origins, directions, matrices, t_min, t_max, workers=No
     k = len(matrices)
     if n == 0 or k == 0:
         return t, index
-    inv, b = inverse_maps(np.asarray(matrices, dtype=np.float64)) if maps is None else maps
+    matrices = np.asarray(matrices, dtype=np.float64)
+    inv, b = inverse_maps(matrices) if maps is None else maps
+    reach = bounding_radii(matrices) * (1 + BOUND_PAD)
     t_min = np.broadcast_to(np.asarray(t_min, dtype=np.float64), (n,))
     t_max = np.broadcast_to(np.asarray(t_max, dtype=np.float64), (n,))
-    block = max(1, PAIRS // k)
 
     def work(rs: slice):
-        oo = np.einsum("kij,nkj->nki", inv, o[rs, None, :] - b[None])  # (n, k, 3)
-        dd = np.einsum("kij,nj->nki", inv, d[rs])
-        length = np.linalg.norm(dd, axis=2)
-        ok = length > 0
-        safe = np.where(ok, length, 1.0)
-        tt = nearest_root(oo, dd / safe[..., None], 1.0, safe, t_min[rs, None], t_max[rs, None])
-        tt[~ok] = np.inf
-        j = np.argmin(tt, axis=1)  # first minimum: smaller index wins ties
-        tj = tt[np.arange(len(j)), j]
-        t[rs] = tj
-        index[rs] = np.where(np.isfinite(tj), j, -1)
+        oc, dc, lo = o[rs], d[rs], t_min[rs]
+        best = np.array(t_max[rs])  # the interval's end, then the nearest hit so far
+        found = np.full(len(oc), -1, dtype=np.int64)
+        d2 = dc[:, 0] * dc[:, 0] + dc[:, 1] * dc[:, 1] + dc[:, 2] * dc[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for e in range(k):
+                f = [b[e, c] - oc[:, c] for c in range(3)]  # origin -> centre
+                along = (f[0] * dc[:, 0] + f[1] * dc[:, 1] + f[2] * dc[:, 2]) / d2
+                s = np.minimum(np.maximum(along, lo), best)  # the segment's point nearest b
+                q = [f[c] - s * dc[:, c] for c in range(3)]
+                near = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] <= reach[e] * reach[e]
+                rows = np.flatnonzero(near & (lo < best))  # NaN (zero direction) never
+                if len(rows) == 0:
+                    continue
+                oo = np.einsum("ij,nj->ni", inv[e], oc[rows] - b[e])
+                dd = np.einsum("ij,nj->ni", inv[e], dc[rows])
+                length = np.linalg.norm(dd, axis=1)
+                ok = length > 0
+                safe = np.where(ok, length, 1.0)
+                # the end is the nearest hit so far: a tie keeps the smaller index
+                tt = nearest_root(oo, dd / safe[:, None], 1.0, safe, lo[rows], best[rows])
+                hit = ok & (tt < best[rows])
+                best[rows[hit]] = tt[hit]
+                found[rows[hit]] = e
+        t[rs] = np.where(found >= 0, best, np.inf)
+        index[rs] = found
 
-    run_chunks(work, [slice(s, min(s + block, n)) for s in range(0, n, block)], workers)
+    run_chunks(work, [slice(s, min(s + STEP_RAYS, n)) for s in range(0, n, STEP_RAYS)], workers)
     return t, index
 
 

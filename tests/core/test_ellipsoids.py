@@ -95,3 +95,46 @@ def test_analytic_backend_merges_spheres_and_ellipsoids():
     assert np.allclose(surf.color, [[1, 0, 0], [0, 1, 0], [0, 0, 0]])
     blocked = be.occluded(o, d, np.zeros(3), np.array([8.0, 13, np.inf]))
     assert blocked.tolist() == [False, True, False]
+
+
+def test_bounding_sphere_culling_answers_like_every_pair():
+    """Rays meet only the ellipsoids whose bounding spheres their segment reaches; the answers
+    are those of testing every ray against every ellipsoid (rays from inside ellipsoids, past
+    their tips, with intervals that end inside one, with zero directions, over many steps)."""
+    from core.roots import nearest_root
+
+    rng = np.random.default_rng(8)
+    k = 12
+    mats = []
+    for _ in range(k):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        a = q @ np.diag(rng.uniform(0.2, 2.5, 3)) @ np.eye(3)
+        a[0, 1] += rng.uniform(-0.5, 0.5)  # a shear
+        mats.append(affine(a, rng.uniform(-4, 4, 3)))
+    mats = np.stack(mats)
+    n = 70_000  # more than two steps
+    o, d = random_rays(rng, n, spread=4.0)
+    o[:2000] = mats[rng.integers(0, k, 2000), :3, 3]  # from the centres: inside
+    d[:10] = 0.0
+    lo = rng.uniform(0, 0.2, n)
+    hi = np.where(rng.random(n) < 0.5, np.inf, rng.uniform(0.3, 2.0, n))
+    t, i = intersect_ellipsoids(o, d, mats, lo, hi, workers=2)
+    # every pair
+    inv = np.linalg.inv(mats[:, :3, :3])
+    every = np.full((n, k), np.inf)
+    for e in range(k):
+        oo = (o - mats[e, :3, 3]) @ inv[e].T
+        dd = d @ inv[e].T
+        length = np.linalg.norm(dd, axis=1)
+        safe = np.where(length > 0, length, 1.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            every[:, e] = np.where(
+                length > 0, nearest_root(oo, dd / safe[:, None], 1.0, safe, lo, hi), np.inf
+            )
+    j = np.argmin(every, axis=1)
+    tj = every[np.arange(n), j]
+    expect_i = np.where(np.isfinite(tj), j, -1)
+    assert np.array_equal(i, expect_i)
+    np.testing.assert_allclose(t[i >= 0], tj[i >= 0], rtol=1e-12)
+    assert np.isinf(t[i < 0]).all() and (i[:10] == -1).all()
+    assert 0.1 < (i >= 0).mean() < 0.9 and (i[10:2000] >= 0).mean() > 0.2
