@@ -22,7 +22,7 @@ from . import ellipsoids as ell
 from .bundle import RayGrid, shared_row, trace_grid
 from .cubemap import CubeMap
 from .hits import Hits
-from .intersect import from_point, intersect_spheres, occluded_spheres
+from .intersect import from_cone, from_point, intersect_spheres, occluded_spheres
 from .parallel import run_chunks
 from .scene import DEFAULT_COLOR, Ellipsoids, Scene, Spheres
 
@@ -208,12 +208,18 @@ class AnalyticBackend:
         o, d = grid_rays(grid, h)
         return self._hits(h, o, d, t, prim)
 
-    def occluded(self, origins, directions, t_min, t_max, workers=None, near=None) -> np.ndarray:
-        """(N,) bool: something lies on the ray with t in (t_min, t_max). near: (point (3,),
-        reach), a hint that every ray starts within reach of point (shadow rays traced from the
-        samples of a light with a size): with point maps on, they go through its kept cube map
-        (rays that do not all start there take the usual paths: the hint never changes an
-        answer)."""
+    cone_queries = True  # ``occluded`` takes a ``cone`` hint (core.shading)
+
+    def occluded(
+        self, origins, directions, t_min, t_max, workers=None, near=None, cone=None
+    ) -> np.ndarray:
+        """(N,) bool: something lies on the ray with t in (t_min, t_max). Hints, which never
+        change an answer (rays that do not fit them take the usual paths):
+        near: (point (3,), reach): every ray starts within reach of point (shadow rays traced
+        from the samples of a light with a size): with point maps on, they go through its kept
+        cube map;
+        cone: (axis (3,), half_angle): every direction lies within half_angle of axis (shadow
+        rays towards a sun with an angle): a parallel bundle with drift (core.intersect)."""
         o = np.asarray(origins, dtype=np.float64)
         d = np.asarray(directions, dtype=np.float64)
         blocked = np.zeros(len(o), dtype=bool)
@@ -225,6 +231,10 @@ class AnalyticBackend:
         elif eye is not None:
             blocked = from_point(
                 self.point_map(eye), o, d, t_min, t_max, occlusion=True, workers=workers, same=True
+            )
+        elif cone is not None and len(centers):
+            blocked = from_cone(
+                o, d, centers, radii, t_min, t_max, *cone, occlusion=True, workers=workers
             )
         elif len(centers):
             blocked = occluded_spheres(o, d, centers, radii, t_min, t_max, workers=workers)

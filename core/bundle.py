@@ -499,11 +499,19 @@ def _expand(sel, x0, x1, y0, y1, nx):
 
 
 class ParallelBundle(_CandidateBins):
-    """Rays along one direction: the plane across it is the virtual screen (2-D grid)."""
+    """Rays along one direction: the plane across it is the virtual screen (2-D grid).
+
+    Or rays whose directions lie within ``half_angle`` of an ``axis`` (a sun with an angle): a
+    ray that meets sphere (c, r) has come at most (c·u + r - o·u)·tan(half_angle) off its
+    origin's place on the screen, so each sphere's footprint grows by that for the lowest o·u;
+    a hit still lies no nearer than c·u - r - o·u along the ray."""
 
     @classmethod
-    def for_rays(cls, rays, centers, radii):
-        d = shared_direction(rays).astype(np.float64)
+    def for_rays(cls, rays, centers, radii, axis=None, half_angle: float = 0.0):
+        if axis is None:
+            d = shared_direction(rays).astype(np.float64)
+        else:
+            d = np.asarray(axis, np.float64) / np.linalg.norm(axis)
         e1 = cross(d, np.eye(3)[np.argmin(np.abs(d))])
         e1 /= np.linalg.norm(e1)
         e2 = cross(d, e1)
@@ -519,9 +527,15 @@ class ParallelBundle(_CandidateBins):
         r = radii.astype(np.float64)
         scale = max(nx * du, ny * dv, np.abs(c).max(), np.abs(o[valid]).max())
         reach = r * (1 + PAD) + PAD * scale
+        drift = 0.0
+        if half_angle > 0:  # the rays' lateral drift until they pass each sphere
+            low = float(dot(o[valid], d).min())
+            slope = np.tan(min(half_angle * (1 + PAD), np.pi / 2 - 1e-6))
+            drift = np.maximum(dot(c, d) + reach - low, 0.0) * slope * (1 + PAD)
         cu, cv = dot(c, e1), dot(c, e2)
-        x0, x1, ok_x = _cells(cu - reach, cu + reach, u0, du, nx)
-        y0, y1, ok_y = _cells(cv - reach, cv + reach, v0, dv, ny)
+        grown = reach + drift
+        x0, x1, ok_x = _cells(cu - grown, cu + grown, u0, du, nx)
+        y0, y1, ok_y = _cells(cv - grown, cv + grown, v0, dv, ny)
         sel = np.flatnonzero(ok_x & ok_y)
         tile, sphere = _expand(sel, x0[sel], x1[sel], y0[sel], y1[sel], nx)
         # Along the ray, sphere j starts no nearer than c·d - r - o·d.

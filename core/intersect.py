@@ -284,6 +284,40 @@ def from_point(
     return blocked if occlusion else (t, index)
 
 
+def from_cone(
+    origins, directions, centers, radii, t_min, t_max, axis, half_angle, *, occlusion, workers=None
+):
+    """``intersect_spheres`` (occlusion False) or ``occluded_spheres`` (True) for rays whose
+    directions all lie within ``half_angle`` (radians, < π/2) of ``axis`` (3,) (shadow rays
+    towards a sun with an angle): the same answers, through a parallel bundle whose footprints
+    grow by the rays' possible drift (core.bundle.ParallelBundle). Rays outside the cone, or
+    with t_min < 0, take the usual strategies."""
+    rays, centers, radii = prepare(
+        origins, directions, centers, radii, t_min, t_max, workers=workers
+    )
+    n = len(rays)
+    blocked = np.zeros(n, dtype=bool)
+    t = np.full(n, np.inf, dtype=rays.origins.dtype)
+    index = np.full(n, NO_HIT, dtype=np.int64)
+    if n and len(centers) and rays.ok.any():
+        from .bundle import ParallelBundle
+
+        u = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+        unit = rays.unit[rays.ok]
+        cos = unit[:, 0] * u[0] + unit[:, 1] * u[1] + unit[:, 2] * u[2]
+        inside = 0 <= half_angle < np.pi / 2 and bool((cos >= np.cos(half_angle)).all())
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            if inside and not rays.starts_behind():
+                plan = ParallelBundle.for_rays(rays, centers, radii, u, half_angle)
+            else:
+                plan = strategy(rays, centers, radii, "auto")
+            if occlusion:
+                plan.occluded(rays, centers, radii, blocked, workers)
+            else:
+                plan.nearest(rays, centers, radii, t, index, workers)
+    return blocked if occlusion else (t, index)
+
+
 def strategy(rays: RaySet, centers, radii, method: str):
     """The strategy object for ``method`` ("auto" inspects the rays)."""
     from . import accel, bundle, cubemap

@@ -71,17 +71,21 @@ def orthonormal_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def cone_directions(axis: np.ndarray, cos_max, u: np.ndarray) -> np.ndarray:
-    """Directions (N, 3) uniform in solid angle within the cone of unit ``axis`` and half-angle
-    arccos(cos_max), from u (N, 2) in [0, 1)."""
+    """Directions (N, 3) uniform in solid angle within the cone of unit ``axis`` ((N, 3), or
+    one (3,) for all) and half-angle arccos(cos_max), from u (N, 2) in [0, 1)."""
+    axis = np.asarray(axis, dtype=np.float64)
     cos_t = 1.0 - u[:, 0] * (1.0 - cos_max)
     sin_t = np.sqrt(np.maximum(0.0, 1.0 - cos_t * cos_t))
     phi = 2.0 * np.pi * u[:, 1]
-    e1, e2 = orthonormal_basis(axis)
-    return (
-        e1 * (sin_t * np.cos(phi))[:, None]
-        + e2 * (sin_t * np.sin(phi))[:, None]
-        + axis * cos_t[:, None]
-    )
+    a, b = sin_t * np.cos(phi), sin_t * np.sin(phi)
+    if axis.ndim == 1:  # one basis for all (a sun): not one per direction
+        e1, e2 = (e[0] for e in orthonormal_basis(axis[None]))
+    else:
+        e1, e2 = orthonormal_basis(axis)
+    out = np.empty((len(u), 3))
+    for k in range(3):  # column by column: numpy broadcasts rows of 3 slowly
+        out[:, k] = (e1[..., k] * a + e2[..., k] * b) + axis[..., k] * cos_t
+    return out
 
 
 def one_minus_cos(sin_sq):
@@ -122,7 +126,7 @@ def _sun(light: SunLight, p, n, u) -> LightSample:
     area = np.pi * np.sin(half) ** 2
     radiance = 1.0 / area if light.normalize else 1.0
     omc = one_minus_cos(np.sin(half) ** 2)
-    d = cone_directions(np.broadcast_to(to_sun, p.shape), 1.0 - omc, u)
+    d = cone_directions(to_sun, 1.0 - omc, u)
     return LightSample(d, None, radiance * 2 * np.pi * omc * _cos(n, d))
 
 

@@ -193,7 +193,12 @@ def soft_irradiance(backend, light, index, settings, p, n, scale, keys, shadows,
     # Rays towards a finite light are traced from its sample to the lifted point (t in (0, 1)),
     # like a point light's: they all start within the light's ball, whose kept cube map serves
     # them where the backend keeps maps.
-    hint = {"near": shadow_ball(light)} if finite and getattr(backend, "point_maps", False) else {}
+    hint = {}
+    if finite and getattr(backend, "point_maps", False):
+        hint = {"near": shadow_ball(light)}
+    elif not finite and getattr(backend, "cone_queries", False):  # a sun with an angle
+        axis = light.matrix_world[:3, 2] / np.linalg.norm(light.matrix_world[:3, 2])
+        hint = {"cone": (axis, 0.5 * light.angle * (1 + 1e-6) + 1e-12)}
     for k in range(count):
         s = lt.sample(light, p, n, rotated(base[k : k + 1], shift)[:, 0])
         w = s.weight

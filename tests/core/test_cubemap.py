@@ -331,3 +331,31 @@ def test_a_ball_map_answers_like_brute_force_for_rays_from_its_ball(eye, reach):
     tb, ib = intersect_spheres(o, d, c, r, method="brute")
     t, i = from_point(cube, o, d, occlusion=False)
     assert np.array_equal(i, ib) and np.array_equal(t, tb)
+
+
+def test_a_sun_with_an_angle_casts_the_same_soft_shadows_through_its_cone_bundle(monkeypatch):
+    """Shadow rays towards a sun with an angle go through a parallel bundle that allows for
+    their drift (AnalyticBackend.occluded's cone hint): the same pixels as the plain path."""
+    from core.render import render
+    from core.scene import Camera, RenderSettings, Scene, Spheres, SunLight, World
+
+    rng = np.random.default_rng(6)
+    c = rng.uniform([-5, -3, -3], [5, 3, 3], (300, 3))
+    r = rng.uniform(0.15, 0.6, 300)
+    sun = np.eye(4)
+    sun[:3, :3] = [[1, 0, 0], [0, 0.8, -0.6], [0, 0.6, 0.8]]  # tilted
+    cam = np.eye(4)
+    cam[:3, 3] = (0.0, 0.0, 16.0)
+    scene = Scene(
+        Camera(cam, lens=35, resolution_x=120, resolution_y=68),
+        Spheres(c, r, rng.uniform(0.2, 0.9, (300, 3))),
+        lights=[SunLight(sun, energy=3.0, angle=np.radians(8.0))],
+        world=World((0.05, 0.05, 0.05)),
+    )
+    settings = RenderSettings(samples=1, shadows=True, light_samples=4, tile_size=64)
+    hinted = render(scene, settings, workers=2)
+    unshadowed = render(scene, RenderSettings(samples=1, shadows=False, tile_size=64))
+    assert (unshadowed.combined[..., 0] > hinted.combined[..., 0] + 1e-3).mean() > 0.02
+    monkeypatch.setattr(analytic.AnalyticBackend, "cone_queries", False)
+    plain = render(scene, settings)
+    assert np.array_equal(plain.combined, hinted.combined)

@@ -755,3 +755,30 @@ def test_grid_near_ties_across_a_cell_boundary(dtype):
                     bad.append((o[0].tolist(), c[:2].tolist(), ib[0], tb[0], ig[0], tg[0]))
     assert ties > 20  # the construction really produces ties / swaps
     assert not bad, f"{len(bad)} cases, e.g. o, c[:2], brute (i, t), grid (i, t) = {bad[0]}"
+
+
+@pytest.mark.parametrize("half", (0.0046, 0.05, 0.3))
+def test_rays_within_a_cone_take_a_drifting_parallel_bundle_with_brute_force_answers(half):
+    """from_cone (shadow rays towards a sun with an angle): brute force's t and index bit for
+    bit, for directions within the cone, with and without t_max; a ray outside the cone sends
+    the set down the usual paths (the same answers)."""
+    from core.intersect import from_cone
+    from core.lights import cone_directions
+
+    rng = np.random.default_rng(21)
+    c, r = overlapping_spheres(rng, 600, np.float64)
+    u = np.array([0.3, -0.2, 0.93]) / np.linalg.norm([0.3, -0.2, 0.93])
+    n = 20000
+    o = rng.uniform(-12, 12, (n, 3))
+    d = cone_directions(u, np.cos(half), rng.random((n, 2))) * rng.uniform(0.5, 3, (n, 1))
+    for t_max in (np.inf, rng.uniform(1, 20, n)):
+        tb, ib = intersect_spheres(o, d, c, r, 0.0, t_max, method="brute")
+        t, i = from_cone(o, d, c, r, 0.0, t_max, u, half * (1 + 1e-9), occlusion=False, workers=2)
+        assert np.array_equal(i, ib) and np.array_equal(t, tb)
+        blocked = from_cone(o, d, c, r, 0.0, t_max, u, half * (1 + 1e-9), occlusion=True)
+        assert np.array_equal(blocked, ib >= 0)
+    assert 0.1 < (ib >= 0).mean() < 0.9
+    d[5] = -u  # outside the cone
+    tb, ib = intersect_spheres(o, d, c, r, method="brute")
+    t, i = from_cone(o, d, c, r, 0.0, np.inf, u, half, occlusion=False)
+    assert np.array_equal(i, ib) and np.array_equal(t, tb)
