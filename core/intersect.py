@@ -202,15 +202,9 @@ def intersect_spheres(
     rays, centers, radii = prepare(
         origins, directions, centers, radii, t_min, t_max, workers=workers
     )
-    t = np.full(len(rays), np.inf, dtype=rays.origins.dtype)
-    index = np.full(len(rays), NO_HIT, dtype=np.int64)
-    if len(rays) and len(centers) and rays.ok.any():
-        # inf/NaN in the bookkeeping (rays that miss, scenes near the float limits) is handled
-        # by design; numpy's warnings about it would only be noise for the caller.
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            plan = strategy(rays, centers, radii, method)
-            plan.nearest(rays, centers, radii, t, index, workers)
-    return t, index
+    return _answer(
+        rays, centers, radii, lambda r: strategy(r, centers, radii, method), False, workers
+    )
 
 
 def occluded_spheres(
@@ -232,12 +226,32 @@ def occluded_spheres(
     rays, centers, radii = prepare(
         origins, directions, centers, radii, t_min, t_max, workers=workers
     )
-    blocked = np.zeros(len(rays), dtype=bool)
-    if len(rays) and len(centers) and rays.ok.any():
+    return _answer(
+        rays, centers, radii, lambda r: strategy(r, centers, radii, method), True, workers
+    )
+
+
+def _answer(rays: RaySet, centers, radii, plan, occlusion: bool, workers):
+    """Run the strategy ``plan(rays)`` (None: the usual one) on prepared rays → blocked (N,)
+    (occlusion) or (t (N,), index (N,)) of every query function here."""
+    n = len(rays)
+    if occlusion:
+        blocked = np.zeros(n, dtype=bool)
+    else:
+        t = np.full(n, np.inf, dtype=rays.origins.dtype)
+        index = np.full(n, NO_HIT, dtype=np.int64)
+    if n and len(centers) and rays.ok.any():
+        # inf/NaN in the bookkeeping (rays that miss, scenes near the float limits) is handled
+        # by design; numpy's warnings about it would only be noise for the caller.
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            plan = strategy(rays, centers, radii, method)
-            plan.occluded(rays, centers, radii, blocked, workers)
-    return blocked
+            chosen = plan(rays)
+            if chosen is None:
+                chosen = strategy(rays, centers, radii, "auto")
+            if occlusion:
+                chosen.occluded(rays, centers, radii, blocked, workers)
+            else:
+                chosen.nearest(rays, centers, radii, t, index, workers)
+    return blocked if occlusion else (t, index)
 
 
 def from_point(
@@ -261,11 +275,8 @@ def from_point(
     )
     if same and cubemap.reach == 0:
         rays._shared["origin"] = cubemap.eye.astype(rays.origins.dtype)
-    n = len(rays)
-    blocked = np.zeros(n, dtype=bool)
-    t = np.full(n, np.inf, dtype=rays.origins.dtype)
-    index = np.full(n, NO_HIT, dtype=np.int64)
-    if n and len(centers) and rays.ok.any():
+
+    def plan(rays):
         from .bundle import shared_origin
 
         if cubemap.reach == 0:
@@ -273,15 +284,9 @@ def from_point(
             usable = eye is not None and np.array_equal(eye, cubemap.eye)
         else:  # a map for rays from a ball around its point
             usable = cubemap.holds_origins(rays.origins, rays.ok)
-        plan = cubemap
-        if not usable or rays.starts_behind():
-            plan = strategy(rays, centers, radii, "auto")
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            if occlusion:
-                plan.occluded(rays, centers, radii, blocked, workers)
-            else:
-                plan.nearest(rays, centers, radii, t, index, workers)
-    return blocked if occlusion else (t, index)
+        return cubemap if usable and not rays.starts_behind() else None
+
+    return _answer(rays, centers, radii, plan, occlusion, workers)
 
 
 def from_cone(
@@ -295,27 +300,19 @@ def from_cone(
     rays, centers, radii = prepare(
         origins, directions, centers, radii, t_min, t_max, workers=workers
     )
-    n = len(rays)
-    blocked = np.zeros(n, dtype=bool)
-    t = np.full(n, np.inf, dtype=rays.origins.dtype)
-    index = np.full(n, NO_HIT, dtype=np.int64)
-    if n and len(centers) and rays.ok.any():
+
+    def plan(rays):
         from .bundle import ParallelBundle
 
         u = np.asarray(axis, np.float64) / np.linalg.norm(axis)
         unit = rays.unit[rays.ok]
         cos = unit[:, 0] * u[0] + unit[:, 1] * u[1] + unit[:, 2] * u[2]
         inside = 0 <= half_angle < np.pi / 2 and bool((cos >= np.cos(half_angle)).all())
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            if inside and not rays.starts_behind():
-                plan = ParallelBundle.for_rays(rays, centers, radii, u, half_angle)
-            else:
-                plan = strategy(rays, centers, radii, "auto")
-            if occlusion:
-                plan.occluded(rays, centers, radii, blocked, workers)
-            else:
-                plan.nearest(rays, centers, radii, t, index, workers)
-    return blocked if occlusion else (t, index)
+        if inside and not rays.starts_behind():
+            return ParallelBundle.for_rays(rays, centers, radii, u, half_angle)
+        return None
+
+    return _answer(rays, centers, radii, plan, occlusion, workers)
 
 
 def strategy(rays: RaySet, centers, radii, method: str):
