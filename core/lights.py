@@ -118,7 +118,7 @@ def _cos(n, direction):
 
 
 def _sun(light: SunLight, p, n, u) -> LightSample:
-    to_sun = light.matrix_world[:3, 2] / np.linalg.norm(light.matrix_world[:3, 2])
+    to_sun = -light.direction
     half = light.angle / 2
     if half == 0:
         d = np.broadcast_to(to_sun, p.shape).copy()

@@ -49,17 +49,22 @@ def epsilon_of(backend) -> float:
     return float(getattr(backend, "shadow_epsilon", UNKNOWN_BACKEND_OFFSET))
 
 
+def light_extent(light) -> float:
+    """How far the samples of a point, spot or area light lie from its position at most: its
+    radius, or half its rectangle's diagonal."""
+    if isinstance(light, lt.AreaLight):
+        _, len_u, _, len_v, _ = lt.area_extent(light)
+        return 0.5 * float(np.hypot(len_u, len_v))
+    return float(light.radius)
+
+
 def shadow_ball(light):
     """(position (3,), reach) of the ball that holds every sample of a point, spot or area light
     (reach 0 for a point or spot light without size): their shadow rays are traced from the
     light, and start within reach of its position. None for a sun."""
     if isinstance(light, SunLight):
         return None
-    if isinstance(light, lt.AreaLight):
-        _, len_u, _, len_v, _ = lt.area_extent(light)
-        extent = 0.5 * float(np.hypot(len_u, len_v))
-    else:
-        extent = float(light.radius)
+    extent = light_extent(light)
     if extent == 0:
         return light.position, 0.0
     position = np.asarray(light.position, np.float64)
@@ -92,15 +97,11 @@ def shadow_candidates(backend, light, points, distance=None):
     if isinstance(light, SunLight):
         if light.angle > 0:
             return backend
-        u = light.matrix_world[:3, 2] / np.linalg.norm(light.matrix_world[:3, 2])
+        u = -light.direction  # towards the sun
         s = np.maximum(dot(f, u), 0.0)  # half-line from q towards the sun
         radius = rho
     else:
-        if isinstance(light, lt.AreaLight):
-            _, len_u, _, len_v, _ = lt.area_extent(light)
-            extent = 0.5 * float(np.hypot(len_u, len_v))
-        else:
-            extent = light.radius
+        extent = light_extent(light)
         axis = light.position - q
         length2 = float(axis @ axis)
         if length2 == 0:
@@ -197,8 +198,7 @@ def soft_irradiance(backend, light, index, settings, p, n, scale, keys, shadows,
     if finite and getattr(backend, "point_maps", False):
         hint = {"near": shadow_ball(light)}
     elif not finite and getattr(backend, "cone_queries", False):  # a sun with an angle
-        axis = light.matrix_world[:3, 2] / np.linalg.norm(light.matrix_world[:3, 2])
-        hint = {"cone": (axis, 0.5 * light.angle * (1 + 1e-6) + 1e-12)}
+        hint = {"cone": (-light.direction, 0.5 * light.angle * (1 + 1e-6) + 1e-12)}
     for k in range(count):
         s = lt.sample(light, p, n, rotated(base[k : k + 1], shift)[:, 0])
         w = s.weight
