@@ -65,14 +65,15 @@ class Tile:
 
 @dataclass
 class TileResult:
-    """A rendered tile: arrays shaped like the Frame's passes, cropped to the tile."""
+    """A rendered tile: arrays shaped like the Frame's passes, cropped to the tile; None for the
+    passes that settings.passes leaves out."""
 
     tile: Tile
     combined: np.ndarray
-    depth: np.ndarray
+    depth: np.ndarray | None
     normal: np.ndarray | None
-    index_ob: np.ndarray
-    sphere_id: np.ndarray
+    index_ob: np.ndarray | None
+    sphere_id: np.ndarray | None
 
 
 def tiles(width: int, height: int, size: int) -> list[Tile]:
@@ -283,9 +284,10 @@ def render_tile(
         rgb = np.zeros((n, 3))
         covered = np.zeros(n)  # samples that hit something
         normal = np.zeros((n, 3)) if want_normal else None
-    depth = np.full(n, BACKGROUND_DEPTH, dtype=np.float32)
-    index_ob = np.zeros(n, dtype=np.float32)
-    sphere_id = np.full(n, -1, dtype=np.int32)
+    wanted = settings.passes  # only these are computed (F12 renders Combined alone by default)
+    depth = np.full(n, BACKGROUND_DEPTH, dtype=np.float32) if "depth" in wanted else None
+    index_ob = np.zeros(n, dtype=np.float32) if "index_ob" in wanted else None
+    sphere_id = np.full(n, -1, dtype=np.int32) if "sphere_id" in wanted else None
     depth_range = scene_depth_range(scene, v) if settings.shading == "DEPTH" else None
     for s, offset in enumerate(offsets):
         grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
@@ -311,9 +313,12 @@ def render_tile(
         else:
             color = false_color(settings.shading, nrm, hits.t[hit], surf.object_id, depth_range)
         if s == 0:  # data passes from the first sample, as Cycles
-            depth[hit] = np.take(hits.t, hit)
-            index_ob[hit] = surf.pass_index
-            sphere_id[hit] = surf.object_id
+            if depth is not None:
+                depth[hit] = np.take(hits.t, hit)
+            if index_ob is not None:
+                index_ob[hit] = surf.pass_index
+            if sphere_id is not None:
+                sphere_id[hit] = surf.object_id
         if k == 1:
             scatter_columns(combined, hit, color)
             if transparent:
@@ -342,10 +347,10 @@ def render_tile(
     return TileResult(
         tile=tile,
         combined=combined.reshape(h, w, 4),
-        depth=depth.reshape(h, w),
+        depth=None if depth is None else depth.reshape(h, w),
         normal=None if normal is None else normal.reshape(h, w, 3),
-        index_ob=index_ob.reshape(h, w),
-        sphere_id=sphere_id.reshape(h, w),
+        index_ob=None if index_ob is None else index_ob.reshape(h, w),
+        sphere_id=None if sphere_id is None else sphere_id.reshape(h, w),
     )
 
 

@@ -295,3 +295,24 @@ def test_culling_changes_no_pixel(kind):
     assert (culled.sphere_id >= 0).mean() > 0.3
     for name in ("combined", "depth", "normal", "index_ob", "sphere_id"):
         assert np.array_equal(getattr(culled, name), getattr(reference, name)), name
+
+
+def test_passes_left_out_are_not_computed_and_change_nothing():
+    """A Combined-only render (F12 with a new view layer) gives the same Combined, and its tiles
+    carry no data passes (they are not computed)."""
+    from core.render import render_tile, tiles
+
+    scene = Scene(
+        camera(resolution_x=64, resolution_y=48),
+        Spheres([[0.0, 0, 0], [1.2, 0.5, -1.0]], [1.5, 0.8]),
+        lights=[PointLight(at([2.0, 3.0, 4.0]), energy=500.0)],
+    )
+    full = render(scene, RenderSettings(), workers=1)
+    settings = RenderSettings(passes=("combined",))
+    alone = render(scene, settings, workers=1)
+    assert np.array_equal(alone.combined, full.combined)
+    assert alone.depth is None and alone.index_ob is None and alone.sphere_id is None
+    tile = render_tile(scene, settings, tiles(64, 48, 32)[0])
+    assert tile.depth is None and tile.normal is None and tile.sphere_id is None
+    with_depth = render(scene, RenderSettings(passes=("combined", "depth")), workers=1)
+    assert np.array_equal(with_depth.depth, full.depth) and with_depth.sphere_id is None
