@@ -9,6 +9,10 @@
 spheres as 32×16 UV-sphere meshes (linked duplicates of one mesh), 1 sample, direct light only;
 its time is the render call only (scene sync + BVH build + rendering; Blender start-up and scene
 construction excluded). Each case runs in its own process, so peak memory (max RSS) is its own.
+
+Both renderers make the same passes, twice: Combined alone (what F12 makes with a new view
+layer, Cycles' and ours alike), then Combined with Depth, Normal and Object Index (Cycles with
+those view-layer passes on; ours also fills its sphere-id pass).
 """
 
 from __future__ import annotations
@@ -57,31 +61,37 @@ def core_scene(count: int, light_radius: float = 0.0):
     )
 
 
-def run_ours(count: int, repeat: int, workers, light_radius: float = 0.0) -> dict:
+def run_ours(
+    count: int, repeat: int, workers, light_radius: float = 0.0, data_passes: bool = True
+) -> dict:
     from core.render import render
-    from core.scene import RenderSettings
+    from core.scene import PASSES, RenderSettings
 
     scene = core_scene(count, light_radius)
+    passes = PASSES if data_passes else ("combined",)
+    settings = RenderSettings(samples=1, shadows=True, passes=passes)
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        frame = render(scene, RenderSettings(samples=1, shadows=True), workers=workers)
+        frame = render(scene, settings, workers=workers)
         times.append(time.perf_counter() - t0)
     return {
         "seconds": float(np.median(times)),
         "fastest": min(times),
-        "coverage": float((frame.sphere_id >= 0).mean()),
+        "coverage": None if frame.sphere_id is None else float((frame.sphere_id >= 0).mean()),
         "mean_rgb": float(frame.combined[..., :3].mean()),
     }
 
 
-def run_cycles(count: int, light_radius: float = 0.0) -> dict:
+def run_cycles(count: int, light_radius: float = 0.0, data_passes: bool = False) -> dict:
     import bpy
     from mathutils import Matrix
 
     scene = core_scene(count, light_radius)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bs = bpy.context.scene
+    layer = bs.view_layers[0]
+    layer.use_pass_z = layer.use_pass_normal = layer.use_pass_object_index = data_passes
     bs.render.engine = "CYCLES"
     c = bs.cycles
     c.device, c.samples, c.use_denoising, c.use_adaptive_sampling = "CPU", 1, False, False
@@ -116,7 +126,9 @@ def run_cycles(count: int, light_radius: float = 0.0) -> dict:
     return {"seconds": time.perf_counter() - t0}
 
 
-def child(case: str, count: int, repeat: int, workers, light_radius: float = 0.0) -> dict:
+def child(
+    case: str, count: int, repeat: int, workers, light_radius: float = 0.0, data_passes=True
+) -> dict:
     """Run one case in a fresh process; returns its result plus peak RSS in MB."""
     cmd = [
         sys.executable,
@@ -132,6 +144,8 @@ def child(case: str, count: int, repeat: int, workers, light_radius: float = 0.0
     ]
     if workers is not None:
         cmd += ["--workers", str(workers)]
+    if not data_passes:
+        cmd += ["--combined-only"]
     out = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if out.returncode != 0:
         last = (out.stderr.strip().splitlines() or ["no output"])[-1]
@@ -143,9 +157,10 @@ def child(case: str, count: int, repeat: int, workers, light_radius: float = 0.0
 
 def summary(label: str, res: dict, repeat: int, note: str) -> str:
     """One line for a case of ours: median and fastest time, peak memory, coverage."""
+    coverage = "" if res["coverage"] is None else f", coverage {res['coverage']:.2f}"
     return (
         f"ours   {label}: median {res['seconds']:.3f} s, fastest {res['fastest']:.3f} s"
-        f" of {repeat} (peak {res['peak_rss_mb']:.0f} MB, coverage {res['coverage']:.2f}{note})"
+        f" of {repeat} (peak {res['peak_rss_mb']:.0f} MB{coverage}{note})"
     )
 
 
@@ -164,12 +179,14 @@ def main() -> None:
         "ours with the default light samples per pixel, Cycles with its 1 sample",
     )
     ap.add_argument("--child", choices=["ours", "cycles"], help=argparse.SUPPRESS)
+    ap.add_argument("--combined-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
+        data = not args.combined_only
         res = (
-            run_ours(args.spheres, args.repeat, args.workers, args.light_radius)
+            run_ours(args.spheres, args.repeat, args.workers, args.light_radius, data)
             if args.child == "ours"
-            else (run_cycles(args.spheres, args.light_radius))
+            else (run_cycles(args.spheres, args.light_radius, data))
         )
         res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(json.dumps(res))
@@ -189,13 +206,16 @@ def main() -> None:
     )
     print(f"{WIDTH}x{HEIGHT}, 1 sample, one point light, {shadows}; cores: {os.cpu_count()}")
     if args.case in ("all", "thousand"):
-        ours = child("ours", 1000, args.repeat, args.workers, radius)
-        print(summary("1000 spheres", ours, args.repeat, ""))
-        if not args.no_cycles:
-            cyc = child("cycles", 1000, 1, None, radius)
-            print(f"Cycles 1000 UV spheres 32x16: {cyc['seconds']:.3f} s")
-            target = " (target >= 20x)" if radius == 0 else " (Cycles: 1 noisy sample)"
-            print(f"ratio Cycles/ours: {cyc['seconds'] / ours['seconds']:.1f}x{target}")
+        target = " (target >= 20x)" if radius == 0 else " (Cycles: 1 noisy sample)"
+        for data, passes in ((False, "Combined"), (True, "Combined, Depth, Normal, IndexOB")):
+            ours = child("ours", 1000, args.repeat, args.workers, radius, data)
+            print(summary(f"1000 spheres, {passes}", ours, args.repeat, ""))
+            if not args.no_cycles:
+                cyc = child("cycles", 1000, 1, None, radius, data)
+                print(f"Cycles 1000 UV spheres 32x16, {passes}: {cyc['seconds']:.3f} s")
+                print(
+                    f"ratio Cycles/ours, {passes}: {cyc['seconds'] / ours['seconds']:.1f}x{target}"
+                )
     if args.case in ("all", "million"):
         big = child("ours", 1_000_000, args.repeat, args.workers, radius)
         print(summary("1 M spheres", big, args.repeat, "; target < 5 s and < 4096 MB"))
