@@ -379,6 +379,37 @@ class CubeMap:
         cy = y0[j] + local // sx[j]
         return gr.offset + cy * gr.nx + cx, sel[j]
 
+    def unshadowed(self) -> np.ndarray:
+        """(M,) bool, kept: spheres i that no other sphere can shade from ``eye`` (a point light
+        of a map with reach 0): no sphere j != i lies on a ray from eye to a point of i that
+        faces eye, nor to such a point lifted off the surface by a shadow offset (<< 1e-9 of
+        the coordinates' scale).
+
+        Such points lie within sqrt(|c_i - eye|² - r_i²) of eye, so a blocker j must be keyed
+        (|c_j - eye| - r_j) below that bound and listed in a cell of i's footprint (as every
+        sphere on a ray of that cell's directions is). Each cell lists its spheres by ascending
+        key: i has a rival in a cell when an item comes before it there, or the item right
+        after it is keyed within i's bound."""
+        if self.reach != 0:
+            raise ValueError("unshadowed: only for maps of rays from the point itself")
+        if "unshadowed" not in self._cache:
+            c = np.asarray(self.centers, np.float64)
+            r = np.asarray(self.radii, np.float64)
+            g = c - self.eye
+            dist = norm3(g[:, 0], g[:, 1], g[:, 2])
+            slack = 1e-9 * (dist + np.abs(self.eye).max() + np.abs(c).max(axis=1) + r)
+            bound = np.sqrt(np.maximum((dist - r) * (dist + r), 0.0)) + slack
+            k = len(self.items)
+            cell = np.repeat(np.arange(len(self.start) - 1), np.diff(self.start))
+            after = np.arange(1, k + 1)
+            has_next = after < self.start[cell + 1]
+            nxt = np.where(has_next, self.key[np.minimum(after, k - 1)], np.inf)
+            rival = (np.arange(k) > self.start[cell]) | (nxt <= bound[self.items])
+            shaded = np.zeros(len(r), dtype=bool)
+            shaded[self.items[rival]] = True
+            self._cache["unshadowed"] = ~shaded & ~self.holds_eye
+        return self._cache["unshadowed"]
+
     def nearest(self, rays, centers, radii, t, index, workers=None):
         """Nearest hits of rays (a core.intersect.RaySet starting at ``eye``) written into t,
         index (N,), which hold (inf, NO_HIT) on entry (rays that meet nothing keep them)."""

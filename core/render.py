@@ -307,8 +307,9 @@ def render_tile(
                 scale = surf.scale
             else:
                 scale = np.linalg.norm(position, axis=1)
+            receivers = np.take(hits.primitive, hit)
             color = direct_lighting(
-                backend, scene, settings, position, nrm, surf.color, scale, keys, workers
+                backend, scene, settings, position, nrm, surf.color, scale, keys, workers, receivers
             )
         else:
             color = false_color(settings.shading, nrm, hits.t[hit], surf.object_id, depth_range)

@@ -125,10 +125,13 @@ def direct_lighting(
     scale,
     keys,
     workers=1,
+    receivers=None,
 ) -> np.ndarray:
     """Outgoing radiance (N, 3) of Lambert points (N, 3) with unit normals (N, 3), albedo (N, 3),
     error scale (N,) (see module docstring) and integer keys (N,) seeding their samples (None
-    will do when no light has extent and ambient occlusion is off: nothing is sampled)."""
+    will do when no light has extent and ambient occlusion is off: nothing is sampled).
+    receivers: the backend's primitive (N,) under each point (camera hits), if known: shadow
+    rays to points of spheres that nothing can shade are then skipped."""
     p = np.asarray(points, dtype=np.float64)
     n = np.asarray(normals, dtype=np.float64)
     radiance = np.zeros((len(p), 3))
@@ -139,7 +142,9 @@ def direct_lighting(
         blockers = shadow_candidates(backend, light, p) if shadows else backend
         if lt.is_delta(light):
             s = lt.sample(light, p, n)
-            irr = s.weight * visible_delta(blockers, light, s, p, n, scale, shadows, workers)
+            irr = s.weight * visible_delta(
+                blockers, light, s, p, n, scale, shadows, workers, receivers
+            )
         else:
             irr = soft_irradiance(
                 blockers, light, index, settings, p, n, scale, keys, shadows, workers
@@ -156,12 +161,14 @@ def direct_lighting(
     return radiance
 
 
-def visible_delta(backend, light, s, p, n, scale, shadows, workers) -> np.ndarray:
-    """(N,) visibility 0/1 of a delta light's single sample."""
+def visible_delta(backend, light, s, p, n, scale, shadows, workers, receivers=None):
+    """(N,) visibility 0/1 of a delta light's single sample. receivers (N,): the primitive under
+    each point, or None (see direct_lighting)."""
     vis = (s.weight > 0).astype(np.float64)
     if not shadows:
         return vis
-    lit = np.flatnonzero(s.weight > 0)
+    free = unshadowed_points(backend, light, s, receivers)
+    lit = np.flatnonzero(s.weight > 0 if free is None else (s.weight > 0) & ~free)
     if len(lit) == 0:
         return vis
     if s.position is not None:  # point / spot: trace from the light to the lifted point
@@ -180,6 +187,18 @@ def visible_delta(backend, light, s, p, n, scale, shadows, workers) -> np.ndarra
     blocked = backend.occluded(origins, directions, t_min, t_max, workers=workers)
     vis[lit[blocked]] = 0.0
     return vis
+
+
+def unshadowed_points(backend, light, s, receivers):
+    """(N,) bool: points on spheres that no other sphere can shade from a point or spot light
+    (core.cubemap.CubeMap.unshadowed of the light's kept map; a sphere never shades its own lit
+    points), whose shadow rays need not be traced; None where that is not known (no receivers,
+    a sun, no kept maps, ellipsoids in the scene)."""
+    if receivers is None or s.position is None or not getattr(backend, "point_maps", False):
+        return None
+    if backend.k:
+        return None
+    return np.take(backend.point_map(light.position).unshadowed(), receivers)
 
 
 def soft_irradiance(backend, light, index, settings, p, n, scale, keys, shadows, workers):

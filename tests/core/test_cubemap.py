@@ -359,3 +359,31 @@ def test_a_sun_with_an_angle_casts_the_same_soft_shadows_through_its_cone_bundle
     monkeypatch.setattr(analytic.AnalyticBackend, "cone_queries", False)
     plain = render(scene, settings)
     assert np.array_equal(plain.combined, hinted.combined)
+
+
+@pytest.mark.parametrize("eye", list(EYES), ids=list(EYES))
+def test_spheres_marked_unshadowed_are_shaded_by_no_other_sphere(eye):
+    """CubeMap.unshadowed: no ray from the map's point to a point of a marked sphere that faces
+    the point (lifted off it, as shadow rays are) meets another sphere, by brute force over
+    many such points; and sparse scenes do mark spheres (the flags are not all False)."""
+    rng = np.random.default_rng(5)
+    eye = np.asarray(EYES[eye], np.float64)
+    for c, r in (
+        overlapping_spheres(rng, 300, np.float64),
+        (rng.uniform(-10, 10, (200, 3)), rng.uniform(0.1, 0.6, 200)),
+    ):
+        cube = CubeMap.around(eye, c, r, 4096)
+        free = cube.unshadowed()
+        assert free.shape == (len(r),)
+        for i in np.flatnonzero(free):
+            u = rng.normal(size=(400, 3))
+            u /= np.linalg.norm(u, axis=1, keepdims=True)
+            p = c[i] + r[i] * u
+            lit = np.einsum("ij,ij->i", u, eye - p) > 0
+            target = p[lit] + 1e-9 * u[lit]  # lifted, as the renderer's shadow rays end
+            others = np.delete(np.arange(len(r)), i)
+            blocked = occluded_spheres(
+                np.broadcast_to(eye, target.shape), target - eye, c[others], r[others], 0.0, 1.0
+            )
+            assert not blocked.any(), i
+    assert free.any()  # the sparse scene
