@@ -82,6 +82,7 @@ class AnalyticBackend:
         self.object_id = cat([spheres.object_id, self.ellipsoids.object_id]).astype(np.int64)
         m = self.ellipsoids.matrices
         self.maps = ell.inverse_maps(m)
+        self._object_or_none = np.append(self.object_id, -1)
         self.scale = cat(
             [
                 np.linalg.norm(spheres.centers, axis=1) + spheres.radii,
@@ -291,7 +292,6 @@ class AnalyticBackend:
     def _hits(self, h, o, d, t, prim) -> Hits:
         """The Hits record of N rays given their nearest (t, prim) and the rays o, d (K, 3) of the
         K hits h (ascending indices into N); position and normal are given at the hits only."""
-        n = len(t)
         position = np.empty((len(h), 3))
         normal = np.empty((len(h), 3))
         ph = np.take(prim, h)
@@ -325,16 +325,16 @@ class AnalyticBackend:
             )
             position[e] = pe
             normal[e] = ne
-        obj = np.full(n, -1, dtype=np.int64)
-        obj[h] = np.take(self.object_id, ph)
+        obj = np.take(self._object_or_none, prim)  # a miss (-1) takes the appended -1
         return Hits(t=t, primitive=prim, object=obj, rows=(h, position, normal))
 
 
 def _globalize(prim: np.ndarray, ids) -> np.ndarray:
-    """Local sphere indices of a restricted view → global ones (-1 stays -1)."""
+    """Local sphere indices of a restricted view → global ones (-1 stays -1: it takes the
+    appended -1, one gather instead of a select)."""
     if ids is None:
         return prim
-    return np.where(prim >= 0, np.take(ids, np.maximum(prim, 0)), -1)
+    return np.take(np.append(ids, -1), prim)
 
 
 def grid_rays(grid: RayGrid, index: np.ndarray):
