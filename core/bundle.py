@@ -190,6 +190,7 @@ class _PinholeTracer:
         if len(sphere) == 0:
             return
         simple = self.simple[sphere]
+        written = False  # this chunk's tiles still hold (inf, NO_HIT)
         for part in (simple, ~simple):
             if part.any():
                 t_seg, i_seg, seg_tile = self._evaluate(
@@ -198,6 +199,11 @@ class _PinholeTracer:
                 rows = tile_ids[seg_tile]
                 ty, tx = np.divmod(rows, bins.tiles_x)
                 block = (len(rows), TILE_H, TILE_W)
+                if not written:  # nothing to merge with: the misses are (inf, NO_HIT) too
+                    t_out[ty, tx] = t_seg.reshape(block)
+                    i_out[ty, tx] = i_seg.reshape(block)
+                    written = True
+                    continue
                 old_t, old_i = (
                     t_out[ty, tx].reshape(t_seg.shape),
                     i_out[ty, tx].reshape(i_seg.shape),
@@ -214,14 +220,19 @@ class _PinholeTracer:
 
     def _tile_cones(self, x0, y0):
         """Unit axis (T, 3) and half-angle (T,) in radians of each tile's cone of rays."""
-        xs = np.stack([x0, x0 + TILE_W - 1, x0, x0 + TILE_W - 1], axis=1)
-        ys = np.stack([y0, y0, y0 + TILE_H - 1, y0 + TILE_H - 1], axis=1)
-        d = self.d0 + xs[..., None] * self.dx + ys[..., None] * self.dy  # (T, 4, 3)
-        d /= np.linalg.norm(d, axis=2, keepdims=True)
-        axis = d.sum(axis=1)
-        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-        cos_half = np.einsum("tk,tck->tc", axis, d).min(axis=1)
-        return axis, np.arccos(np.clip(cos_half, -1, 1))
+        x1, y1 = x0 + TILE_W - 1, y0 + TILE_H - 1
+        corners = []  # unit directions of the 4 corner rays, as 3 columns (T,) each
+        for x, y in ((x0, y0), (x1, y0), (x0, y1), (x1, y1)):  # columns: no rows-of-3 broadcasts
+            d = [self.d0[k] + x * self.dx[k] + y * self.dy[k] for k in range(3)]
+            length = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            corners.append([c / length for c in d])
+        axis = [sum(c[k] for c in corners) for k in range(3)]
+        length = np.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+        axis = [a / length for a in axis]
+        cos_half = np.minimum.reduce(
+            [c[0] * axis[0] + c[1] * axis[1] + c[2] * axis[2] for c in corners]
+        )
+        return np.stack(axis, axis=1), np.arccos(np.clip(cos_half, -1, 1))
 
     def _cull(self, sphere, pair_tile, x0, y0):
         """(P,) bool: pairs whose sphere can be the nearest hit of some ray in the tile."""
