@@ -14,9 +14,10 @@ beyond which the own surface is never re-hit, at any angle and any scale; only o
 than ``offset`` (≈1e-12 relative) to the surface are missed.
 Shadow rays towards a point or spot light of radius 0 are traced FROM the light (one shared
 origin, t in (0, 1)); towards a sun of angle 0 along one shared direction — the coherent bundle
-paths of core.intersect. Lights with extent use ``settings.light_samples`` stratified samples per
-shading point, Cranley-Patterson rotated per point by a hash of its key (deterministic, and
-independent of tiling and threads).
+paths of core.intersect; points of spheres that no other sphere can shade from a point or spot
+light (core.cubemap.CubeMap.unshadowed) trace none. Lights with extent use
+``settings.light_samples`` stratified samples per shading point, Cranley-Patterson rotated per
+point by a hash of its key (deterministic, and independent of tiling and threads).
 
 Ambient occlusion (settings.ambient_occlusion, off by default) approximates world lighting: the
 world colour × strength as uniform radiance, times the fraction of cosine-weighted rays that are
