@@ -174,20 +174,29 @@ def visible_delta(backend, light, s, p, n, scale, shadows, workers, receivers=No
         return vis
     if s.position is not None:  # point / spot: trace from the light to the lifted point
         pos = light.position
-        off = shadow_offset(np.take(scale, lit), pos, epsilon_of(backend))
-        n_lit, p_lit = np.take(n, lit, axis=0), np.take(p, lit, axis=0)
-        directions = np.empty_like(n_lit)  # to the lifted point p + off·n, column by column
-        for k in range(3):
-            directions[:, k] = (n_lit[:, k] * off + p_lit[:, k]) - pos[k]
+        off = shadow_offset(scale, pos, epsilon_of(backend))
+        directions = lifted(p, n, off, lit, pos)  # light -> p + off·n
         origins = np.broadcast_to(np.asarray(pos, np.float64), directions.shape)  # no copies
         t_min, t_max = 0.0, 1.0
     else:  # sun: one shared direction
-        origins = p[lit] + n[lit] * shadow_offset(scale[lit], None, epsilon_of(backend))[:, None]
+        origins = lifted(p, n, shadow_offset(scale, None, epsilon_of(backend)), lit)
         directions = np.broadcast_to(s.direction[0], origins.shape)
         t_min, t_max = np.zeros(len(lit)), np.full(len(lit), np.inf)
     blocked = backend.occluded(origins, directions, t_min, t_max, workers=workers)
     vis[lit[blocked]] = 0.0
     return vis
+
+
+def lifted(p, n, off, rows, minus=None) -> np.ndarray:
+    """(p + off·n - minus)[rows] (K, 3) of points p (N, 3), normals n (N, 3), offsets off (N,):
+    column by column over all N, then one gather of the rows (several times faster than
+    gathering p and n first, and the same bits)."""
+    out = np.empty_like(p)
+    for k in range(3):
+        out[:, k] = n[:, k] * off + p[:, k]
+        if minus is not None:
+            out[:, k] -= minus[k]
+    return np.take(out, rows, axis=0)
 
 
 def unshadowed_points(backend, light, s, receivers):
