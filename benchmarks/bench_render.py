@@ -71,7 +71,6 @@ def run_ours(
     passes = PASSES if data_passes else ("combined",)
     settings = RenderSettings(samples=1, shadows=True, passes=passes)
     times = []
-    frame = None
     for _ in range(repeat):
         frame = None  # the last frame is dropped first, as the add-on drops it once shown
         t0 = time.perf_counter()

@@ -295,7 +295,8 @@ def render_tile(
         hit, position, nrm = hits.at_hits()
         if len(hit) == 0:
             continue
-        surf = hit_surface(backend, hits, hit)
+        receivers = np.take(hits.primitive, hit)  # the primitive under each hit
+        surf = hit_surface(backend, hits, hit, receivers)
         nrm = facing_normals(nrm, position, grid)
         if settings.shading == "SHADED":
             keys = None  # seeds of the samples of lights with extent and of AO, if any
@@ -307,7 +308,6 @@ def render_tile(
                 scale = surf.scale
             else:
                 scale = np.linalg.norm(position, axis=1)
-            receivers = np.take(hits.primitive, hit)
             color = direct_lighting(
                 backend, scene, settings, position, nrm, surf.color, scale, keys, workers, receivers
             )
@@ -362,12 +362,12 @@ def scatter_columns(target, rows, values) -> None:
         target[rows, c] = values[:, c]
 
 
-def hit_surface(backend, hits, hit):
-    """The Surface (core.analytic) of the hits ``hit`` (K,) (indices of rays that hit): the
-    backend's ``surface_at`` of their primitives where it has one, else its ``surface`` (or the
-    default grey) taken at them."""
+def hit_surface(backend, hits, hit, primitive):
+    """The Surface (core.analytic) of the hits ``hit`` (K,) (indices of rays that hit) on
+    ``primitive`` (K,): the backend's ``surface_at`` of those primitives where it has one, else
+    its ``surface`` (or the default grey) taken at them."""
     if hasattr(backend, "surface_at"):
-        return backend.surface_at(np.take(hits.primitive, hit))
+        return backend.surface_at(primitive)
     surf = backend.surface(hits) if hasattr(backend, "surface") else default_surface(hits)
     return Surface(
         color=np.take(surf.color, hit, axis=0),
