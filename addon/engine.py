@@ -1,26 +1,21 @@
 """The render engine ANALYTIC_SPHERES: F12 stills and animations, passes, viewport "Rendered".
 
-Passes under Blender's own names (so the compositor and multilayer EXR output work): Combined,
-Depth, Normal and the object index (``IndexOB`` in Blender 4.x, ``Object Index`` in 5.x), each
-registered in ``update_render_passes`` when the view layer enables it. ``gpu`` is imported lazily
-in ``view_draw`` only (headless Blender has no GPU context).
+Passes under Blender's own names (so the compositor and multilayer EXR output work): those of
+``core.passes`` that Blender has, each registered in ``update_render_passes`` when the view layer
+enables it. ``gpu`` is imported lazily in ``view_draw`` only (headless Blender has no GPU
+context).
 """
 
-import bpy
-import numpy as np
+import dataclasses
 
-from .core.frame import BLENDER_PASSES
+import bpy
+
+from .core import passes as registry
+from .core.frame import to_blender
+from .core.render import RenderJob
 from .extract import ExtractionError, camera_from_projection, extract
 from .hybrid import scene_backend
-from .render_job import TileJob, settings_from_scene
-
-INDEX_PASS = "Object Index" if bpy.app.version >= (5, 0, 0) else "IndexOB"
-# Blender pass name -> (channels, channel ids, type, the view layer's switch, Frame pass).
-PASSES = {
-    "Depth": (1, "Z", "VALUE", "use_pass_z", "depth"),
-    "Normal": (3, "XYZ", "VECTOR", "use_pass_normal", "normal"),
-    INDEX_PASS: (1, "X", "VALUE", "use_pass_object_index", "index_ob"),
-}
+from .render_settings import settings_from_scene
 
 
 def border_region(render, width: int, height: int):
@@ -35,9 +30,9 @@ def border_region(render, width: int, height: int):
     return x0, height - y1, x1 - x0, y1 - y0
 
 
-def enabled_passes(view_layer) -> list[str]:
-    """Blender names of the data passes the view layer asks for."""
-    return [name for name, spec in PASSES.items() if getattr(view_layer, spec[3])]
+def blender_name(spec) -> str:
+    """The pass's name in this Blender."""
+    return registry.blender_name(spec, bpy.app.version)
 
 
 class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
@@ -52,17 +47,15 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
         self._viewport_size = (0, 0)
 
     def update_render_passes(self, scene=None, renderlayer=None):
-        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
-        for name in enabled_passes(renderlayer):
-            channels, ids, kind, _, _ = PASSES[name]
-            self.register_pass(scene, renderlayer, name, channels, ids, kind)
+        for spec in registry.enabled(renderlayer):
+            name = blender_name(spec)
+            self.register_pass(scene, renderlayer, name, spec.channels, spec.channel_ids, spec.kind)
 
     def render(self, depsgraph):
         scene = depsgraph.scene
         props = scene.analytic_spheres
         view_layer = depsgraph.view_layer
-        data_passes = enabled_passes(view_layer)
-        frame_passes = ["combined"] + [PASSES[name][4] for name in data_passes]
+        frame_passes = [spec.key for spec in registry.enabled(view_layer)]
         try:
             extraction = extract(depsgraph, props.tolerance, camera_object=self.camera_override)
             settings = settings_from_scene(scene, passes=frame_passes)
@@ -79,7 +72,7 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
                     f"{self.resolution_x}x{self.resolution_y}"
                 )
             region = border_region(scene.render, camera.width, camera.height)
-            job = TileJob(extraction.scene, settings, backend=backend, region=region)
+            job = RenderJob(extraction.scene, settings, backend=backend, region=region)
         except (ExtractionError, ValueError, ImportError) as error:
             self.report({"ERROR"}, str(error))
             return
@@ -103,16 +96,10 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
             return
         layer = result.layers[0]
         for render_pass in layer.passes:
-            name = render_pass.name
-            attribute = "combined" if name == "Combined" else None
-            if name in PASSES:
-                attribute = PASSES[name][4]
-            elif name in BLENDER_PASSES:
-                attribute = BLENDER_PASSES[name][0]
-            image = job.region_pass(attribute) if attribute else None
+            spec = registry.by_blender_name(render_pass.name)
+            image = job.region_pass(spec.key) if spec is not None else None
             if image is not None:
-                flat = np.ascontiguousarray(image[::-1], dtype=np.float32).reshape(-1)
-                render_pass.rect.foreach_set(flat)
+                render_pass.rect.foreach_set(to_blender(image))
         self.end_result(result)
         summary = f"{extraction.primitive_count} spheres"
         if found.traced:
@@ -135,13 +122,14 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
             extraction = extract(depsgraph, props.tolerance, require_spheres=False)
             scene = extraction.scene
             if view3d is not None:
-                scene.camera = viewport_camera(
+                camera = viewport_camera(
                     view3d.view_matrix, view3d.window_matrix, region.width, region.height
                 )
+                scene = dataclasses.replace(scene, camera=camera)
             settings = settings_from_scene(depsgraph.scene, passes=["combined"])
-            settings.samples = 1
+            settings = dataclasses.replace(settings, samples=1)
             backend = scene_backend(extraction, "ANALYTIC", props.trace_meshes).backend
-            job = TileJob(scene, settings, backend=backend)
+            job = RenderJob(scene, settings, backend=backend)
             try:
                 while job.step():
                     if self.test_break():
@@ -152,7 +140,7 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
             self.report({"WARNING"}, str(error))
             self._viewport_pixels = None
             return
-        self._viewport_pixels = np.ascontiguousarray(job.frame.combined[::-1]).reshape(-1)
+        self._viewport_pixels = to_blender(job.frame.combined)
         self._viewport_size = (job.frame.width, job.frame.height)
         self.tag_redraw()
 

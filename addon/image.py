@@ -3,7 +3,7 @@
 import bpy
 import numpy as np
 
-from .core.frame import to_blender
+from .core.frame import from_blender, to_blender
 
 IMAGE_NAME = "Analytic Spheres"
 
@@ -39,7 +39,7 @@ def snapshot_image(name: str):
     width, height = image.size
     pixels = np.empty(width * height * 4, np.float32)
     image.pixels.foreach_get(pixels)
-    return pixels.reshape(height, width, 4)[::-1].copy()
+    return from_blender(pixels, width, height, 4)
 
 
 def restore_image(name: str, snapshot) -> None:

@@ -11,10 +11,12 @@ import bpy
 from bpy.props import IntProperty
 
 from .compare_job import IMAGE_NAMES, compare_spheres
+from .core.passes import KEYS as ALL_PASSES
+from .core.render import RenderJob
 from .extract import ExtractionError, extract, viewport_hidden_names, viewport_hidden_summary
 from .hybrid import scene_backend
 from .image import IMAGE_NAME, frame_to_image, restore_image, show_image, snapshot_image
-from .render_job import TileJob, settings_from_scene
+from .render_settings import settings_from_scene
 
 STEP_SECONDS = 0.1  # render tiles for this long per timer event
 IMAGE_REFRESH_SECONDS = 0.5  # copy the partial frame into the image this often
@@ -49,8 +51,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         self._hidden = viewport_hidden_summary(viewport_hidden_names(depsgraph))
         try:
             self._extraction = extract(depsgraph, props.tolerance, percentage)
-            passes = ("combined", "depth", "normal", "index_ob", "sphere_id")
-            settings = settings_from_scene(context.scene, passes=passes)
+            settings = settings_from_scene(context.scene, passes=ALL_PASSES)
             scene = self._extraction.scene
             self._jobs = []
             self._backends = {}
@@ -60,7 +61,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
             for kind in kinds:
                 found = scene_backend(self._extraction, kind, props.trace_meshes)
                 self._backends[kind.lower()] = found
-                self._jobs.append((kind.lower(), TileJob(scene, settings, backend=found.backend)))
+                self._jobs.append((kind.lower(), RenderJob(scene, settings, backend=found.backend)))
         except (ExtractionError, ValueError, ImportError) as error:
             self.report({"ERROR"}, "; ".join(t for t in (str(error), self._hidden) if t))
             return False
@@ -70,10 +71,10 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         return True
 
     def _step(self) -> bool:
-        """One step of the current job (a tile per worker); True while tiles remain (in any of
-        the jobs)."""
+        """One step of the current job (core.render.RenderJob.step); True while tiles remain (in
+        any of the jobs)."""
         more = self._job.step()
-        self._tiles_done = sum(job.total - len(job.pending) for _, job in self._jobs)
+        self._tiles_done = sum(job.finished for _, job in self._jobs)
         if not more:
             remaining = [job for _, job in self._jobs if not job.done]
             if remaining:

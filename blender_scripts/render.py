@@ -219,15 +219,15 @@ def in_render_depsgraph(scene, fn):
 
 def render_settings(project, args, bpy_scene):
     """core.scene.RenderSettings as the add-on's engine makes them: the add-on's one settings
-    function (``render_job.settings_from_scene``: the scene's Analytic Spheres settings saved in
+    function (``settings_from_scene``: the scene's Analytic Spheres settings saved in
     the .blend when the add-on registered them, Cycles' pixel filter and the seed of the scene's
     current frame) with the script's --samples and passes. Call it after ``frame_set``: an
     animated seed changes with the frame."""
     import dataclasses
 
     passes = tuple(FRAME_ATTRIBUTES[p] for p in getattr(args, "passes", ["combined"]))
-    render_job = importlib.import_module(f"{project.__name__}.render_job")
-    settings = render_job.settings_from_scene(bpy_scene, passes=passes)
+    render_settings = importlib.import_module(f"{project.__name__}.render_settings")
+    settings = render_settings.settings_from_scene(bpy_scene, passes=passes)
     return dataclasses.replace(settings, samples=args.samples)
 
 

@@ -1,10 +1,12 @@
-"""The rendered frame: Blender's standard passes, and the ONE place that defines row order.
+"""The rendered frame: the passes of ``core.passes`` as numpy images, and the ONE place that
+defines row order.
 
 Frame arrays are numpy images with row 0 at the TOP (as matplotlib / imageio expect). Blender's
 Render Result and Image pixels start at the BOTTOM row; ``to_blender`` / ``from_blender`` are the
-only conversions, used by the add-on (pass.rect.foreach_set, image.pixels.foreach_set) and tests.
+only conversions, used by the add-on (pass.rect.foreach_set, image.pixels.foreach_set), the
+scripts and the tests.
 
-Passes (float32 unless noted), as Cycles writes them:
+Passes (``core.passes.PASSES``; float32 unless the spec says otherwise), as Cycles writes them:
 * combined (H, W, 4): linear scene-referred RGBA, alpha = coverage (film transparent: background
   alpha 0); averaged over the pixel's samples (pixel-filter importance sampled).
 * depth (H, W): Blender's Z pass, distance along the camera's view axis; background 1e10.
@@ -17,62 +19,52 @@ first sample (not anti-aliased).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-BACKGROUND_DEPTH = 1e10  # what Cycles writes into the Z pass where nothing is hit
+from . import passes as registry
 
-# Blender pass name -> (Frame attribute, channels). Blender 4.2 names the object index pass
-# "IndexOB"; 5.0's multilayer EXR calls it "Object Index".
-BLENDER_PASSES = {
-    "Combined": ("combined", 4),
-    "Depth": ("depth", 1),
-    "Normal": ("normal", 3),
-    "IndexOB": ("index_ob", 1),
-    "Object Index": ("index_ob", 1),
-}
+BACKGROUND_DEPTH = registry.by_key("depth").background  # Cycles' Z where nothing is hit
 
 
 @dataclass
 class Frame:
-    """A rendered image with its passes (see module docstring); passes not rendered are None."""
+    """A rendered image: ``passes`` maps a pass key (core.passes) to its (H, W[, C]) array, rows
+    from the top. ``frame.depth`` and the like read a pass by key: None for a pass not rendered."""
 
     width: int
     height: int
-    combined: np.ndarray
-    depth: np.ndarray | None = None
-    normal: np.ndarray | None = None
-    index_ob: np.ndarray | None = None
-    sphere_id: np.ndarray | None = None
+    passes: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __getattr__(self, key: str):
+        if key not in registry.KEYS:
+            raise AttributeError(f"Frame has no pass or attribute {key!r}")
+        return self.__dict__.get("passes", {}).get(key)
 
     @classmethod
-    def allocate(cls, width: int, height: int, passes, filled: bool = True) -> Frame:
-        """A frame with the named passes, holding background values (filled=False: undefined,
+    def allocate(cls, width: int, height: int, keys, filled: bool = True) -> Frame:
+        """A frame with the passes ``keys``, holding background values (filled=False: undefined,
         for a caller that writes every pixel)."""
-
-        def make(name, shape, fill, dtype=np.float32):
-            if name not in passes:
-                return None
-            return np.full(shape, fill, dtype=dtype) if filled else np.empty(shape, dtype)
-
-        return cls(
-            width=width,
-            height=height,
-            combined=(np.zeros if filled else np.empty)((height, width, 4), np.float32),
-            depth=make("depth", (height, width), BACKGROUND_DEPTH),
-            normal=make("normal", (height, width, 3), 0.0),
-            index_ob=make("index_ob", (height, width), 0.0),
-            sphere_id=make("sphere_id", (height, width), -1, np.int32),
-        )
+        images = {}
+        for key in keys:
+            spec = registry.by_key(key)
+            shape = spec.shape(height, width)
+            images[key] = (
+                np.full(shape, spec.background, spec.dtype)
+                if filled
+                else np.empty(shape, spec.dtype)
+            )
+        return cls(width=width, height=height, passes=images)
 
     def blender_pass(self, name: str) -> np.ndarray:
-        """Pass ``name`` (a Blender pass name, see BLENDER_PASSES) as Blender's flat float32
-        buffer: bottom row first, channels interleaved, length width·height·channels."""
-        if name not in BLENDER_PASSES:
-            raise ValueError(f"unknown pass {name!r}; known: {sorted(BLENDER_PASSES)}")
-        attr, _ = BLENDER_PASSES[name]
-        image = getattr(self, attr)
+        """Pass ``name`` (a Blender pass name of any version, core.passes) as Blender's flat
+        float32 buffer: bottom row first, channels interleaved, length width·height·channels."""
+        spec = registry.by_blender_name(name)
+        if spec is None:
+            known = sorted({n for s in registry.PASSES for _, n in s.blender_names})
+            raise ValueError(f"unknown pass {name!r}; known: {known}")
+        image = self.passes.get(spec.key)
         if image is None:
             raise ValueError(f"pass {name!r} was not rendered (settings.passes)")
         return to_blender(image)

@@ -7,6 +7,8 @@
 * ``filter_offsets(n, filter_type, width, seed)``: the camera's sub-pixel sample offsets, drawn by
   importance sampling the pixel filter as Cycles does (separable 1-D filter table; every sample
   weighs the same). n = 1 is the pixel centre.
+* ``cycles_seed(seed, animated, frame, subframe)``: the seed Cycles renders a frame with
+  (``hash_uint2``: Cycles' integer hash).
 
 The pixel filters are Cycles' (intern/cycles/scene/film.cpp, ``filter_table``): for the user's
 filter width w (``scene.cycles.filter_width``) Cycles builds its table over a span of k·w, k = 1
@@ -76,6 +78,51 @@ def rotated(base: np.ndarray, shift: np.ndarray) -> np.ndarray:
 
 
 #: Cycles' filter table spans this many filter widths (film.cpp ``filter_table``).
+# --- the seed of a frame, as Cycles derives it ------------------------------------------------
+
+_MASK32 = 0xFFFFFFFF
+_INT_MAX = np.float32(2147483647)  # (float)INT_MAX, as Cycles multiplies it
+
+
+def _rot(x: int, k: int) -> int:
+    return ((x << k) | (x >> (32 - k))) & _MASK32
+
+
+def hash_uint2(kx: int, ky: int) -> int:
+    """Cycles' ``hash_uint2`` (util/hash.h: Bob Jenkins' lookup3 ``final``) on uint32."""
+    a = b = c = (0xDEADBEEF + (2 << 2) + 13) & _MASK32
+    b = (b + ky) & _MASK32
+    a = (a + kx) & _MASK32
+    c ^= b
+    c = (c - _rot(b, 14)) & _MASK32
+    a ^= c
+    a = (a - _rot(c, 11)) & _MASK32
+    b ^= a
+    b = (b - _rot(a, 25)) & _MASK32
+    c ^= b
+    c = (c - _rot(b, 16)) & _MASK32
+    a ^= c
+    a = (a - _rot(c, 4)) & _MASK32
+    b ^= a
+    b = (b - _rot(a, 14)) & _MASK32
+    c ^= b
+    c = (c - _rot(b, 24)) & _MASK32
+    return c
+
+
+def cycles_seed(seed: int, animated: bool = False, frame: int = 0, subframe: float = 0.0) -> int:
+    """The seed Cycles renders a frame with (intern/cycles/blender/sync.cpp, sync_integrator):
+    ``scene.cycles.seed``, or with ``use_animated_seed`` hash_uint2(frame_current, seed), plus
+    hash_uint2((int)(subframe * INT_MAX), seed) on a subframe; as an unsigned 32-bit value."""
+    if not animated:
+        return int(seed)
+    value = hash_uint2(frame, seed)
+    if subframe != 0.0:
+        sub = int(np.float32(subframe) * _INT_MAX)
+        value = (value + hash_uint2(sub, seed)) & _MASK32
+    return value
+
+
 FILTER_SPAN = {"BLACKMAN_HARRIS": 2.0, "GAUSSIAN": 3.0, "BOX": 1.0}
 
 

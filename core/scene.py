@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from . import passes
+
 DEFAULT_COLOR = (0.8, 0.8, 0.8)  # Blender's default Principled BSDF base colour
 
 
@@ -81,6 +83,11 @@ def _integer(name: str, value, minimum: int | None = None) -> int:
         rule = "an integer" if minimum is None else f"an integer >= {minimum}"
         raise ValueError(f"{name} = {value!r}: must be {rule}")
     return int(value)
+
+
+def _set(record, name: str, value) -> None:
+    """Store a validated value on a frozen record (only its own __post_init__ does this)."""
+    object.__setattr__(record, name, value)
 
 
 def _choice(name: str, value, choices: tuple) -> str:
@@ -412,10 +419,10 @@ class Scene:
 
 SHADING_MODES = ("SHADED", "NORMAL", "DEPTH", "INDEX")
 FILTERS = ("BLACKMAN_HARRIS", "GAUSSIAN", "BOX")
-PASSES = ("combined", "depth", "normal", "index_ob", "sphere_id")
+PASSES = passes.KEYS  # every pass a Frame can carry (core.passes)
 
 
-@dataclass
+@dataclass(frozen=True)
 class RenderSettings:
     """How to render. samples per pixel (1: pixel centres); filter_type 'BLACKMAN_HARRIS' |
     'GAUSSIAN' | 'BOX' and filter_width in px, meant as Cycles' pixel_filter_type / filter_width
@@ -423,7 +430,8 @@ class RenderSettings:
     shadows on/off; light_samples: shadow samples per shading point for lights with a size
     (stratified, seeded); ambient_occlusion with ao_samples and ao_distance (world lighting, off
     by default); seed (Cycles' seed); tile_size in px;
-    passes: which of PASSES the Frame carries ('combined' always; fewer passes, less memory)."""
+    passes: which of PASSES the Frame carries ('combined' always; fewer passes, less memory).
+    Frozen once validated: derive changed settings with ``dataclasses.replace``."""
 
     samples: int = 1
     filter_type: str = "BLACKMAN_HARRIS"
@@ -440,17 +448,21 @@ class RenderSettings:
 
     def __post_init__(self):
         for name in ("samples", "light_samples", "ao_samples", "tile_size"):
-            setattr(self, name, _integer(f"settings.{name}", getattr(self, name), 1))
+            _set(self, name, _integer(f"settings.{name}", getattr(self, name), 1))
         _choice("settings.filter_type", self.filter_type, FILTERS)
         _choice("settings.shading", self.shading, SHADING_MODES)
-        self.filter_width = _scalar("settings.filter_width", self.filter_width, 0, strict=True)
-        self.ao_distance = _scalar("settings.ao_distance", self.ao_distance, 0, strict=True)
-        self.seed = _integer("settings.seed", self.seed)
-        self.shadows = bool(self.shadows)
-        self.ambient_occlusion = bool(self.ambient_occlusion)
+        _set(
+            self,
+            "filter_width",
+            _scalar("settings.filter_width", self.filter_width, 0, strict=True),
+        )
+        _set(self, "ao_distance", _scalar("settings.ao_distance", self.ao_distance, 0, strict=True))
+        _set(self, "seed", _integer("settings.seed", self.seed))
+        _set(self, "shadows", bool(self.shadows))
+        _set(self, "ambient_occlusion", bool(self.ambient_occlusion))
         if isinstance(self.passes, str):
             raise ValueError(f"settings.passes = {self.passes!r}: must be a sequence of names")
-        self.passes = tuple(self.passes)
+        _set(self, "passes", tuple(self.passes))
         for i, name in enumerate(self.passes):
             _choice(f"settings.passes[{i}]", name, PASSES)
         if "combined" not in self.passes:

@@ -25,8 +25,8 @@ def small_scene():
 def core_reference(addon, scene, passes=("combined", "depth", "normal", "index_ob")):
     """core.render of the extracted scene with the panel's settings."""
     extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
-    render_job = addon.module("render_job")
-    settings = render_job.settings_from_props(scene.analytic_spheres, passes=passes)
+    render_settings = addon.module("render_settings")
+    settings = render_settings.settings_from_props(scene.analytic_spheres, passes=passes)
     render = addon.module("core.render").render
     return render(extracted.scene, settings, workers=1), extracted
 
@@ -252,7 +252,7 @@ def test_mesh_and_compare_backends(addon, fresh_scene):
     for name in addon.module("compare_job").IMAGE_NAMES.values():
         heatmap = bpy.data.images[name]
         assert heatmap.size[0] == 40 and heatmap.size[1] > 30  # image + colour bar
-    job = addon.module("render_job")
+    job = addon.module("render_settings")
     extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
     passes = ("combined", "depth", "normal", "sphere_id")
     settings = job.settings_from_props(props, passes=passes)
@@ -548,24 +548,28 @@ def test_result_image_keeps_its_pixels_after_save_and_reload(addon, fresh_scene,
 
 
 @pytest.mark.parametrize("workers,region", [(2, None), (3, (17, 9, 101, 77)), (1, (0, 0, 5, 3))])
-def test_tile_job_is_core_render_over_many_tiles_threads_and_regions(
+def test_render_job_steps_give_core_render_pixels_for_threads_and_regions(
     addon, fresh_scene, workers, region
 ):
-    """The panel's and the engine's tile steps (a tile per worker, culling, kept maps) give the
+    """The panel's and the engine's steps (core.render.RenderJob: culling, kept maps) give the
     pixels of core.render, for any worker count and render border, and stop their threads."""
     scene = small_scene()
     scene.render.resolution_x, scene.render.resolution_y = 160, 120
     extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
-    render_job = addon.module("render_job")
+    render_settings = addon.module("render_settings")
     passes = ("combined", "depth", "normal", "index_ob", "sphere_id")
-    settings = render_job.settings_from_scene(scene, tile_size=32, passes=passes)
-    reference = addon.module("core.render").render(extracted.scene, settings, workers=1)
-    job = render_job.TileJob(extracted.scene, settings, workers=workers, region=region)
-    steps = 1
+    settings = render_settings.settings_from_scene(scene, tile_size=32, passes=passes)
+    core_render = addon.module("core.render")
+    reference = core_render.render(extracted.scene, settings, workers=1)
+    job = core_render.RenderJob(extracted.scene, settings, workers=workers, region=region)
+    finished = [0]
     while job.step():
-        steps += 1
+        finished.append(job.finished)
+    finished.append(job.finished)
     assert job.done and job.fraction == 1.0 and job._pool is None
-    assert steps == -(-job.total // workers)  # one tile per worker and step
+    # every step finishes a tile or more, never more than it keeps in flight (2 per worker)
+    steps = np.diff(finished)
+    assert np.all(steps >= 1) and np.all(steps <= 2 * workers) and finished[-1] == job.total
     x0, y0, width, height = job.region
     for name in passes:
         expected = getattr(reference, name)[y0 : y0 + height, x0 : x0 + width]

@@ -188,7 +188,7 @@ def test_operator_traces_other_meshes_like_the_engine(addon, fresh_scene, tmp_pa
     got = addon.module("core.frame").from_blender(pixels, 48, 36, 4)
     extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
     found = addon.module("hybrid").scene_backend(extracted, "ANALYTIC", True)
-    settings = addon.module("render_job").settings_from_props(props, passes=("combined",))
+    settings = addon.module("render_settings").settings_from_props(props, passes=("combined",))
     reference = addon.module("core.render").render(
         extracted.scene, settings, workers=1, backend=found.backend
     )
@@ -207,7 +207,7 @@ def test_trace_meshes_off_renders_spheres_only(addon, fresh_scene):
     pixels = np.empty(48 * 36 * 4, np.float32)
     bpy.data.images["Analytic Spheres"].pixels.foreach_get(pixels)
     extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
-    settings = addon.module("render_job").settings_from_props(props, passes=("combined",))
+    settings = addon.module("render_settings").settings_from_props(props, passes=("combined",))
     reference = addon.module("core.render").render(extracted.scene, settings, workers=1)
     got = addon.module("core.frame").from_blender(pixels, 48, 36, 4)
     np.testing.assert_allclose(got, reference.combined, atol=1e-6)

@@ -1,6 +1,6 @@
-"""The add-on's one settings function (render_job.settings_from_scene) reads Cycles' anti-aliasing:
-pixel filter type and width, seed and animated seed, so a scene set up for Cycles renders with the
-same filter here; the operator and the F12 engine render with it."""
+"""The add-on's one settings function (render_settings.settings_from_scene) reads Cycles'
+anti-aliasing: pixel filter type and width, seed and animated seed, so a scene set up for Cycles
+renders with the same filter here; the operator and the F12 engine render with it."""
 
 import bpy
 import numpy as np
@@ -20,7 +20,7 @@ ANIMATED_SEEDS = {
 
 
 def test_defaults_are_cycles_defaults(addon, fresh_scene):
-    settings = addon.module("render_job").settings_from_scene(fresh_scene)
+    settings = addon.module("render_settings").settings_from_scene(fresh_scene)
     assert (settings.filter_type, settings.filter_width, settings.seed) == (
         "BLACKMAN_HARRIS",
         1.5,
@@ -31,7 +31,7 @@ def test_defaults_are_cycles_defaults(addon, fresh_scene):
 
 @pytest.mark.parametrize("filter_type", ["BOX", "GAUSSIAN", "BLACKMAN_HARRIS"])
 def test_cycles_filter_and_seed_are_read(addon, fresh_scene, filter_type):
-    render_job = addon.module("render_job")
+    render_settings = addon.module("render_settings")
     cycles = fresh_scene.cycles
     cycles.pixel_filter_type = filter_type
     cycles.filter_width = 2.5
@@ -39,8 +39,8 @@ def test_cycles_filter_and_seed_are_read(addon, fresh_scene, filter_type):
     props = fresh_scene.analytic_spheres
     props.samples, props.shading, props.shadows = 9, "NORMAL", False
     for settings in (
-        render_job.settings_from_scene(fresh_scene, passes=("combined", "depth")),
-        render_job.settings_from_props(props, passes=("combined", "depth")),  # older callers
+        render_settings.settings_from_scene(fresh_scene, passes=("combined", "depth")),
+        render_settings.settings_from_props(props, passes=("combined", "depth")),  # older callers
     ):
         assert settings.filter_type == filter_type
         assert settings.filter_width == pytest.approx(2.5)
@@ -56,10 +56,10 @@ def test_animated_seed_is_cycles_per_frame_seed(addon, fresh_scene, key):
     cycles.seed = seed
     cycles.use_animated_seed = True
     fresh_scene.frame_set(frame, subframe=subframe)
-    settings = addon.module("render_job").settings_from_scene(fresh_scene)
+    settings = addon.module("render_settings").settings_from_scene(fresh_scene)
     assert settings.seed == ANIMATED_SEEDS[key]
     cycles.use_animated_seed = False
-    assert addon.module("render_job").settings_from_scene(fresh_scene).seed == seed
+    assert addon.module("render_settings").settings_from_scene(fresh_scene).seed == seed
 
 
 def cycles_pixels(scene, seed, animated, tmp_path):
@@ -93,7 +93,7 @@ def test_animated_seed_matches_what_cycles_renders(addon, fresh_scene, tmp_path,
     scene.render.image_settings.color_depth = "32"
     scene.frame_set(frame, subframe=subframe)
     cycles.seed, cycles.use_animated_seed = seed, True
-    ours = addon.module("render_job").settings_from_scene(scene).seed
+    ours = addon.module("render_settings").settings_from_scene(scene).seed
     assert ours == ANIMATED_SEEDS[key]
     animated = cycles_pixels(scene, seed, True, tmp_path)
     np.testing.assert_array_equal(cycles_pixels(scene, ours, False, tmp_path), animated)
@@ -104,7 +104,7 @@ def test_scene_without_cycles_gets_the_defaults(addon):
     class NoCycles:  # a scene of a build without Cycles: no ``cycles`` attribute
         frame_current = 1
 
-    settings = addon.module("render_job").settings_from_scene(NoCycles())
+    settings = addon.module("render_settings").settings_from_scene(NoCycles())
     assert (settings.filter_type, settings.filter_width, settings.seed) == (
         "BLACKMAN_HARRIS",
         1.5,

@@ -300,7 +300,8 @@ def test_culling_changes_no_pixel(kind):
 def test_passes_left_out_are_not_computed_and_change_nothing():
     """A Combined-only render (F12 with a new view layer) gives the same Combined, and its tiles
     carry no data passes (they are not computed)."""
-    from core.render import render_tile, tiles
+    from core.render import tiles
+    from core.tile import render_tile
 
     scene = Scene(
         camera(resolution_x=64, resolution_y=48),
@@ -316,3 +317,17 @@ def test_passes_left_out_are_not_computed_and_change_nothing():
     assert tile.depth is None and tile.normal is None and tile.sphere_id is None
     with_depth = render(scene, RenderSettings(passes=("combined", "depth")), workers=1)
     assert np.array_equal(with_depth.depth, full.depth) and with_depth.sphere_id is None
+
+
+def test_sample_keys_are_exact_integers_past_float64_precision():
+    """Sample identities stay uint64 (uint64 + int64 would make them float64, exact only below
+    2**53): in a 2**28-wide frame, rows past 2**27, at 8 samples, every key is exact."""
+    from core.tile import Tile, sample_keys
+
+    width = 2**28
+    tile = Tile(width - 4, 2**27 + 5, 4, 2)
+    keys = sample_keys(np.arange(8), tile, width, 8, 7)
+    assert keys.dtype == np.uint64
+    pixels = [(2**27 + 5 + i // 4) * width + width - 4 + i % 4 for i in range(8)]
+    assert keys.tolist() == [p * 8 + 7 for p in pixels]
+    assert keys.max() > 2**58  # far past float64's exact integers

@@ -1,5 +1,5 @@
 """render.py and the add-on's render engine (F12) make the same image of the same .blend: the
-scripts take their settings from the add-on's one settings function (render_job), Cycles' pixel
+scripts take their settings from the add-on's one settings function (render_settings), Cycles' pixel
 filter and (animated) seed included."""
 
 from __future__ import annotations
