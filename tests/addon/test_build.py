@@ -18,7 +18,7 @@ def test_build_writes_a_validated_zip(tmp_path, capsys):
     assert build_extension.main(["--output-dir", str(tmp_path)]) == 0
     (path,) = tmp_path.glob("analytic_spheres-*.zip")
     names = zipfile.ZipFile(path).namelist()
-    assert {"__init__.py", "extract.py", "engine.py", "core/__init__.py"} <= set(names)
+    assert {"__init__.py", "extract/__init__.py", "engine.py", "core/__init__.py"} <= set(names)
     assert "built and validated" in capsys.readouterr().out
     manifest = zipfile.ZipFile(path).read("blender_manifest.toml").decode()
     assert 'id = "analytic_spheres"' in manifest and "GPL-3.0-or-later" in manifest

@@ -81,14 +81,14 @@ def test_linked_duplicates_share_one_fit(addon, fresh_scene):
         dup = ball.copy()  # linked duplicate: same mesh datablock
         dup.location = (i, 0, 0)
         bpy.context.scene.collection.objects.link(dup)
-    extract_module = addon.module("extract")
+    spherefit = addon.module("core.spherefit")
     calls = []
-    original = extract_module.detect.detect_spheres
-    extract_module.detect.detect_spheres = lambda *a: calls.append(1) or original(*a)
+    original = spherefit.detect_spheres
+    spherefit.detect_spheres = lambda *a: calls.append(1) or original(*a)
     try:
         s = extract(addon).scene.spheres
     finally:
-        extract_module.detect.detect_spheres = original
+        spherefit.detect_spheres = original
     assert len(calls) == 1
     np.testing.assert_allclose(np.sort(s.centers[:, 0]), [0, 1, 2, 3, 4], atol=1e-6)
 
@@ -352,16 +352,16 @@ def test_bulk_geometry_nodes_path_equals_the_instance_iterator(addon, fresh_scen
     stretched = add_uv_sphere(name="Stretched", location=(0, 3, 0))
     stretched.scale = (1, 1, 2)
     add_uv_sphere(name="Plain", location=(0, -3, 0))
-    extract_module = addon.module("extract")
+    bulk_path = addon.module("extract.bulk")
     bulk = extract(addon)
     # Blender 4.5+ reads the instances in bulk; older versions iterate.
     assert bulk.bulk_instances == (20 if hasattr(bpy.types.Object, "evaluated_geometry") else 0)
-    original = extract_module._collect_bulk
-    extract_module._collect_bulk = lambda *args: False
+    original = bulk_path.collect_bulk
+    bulk_path.collect_bulk = lambda *args: False
     try:
         loop = extract(addon)
     finally:
-        extract_module._collect_bulk = original
+        bulk_path.collect_bulk = original
     assert loop.bulk_instances == 0
 
     def rows(found):
@@ -437,24 +437,24 @@ def test_bulk_geometry_nodes_instances_of_a_cube_go_to_the_hybrid_meshes(addon, 
     host.location = (1.0, 2.0, 3.0)
     host.rotation_euler = (0.3, 0.2, 0.1)
     geometry_nodes_points_to_instances(host, box, 7)
-    extract_module = addon.module("extract")
+    bulk_path = addon.module("extract.bulk")
     bulk = extract(addon)
     assert "Host" in bulk.skipped and len(bulk.scene.spheres) == 1
-    found = [item for item in bulk.others() if item[4] == "Host"]
+    found = [item for item in bulk.others() if item.name == "Host"]
     assert len(found) == 1
-    mesh, matrices, _, _, _, ids = found[0]
+    mesh, matrices, ids = found[0].mesh, found[0].matrices, found[0].object_ids
     host_matrix = np.array(host.matrix_world)
     expected = [host_matrix @ np.array(Matrix.Translation((i, 0, 0))) for i in range(7)]
     assert matrices.shape == (7, 4, 4) and len(ids) == 7
     np.testing.assert_allclose(matrices, expected, atol=1e-6)
     assert len(mesh.vertices) == 8
-    original = extract_module._collect_bulk
-    extract_module._collect_bulk = lambda *args: False
+    original = bulk_path.collect_bulk
+    bulk_path.collect_bulk = lambda *args: False
     try:
         loop = extract(addon)
     finally:
-        extract_module._collect_bulk = original
-    loop_matrices = np.concatenate([item[1] for item in loop.others()])
+        bulk_path.collect_bulk = original
+    loop_matrices = np.concatenate([item.matrices for item in loop.others()])
 
     def by_position(m):
         return m[np.lexsort(m[:, :3, 3].T[::-1])]

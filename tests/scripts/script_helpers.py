@@ -44,10 +44,8 @@ def run_script(
     )
 
 
-HAS_EXTRACT = (REPO / "addon" / "extract.py").exists()
-needs_extract = pytest.mark.skipif(
-    not HAS_EXTRACT, reason="addon/extract.py (issue 4, add-on engineer) is not there yet"
-)
+HAS_EXTRACT = (REPO / "addon" / "extract" / "__init__.py").exists()
+needs_extract = pytest.mark.skipif(not HAS_EXTRACT, reason="addon/extract/ is not there yet")
 
 
 def make_sphere_blend(path, *, animate=False, sphere=True, resolution=(33, 33), pass_index=5):

@@ -1,0 +1,47 @@
+"""The fast path over a depsgraph: plain objects from ``depsgraph.objects`` and geometry-nodes
+instances read in bulk (Blender 4.5+), for scenes without other instancers."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from .collector import InstanceCollector
+from .geometry_nodes import read_geometry_nodes
+from .lights import light_from_blender
+from .objects import add_object_instance
+from .overrides import override_mode
+from .sources import is_sphere_source
+from .visibility import RenderVisibility
+
+
+def has_geometry_nodes(original) -> bool:
+    """Whether an object has a geometry-nodes modifier enabled in renders."""
+    return any(m.type == "NODES" and m.show_render for m in original.modifiers)
+
+
+def collect_bulk(
+    collector: InstanceCollector, depsgraph, visibility: RenderVisibility, lights: list
+) -> bool:
+    """Fill ``collector`` and ``lights``; False when the scene needs the instance iterator (the
+    collector is then partly filled: discard it)."""
+    if not hasattr(bpy.types.Object, "evaluated_geometry"):
+        return False
+    objects = list(depsgraph.objects)
+    if any(o.is_instancer for o in objects):
+        return False
+    for obj in objects:
+        original = obj.original
+        if obj.type == "LIGHT":
+            if visibility(original, True, geometry=False):
+                lights.append(light_from_blender(obj.data, obj.matrix_world))
+            continue
+        if not is_sphere_source(obj.type) or not visibility(original, True):
+            continue
+        mode = override_mode(original)
+        if obj.type == "MESH" and has_geometry_nodes(original):
+            if not read_geometry_nodes(collector, obj):
+                return False  # the caller starts over with a fresh collector
+        matrix = np.array(obj.matrix_world, dtype=np.float64)
+        add_object_instance(collector, obj, matrix, original.name, mode)
+    return True

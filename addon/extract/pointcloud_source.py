@@ -1,0 +1,42 @@
+"""Point clouds as a sphere source: every point a sphere, read in bulk."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .records import SphereEntry
+
+DEFAULT_POINT_RADIUS = 0.01  # Cycles' radius for point clouds without a radius attribute
+
+
+def pointcloud_spheres(pointcloud) -> SphereEntry | str:
+    """Every point a sphere: 'position', 'radius' (default DEFAULT_POINT_RADIUS) and the first
+    point colour attribute if any; points without a positive finite radius are dropped. Or why
+    there are none."""
+    n = len(pointcloud.points)
+    position = np.empty(n * 3, np.float32)
+    pointcloud.attributes["position"].data.foreach_get("vector", position)
+    radius_attribute = pointcloud.attributes.get("radius")
+    radii = np.full(n, DEFAULT_POINT_RADIUS, np.float32)
+    if radius_attribute is not None and radius_attribute.data_type == "FLOAT":
+        radius_attribute.data.foreach_get("value", radii)
+    point_colors = None
+    for attribute in pointcloud.attributes:
+        if (
+            attribute.data_type in {"FLOAT_COLOR", "BYTE_COLOR"}
+            and attribute.domain == "POINT"
+            and not attribute.name.startswith(".")
+            and len(attribute.data) == n
+        ):
+            rgba = np.empty(n * 4, np.float32)
+            attribute.data.foreach_get("color", rgba)  # linear, also for byte colours
+            point_colors = rgba.reshape(-1, 4)[:, :3].astype(np.float64)
+            break
+    keep = np.isfinite(radii) & (radii > 0)
+    if not keep.any():
+        return "no points with a positive radius"
+    return SphereEntry(
+        position.reshape(-1, 3)[keep].astype(np.float64),
+        radii[keep].astype(np.float64),
+        None if point_colors is None else point_colors[keep],
+    )

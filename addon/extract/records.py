@@ -1,0 +1,135 @@
+"""What extraction hands out: the Extraction and the named records inside it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from ..core import scene as core_scene
+
+
+@dataclass
+class SphereEntry:
+    """The spheres of one datablock in its local space: centers (K, 3), radii (K,), colors (K, 3)
+    linear RGB or None (the instance's colour; NaN rows: the instance's colour for those
+    spheres); mesh: the bpy Mesh they were fitted to (None for point clouds), whose triangles
+    the mesh backend traces; tessellations (K, 2) int: (segments, rings) of the UV sphere each
+    came from, (0, 0) where none (None: all (0, 0))."""
+
+    centers: np.ndarray
+    radii: np.ndarray
+    colors: np.ndarray | None = None
+    mesh: object = None
+    tessellations: np.ndarray | None = None
+
+    def tessellation_rows(self) -> np.ndarray:
+        """(K, 2) int64 (segments, rings) per sphere."""
+        if self.tessellations is None:
+            return np.zeros((len(self.radii), 2), np.int64)
+        return np.asarray(self.tessellations, np.int64).reshape(-1, 2)
+
+
+class ResolvedInstance(NamedTuple):
+    """How one object instance is drawn: entry id (into the catalog), colour (3,) linear RGB,
+    pass index, name id (into Extraction.names)."""
+
+    entry: int
+    color: tuple
+    pass_index: int
+    name_id: int
+
+
+class InstanceTable(NamedTuple):
+    """Every analytic object instance (N rows): matrices (N, 4, 4) world, entries (N,) int,
+    colors (N, 3), pass_index (N,) int, name_ids (N,) int."""
+
+    matrices: np.ndarray
+    entries: np.ndarray
+    colors: np.ndarray
+    pass_index: np.ndarray
+    name_ids: np.ndarray
+
+
+class SphereMesh(NamedTuple):
+    """The instances of one analytic mesh datablock, for the mesh backend: mesh (bpy Mesh),
+    matrices (k, 4, 4) world, colors (k, 3), pass_index (k,), object_ids (k,) instance ids."""
+
+    mesh: object
+    matrices: np.ndarray
+    colors: np.ndarray
+    pass_index: np.ndarray
+    object_ids: np.ndarray
+
+
+class OtherMesh(NamedTuple):
+    """The instances of one (mesh datablock, object) that is not analytic (not a sphere, or
+    overridden Never), for hybrid renders: mesh (bpy Mesh), matrices (k, 4, 4) world,
+    color (3,) linear RGB, pass_index, name (the object's), object_ids (k,) following the
+    analytic instances' ids."""
+
+    mesh: object
+    matrices: np.ndarray
+    color: tuple
+    pass_index: int
+    name: str
+    object_ids: np.ndarray
+
+
+@dataclass
+class Extraction:
+    """What was found. scene: the core scene; names: object names; instance_names (N,) int index
+    into ``names`` per analytic object instance (``object_id`` of a primitive is its instance
+    number); skipped: names of objects that are not spheres (unique, in scene order); reasons:
+    name -> why; seconds: time spent; bulk_instances: instances read in bulk from evaluated
+    geometry; mesh_instances: SphereMesh per analytic mesh; other_meshes: OtherMesh per
+    non-analytic mesh object; tessellations (len(scene.spheres), 2) int64: (segments, rings)
+    of the UV sphere each analytic sphere came from, (0, 0) where it came from no UV sphere
+    (ico sphere, point cloud, other closed mesh)."""
+
+    scene: core_scene.Scene
+    names: list[str]
+    instance_names: np.ndarray
+    skipped: list[str] = field(default_factory=list)
+    reasons: dict[str, str] = field(default_factory=dict)
+    seconds: float = 0.0
+    bulk_instances: int = 0
+    mesh_instances: list[SphereMesh] = field(default_factory=list)
+    other_meshes: list[OtherMesh] = field(default_factory=list)
+    tessellations: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    # The evaluated geometry sets read in bulk: they own the meshes in mesh_instances and
+    # other_meshes, so they live as long as this extraction.
+    keep_alive: list = field(default_factory=list, repr=False)
+
+    @property
+    def sphere_tessellation(self) -> tuple[np.ndarray, np.ndarray]:
+        """(segments (S,), rings (S,)): the columns of ``tessellations``."""
+        return self.tessellations[:, 0].copy(), self.tessellations[:, 1].copy()
+
+    def other_names(self) -> list[str]:
+        """Names of the mesh objects that are not spheres (unique, in scene order)."""
+        return list(dict.fromkeys(item.name for item in self.other_meshes))
+
+    def triangles(self) -> list[SphereMesh]:
+        """The analytic objects' own triangles, for the mesh backend: one SphereMesh per mesh
+        datablock; point-cloud spheres have no triangles and are absent."""
+        return self.mesh_instances
+
+    def others(self) -> list[OtherMesh]:
+        """The mesh objects that are not analytic (not spheres, or override Never), for hybrid
+        renders: one OtherMesh per (mesh datablock, object)."""
+        return self.other_meshes
+
+    @property
+    def primitive_count(self) -> int:
+        """Spheres + ellipsoids found."""
+        return len(self.scene.spheres) + len(self.scene.ellipsoids)
+
+    def skipped_summary(self, first: int = 3) -> str:
+        """'2 objects skipped (Cube, Plane)' or ''."""
+        if not self.skipped:
+            return ""
+        names = ", ".join(self.skipped[:first]) + (", ..." if len(self.skipped) > first else "")
+        plural = "s" if len(self.skipped) != 1 else ""
+        return f"{len(self.skipped)} object{plural} skipped ({names})"
