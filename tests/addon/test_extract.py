@@ -481,3 +481,84 @@ def test_each_primitive_gets_the_tessellation_of_its_own_object(addon, fresh_sce
     expected = {"A": (8, 4), "B": (16, 8), "C": (12, 6), "Icosphere": (0, 0)}
     assert sorted(names) == sorted(expected)
     assert [(int(s), int(r)) for s, r in zip(seg, rng, strict=True)] == [expected[n] for n in names]
+
+
+def _tessellation_by_radius(found) -> dict:
+    spheres = found.scene.spheres
+    assert found.tessellations.shape == (len(spheres), 2)
+    assert found.tessellations.dtype == np.int64
+    pairs = {}
+    for radius, row in zip(np.round(spheres.radii, 6), found.tessellations.tolist(), strict=True):
+        pairs.setdefault(float(radius), set()).add(tuple(row))
+    return pairs
+
+
+@pytest.mark.parametrize("path", ["bulk", "iterator"])
+def test_tessellations_of_instanced_duplicated_and_other_spheres(addon, fresh_scene, path):
+    """Every analytic sphere records the UV (segments, rings) of the mesh it came from: a 24x12
+    sphere instanced by geometry nodes and as a linked duplicate, an ico sphere and a point
+    cloud (0, 0); the sphere_tessellation columns agree."""
+    add_camera()
+    ball = add_uv_sphere(name="Ball", segments=24, rings=12, radius=0.2, location=(0, 0, -50))
+    ball.hide_render = True
+    host = bpy.data.objects.new("Host", bpy.data.meshes.new("Host"))
+    bpy.context.scene.collection.objects.link(host)
+    host.rotation_euler = (0.3, 0.2, 0.1)
+    geometry_nodes_points_to_instances(host, ball, 6)
+    dup = add_uv_sphere(name="Dup", segments=24, rings=12, radius=0.3, location=(0, 3, 0))
+    twin = dup.copy()  # linked duplicate: same mesh datablock
+    twin.location = (2, 3, 0)
+    bpy.context.scene.collection.objects.link(twin)
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=0.7, location=(0, -3, 0))
+    add_uv_sphere(name="Other", segments=10, rings=5, radius=0.9, location=(3, -3, 0))
+    cloud = bpy.data.objects.new("Cloud", bpy.data.meshes.new("Cloud"))
+    bpy.context.scene.collection.objects.link(cloud)
+    cloud.location = (0, 0, 4)
+    geometry_nodes_points_to_instances(cloud, None, 4, as_points=True)  # radius 0.25
+    bulk_path = addon.module("extract.bulk")
+    original = bulk_path.collect_bulk
+    if path == "iterator":
+        bulk_path.collect_bulk = lambda *args: False
+    try:
+        found = extract(addon)
+    finally:
+        bulk_path.collect_bulk = original
+    expected_bulk = 6 if path == "bulk" and hasattr(bpy.types.Object, "evaluated_geometry") else 0
+    assert found.bulk_instances == expected_bulk
+    assert len(found.scene.spheres) == 6 + 2 + 1 + 1 + 4
+    assert _tessellation_by_radius(found) == {
+        0.2: {(24, 12)},
+        0.3: {(24, 12)},
+        0.7: {(0, 0)},
+        0.9: {(10, 5)},
+        0.25: {(0, 0)},
+    }
+    segments, rings = found.sphere_tessellation
+    np.testing.assert_array_equal(np.c_[segments, rings], found.tessellations)
+
+
+def test_tessellations_of_collection_instances_and_array_copies(addon, fresh_scene):
+    add_camera()
+    group = bpy.data.collections.new("Balls")
+    bpy.context.scene.collection.children.link(group)
+    ball = add_uv_sphere(name="GroupBall", segments=24, rings=12, radius=0.3)
+    for c in ball.users_collection:
+        c.objects.unlink(ball)
+    group.objects.link(ball)
+    bpy.context.view_layer.layer_collection.children["Balls"].exclude = True
+    for z in (5, -5):
+        empty = bpy.data.objects.new("Instance", None)
+        empty.instance_type = "COLLECTION"
+        empty.instance_collection = group
+        empty.location = (0, 0, z)
+        bpy.context.scene.collection.objects.link(empty)
+    row = add_uv_sphere(name="Row", segments=8, rings=4, radius=0.4, location=(0, 2, 0))
+    array = row.modifiers.new("Array", "ARRAY")
+    array.count = 3
+    array.relative_offset_displace = (3, 0, 0)
+    stretched = add_uv_sphere(name="Stretched", segments=16, rings=8, location=(0, -2, 0))
+    stretched.scale = (1, 2, 1)  # an ellipsoid: no row in tessellations
+    found = extract(addon)
+    assert len(found.scene.ellipsoids) == 1
+    assert _tessellation_by_radius(found) == {0.3: {(24, 12)}, 0.4: {(8, 4)}}
+    assert len(found.tessellations) == 2 + 3
