@@ -102,10 +102,11 @@ class InstanceCollector:
             extend(matrix[2])
         else:
             self.matrices.append(np.array(matrix, dtype=np.float64))
-        self.entry_ids.append(resolved.entry)
-        self.colors.append(resolved.color)
-        self.pass_indices.append(resolved.pass_index)
-        self.name_ids.append(resolved.name_id)
+        entry, color, pass_index, name_id = resolved  # unpacked: once per instance
+        self.entry_ids.append(entry)
+        self.colors.append(color)
+        self.pass_indices.append(pass_index)
+        self.name_ids.append(name_id)
 
     def add_batch(self, matrices, entries, color, pass_index: int, name: str) -> None:
         """Many instances at once: matrices (n, 4, 4), entries (n,) int."""
