@@ -26,6 +26,7 @@ color), IES profiles.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,13 +49,76 @@ class LightSample:
     weight: np.ndarray
 
 
+@dataclass(frozen=True)
+class LightKind:
+    """How one light type is sampled.
+
+    sample(light, points (N, 3), normals (N, 3), u (N, 2) or None) -> LightSample;
+    is_delta(light): True without extent (one exact sample, hard shadows);
+    extent(light): how far its samples lie from its position at most (units), None for a light
+    at infinity (the sun: no position, its samples are directions).
+    """
+
+    sample: Callable
+    is_delta: Callable
+    extent: Callable | None
+
+
+def kind(light) -> LightKind:
+    """The LightKind of a core.scene light; ValueError for anything else."""
+    try:
+        return LIGHT_KINDS[type(light)]
+    except KeyError:
+        raise ValueError(f"not a light: {type(light).__name__}") from None
+
+
 def is_delta(light) -> bool:
     """True for lights without extent (one exact sample, hard shadows)."""
-    if isinstance(light, PointLight | SpotLight):
-        return light.radius == 0
-    if isinstance(light, SunLight):
-        return light.angle == 0
-    return False
+    return kind(light).is_delta(light)
+
+
+def is_distant(light) -> bool:
+    """True for a light at infinity (the sun): its samples have directions, no positions."""
+    return kind(light).extent is None
+
+
+def extent(light) -> float:
+    """How far the samples of a point, spot or area light lie from its position at most: its
+    radius, or half its rectangle's diagonal."""
+    return kind(light).extent(light)
+
+
+def sample_ball(light):
+    """(position (3,), reach) of the ball that holds every sample of a point, spot or area light
+    (reach 0 for a point or spot light without size), widened past the samples' rounding; None
+    for a light at infinity."""
+    if is_distant(light):
+        return None
+    size = extent(light)
+    if size == 0:
+        return light.position, 0.0
+    position = np.asarray(light.position, np.float64)
+    # widened past the samples' rounding (they lie on or inside the light)
+    return position, size * (1 + 1e-6) + 1e-12 * (float(np.abs(position).max()) + size)
+
+
+def sample_cone(light):
+    """(axis (3,), half_angle (rad)) of a cone holding every sample direction of a light at
+    infinity (axis: towards the light), widened past their rounding; None for other lights."""
+    if not is_distant(light):
+        return None
+    return -light.direction, 0.5 * light.angle * (1 + 1e-6) + 1e-12
+
+
+def sample(light, points, normals, u=None) -> LightSample:
+    """A sample of ``light`` at points (N, 3) with unit normals (N, 3); u (N, 2) in [0, 1) picks
+    the point on a light with extent (ignored, may be None, for delta lights)."""
+    p = np.asarray(points, dtype=np.float64)
+    n = np.asarray(normals, dtype=np.float64)
+    how = kind(light)
+    if u is None and not how.is_delta(light):  # delta lights ignore u
+        u = np.full((len(p), 2), 0.5)
+    return how.sample(light, p, n, u)
 
 
 def radiant_scale(light) -> np.ndarray:
@@ -88,29 +152,24 @@ def cone_directions(axis: np.ndarray, cos_max, u: np.ndarray) -> np.ndarray:
     return out
 
 
+def cosine_hemisphere(normals: np.ndarray, u: np.ndarray, basis=None) -> np.ndarray:
+    """Unit directions (N, 3) cosine-weighted over the hemispheres around unit ``normals``
+    (N, 3), from u (N, 2) in [0, 1); basis: ``orthonormal_basis(normals)`` if the caller keeps
+    it."""
+    e1, e2 = orthonormal_basis(normals) if basis is None else basis
+    r = np.sqrt(u[:, 0])
+    phi = 2 * np.pi * u[:, 1]
+    return (
+        e1 * (r * np.cos(phi))[:, None]
+        + e2 * (r * np.sin(phi))[:, None]
+        + normals * np.sqrt(np.maximum(0.0, 1 - u[:, 0]))[:, None]
+    )
+
+
 def one_minus_cos(sin_sq):
     """1 - sqrt(1 - sin²) without cancellation for small angles."""
     sin_sq = np.minimum(sin_sq, 1.0)
     return sin_sq / (1.0 + np.sqrt(1.0 - sin_sq))
-
-
-def sample(light, points, normals, u=None) -> LightSample:
-    """A sample of ``light`` at points (N, 3) with unit normals (N, 3); u (N, 2) in [0, 1) picks
-    the point on a light with extent (ignored, may be None, for delta lights)."""
-    p = np.asarray(points, dtype=np.float64)
-    n = np.asarray(normals, dtype=np.float64)
-    if u is None and not is_delta(light):  # delta lights ignore u
-        u = np.full((len(p), 2), 0.5)
-    if isinstance(light, SunLight):
-        return _sun(light, p, n, u)
-    if isinstance(light, AreaLight):
-        return _area(light, p, n, u)
-    if isinstance(light, PointLight | SpotLight):
-        s = _sphere_or_disk(light, p, n, u)
-        if isinstance(light, SpotLight):
-            s.weight *= spot_attenuation(light, s.position, p)
-        return s
-    raise ValueError(f"not a light: {type(light).__name__}")
 
 
 def _cos(n, direction):
@@ -171,15 +230,7 @@ def _sphere_or_disk(light, p, n, u) -> LightSample:
     outside = d2 > r * r
     omc = one_minus_cos(np.where(outside, r * r / np.where(outside, d2, 1.0), 1.0))
     cone = cone_directions(-axis, 1.0 - omc, u)
-    # inside the sphere: cosine-weighted hemisphere around n (Cycles does the same)
-    e1, e2 = orthonormal_basis(n)
-    rr = np.sqrt(u[:, 0])
-    phi = 2 * np.pi * u[:, 1]
-    hemi = (
-        e1 * (rr * np.cos(phi))[:, None]
-        + e2 * (rr * np.sin(phi))[:, None]
-        + n * np.sqrt(np.maximum(0, 1 - u[:, 0]))[:, None]
-    )
+    hemi = cosine_hemisphere(n, u)  # inside the sphere (Cycles does the same)
     direction = np.where(outside[:, None], cone, hemi)
     w = np.where(outside, radiance * 2 * np.pi * omc * _cos(n, direction), radiance * np.pi)
     # the sample's point on the sphere (law of cosines)
@@ -190,6 +241,13 @@ def _sphere_or_disk(light, p, n, u) -> LightSample:
     g = q - c
     q = c + r * g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
     return LightSample(direction, q, w)
+
+
+def _spot(light: SpotLight, p, n, u) -> LightSample:
+    """A point light's sample, times the spot cone."""
+    s = _sphere_or_disk(light, p, n, u)
+    s.weight *= spot_attenuation(light, s.position, p)
+    return s
 
 
 def spot_attenuation(light: SpotLight, sources, points) -> np.ndarray:
@@ -231,6 +289,13 @@ def spread_attenuation(light: AreaLight, cos_a: np.ndarray) -> np.ndarray:
     return np.maximum((tan_half - tan_a) * norm, 0.0)
 
 
+def half_diagonal(light: AreaLight) -> float:
+    """Half the diagonal of an area light's world rectangle (its samples' farthest distance from
+    its position)."""
+    _, len_u, _, len_v, _ = area_extent(light)
+    return 0.5 * float(np.hypot(len_u, len_v))
+
+
 def _area(light: AreaLight, p, n, u) -> LightSample:
     axis_u, len_u, axis_v, len_v, area = area_extent(light)
     ng = light.direction  # emission side: local -Z
@@ -251,3 +316,15 @@ def _area(light: AreaLight, p, n, u) -> LightSample:
     w = inv_area / np.pi * spread_attenuation(light, cos_l)
     w = w * _cos(n, direction) * np.maximum(cos_l, 0) * area / (t * t)
     return LightSample(direction, q, np.where(front, w, 0.0))
+
+
+def _radius(light) -> float:
+    return float(light.radius)
+
+
+LIGHT_KINDS = {
+    PointLight: LightKind(_sphere_or_disk, lambda light: light.radius == 0, _radius),
+    SpotLight: LightKind(_spot, lambda light: light.radius == 0, _radius),
+    SunLight: LightKind(_sun, lambda light: light.angle == 0, None),
+    AreaLight: LightKind(_area, lambda light: False, half_diagonal),
+}
