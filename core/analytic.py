@@ -1,54 +1,29 @@
-"""The analytic backend: exact spheres and ellipsoids behind the renderer's Backend protocol.
+"""The analytic backend: exact spheres and ellipsoids behind the renderer's core.backend.Backend.
 
 Primitive numbering (Hits.primitive): spheres 0..M-1, then ellipsoids M..M+K-1. Hits.object is the
 primitive's ``object_id`` (the instance / sphere id of core.scene). Hit points are reprojected onto
 the surface (p = c + r·normalize(p - c); ellipsoids likewise in their unit-sphere frame) and
-normals are the exact outward unit normals.
-
-Besides the protocol (``nearest``, ``occluded``, ``nearest_grid``) a backend may offer
-``surface(hits) -> Surface`` (per-hit base colour, pass index, object id); the renderer uses it for
-shading and the IndexOB pass.
+normals are the exact outward unit normals. Besides the protocol it declares every optional
+capability: camera grids, surfaces by primitive, restricted views (per-tile culling), culled
+shadow occluders (core.shadow_culling) and per-frame cube maps.
 """
 
 from __future__ import annotations
 
 import copy
 import threading
-from dataclasses import dataclass
 
 import numpy as np
 
 from . import ellipsoids as ell
+from .backend import Capabilities, Surface, default_surface
 from .bundle import RayGrid, shared_row, trace_grid
 from .cubemap import CubeMap
 from .hits import Hits
 from .intersect import from_cone, from_point, intersect_spheres, occluded_spheres
 from .parallel import run_chunks
-from .scene import DEFAULT_COLOR, Ellipsoids, Scene, Spheres
-
-
-@dataclass
-class Surface:
-    """Per-hit material data: color (N, 3) linear base colour, pass_index (N,) int64 (IndexOB),
-    object_id (N,) int64; scale (N,) or None: the magnitude of the coordinates that produced the
-    hit point (|centre| + radius for a sphere), which bounds its rounding error; the renderer
-    lifts shadow rays off the surface by ``backend.shadow_epsilon`` × (scale + |light|)
-    (None: scale = |hit point|). Misses: zeros / 0 / -1 / 0."""
-
-    color: np.ndarray
-    pass_index: np.ndarray
-    object_id: np.ndarray
-    scale: np.ndarray | None = None
-
-
-def default_surface(hits: Hits) -> Surface:
-    """Surface data for a backend without ``surface``: Blender's default grey, pass index 0, the
-    hit's object as id."""
-    n = len(hits.t)
-    color = np.where(hits.hit[:, None], np.array(DEFAULT_COLOR), 0.0)
-    scale = np.linalg.norm(hits.position, axis=1)
-    return Surface(color, np.zeros(n, np.int64), np.where(hits.hit, hits.object, -1), scale)
-
+from .scene import Ellipsoids, Scene, Spheres
+from .shadow_culling import SphereOccluders, sphere_occluders
 
 POINT_MAP_SPHERES = 64  # from this many spheres, rays from one point use a kept cube map
 CAMERA_MAP_SPHERES = 20_000  # ... and pinhole camera grids too (fewer: core.bundle.trace_grid)
@@ -69,7 +44,15 @@ class AnalyticBackend:
     benchmark, 2 threads: 1000 spheres 0.06 s against 0.19 s; 1 M spheres 4.4 s against 1.7 s).
     """
 
-    shadow_epsilon = 2.0**-40  # relative shadow-ray offset for float64 hits (core.shading)
+    capabilities = Capabilities(
+        shadow_epsilon=2.0**-40,  # relative shadow-ray lift for float64 hits (core.shading)
+        camera_grid=True,
+        surface_by_primitive=True,
+        restrictable=True,
+        culls_occluders=True,
+        prepares_frame=True,
+    )
+    cone_queries = True  # shadow rays towards a sun with an angle carry a ``cone`` hint
 
     def __init__(self, spheres: Spheres, ellipsoids: Ellipsoids | None = None):
         self.spheres = spheres
@@ -209,8 +192,6 @@ class AnalyticBackend:
         o, d = grid_rays(grid, h)
         return self._hits(h, o, d, t, prim)
 
-    cone_queries = True  # ``occluded`` takes a ``cone`` hint (core.shading)
-
     def occluded(
         self, origins, directions, t_min, t_max, workers=None, near=None, cone=None
     ) -> np.ndarray:
@@ -248,6 +229,11 @@ class AnalyticBackend:
             )
             blocked[free] = j >= 0
         return blocked
+
+    def occluders(self, points, light=None, distance=None) -> SphereOccluders:
+        """What can block rays from points (N, 3) towards ``light``, or, light None, rays
+        shorter than ``distance`` from them (core.shadow_culling)."""
+        return sphere_occluders(self, points, light, distance)
 
     def surface(self, hits: Hits) -> Surface:
         """Base colour, pass index and object id of each hit (misses: 0, 0, -1)."""

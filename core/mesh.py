@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .backend import Backend, Capabilities, Surface
 from .hits import Hits
 from .parallel import run_chunks
 from .spheres import as_interval, as_points, float_dtype
@@ -143,10 +144,11 @@ class MeshBackend:
     flipped towards the ray).
     """
 
-    # Relative lift of shadow-ray ends along the normal that core.shading applies (times the
-    # Surface scale + |light|). occluded() removes self-hits itself (see the module docstring),
-    # so the lift is kept negligible: a large one would detach shadows (light leaks) far away.
-    shadow_epsilon = 2.0**-30
+    # shadow_epsilon: the relative lift of shadow-ray ends along the normal that core.shading
+    # applies (times the Surface scale + |light|). occluded() removes self-hits itself (see the
+    # module docstring), so the lift is kept negligible: a large one would detach shadows (light
+    # leaks) far away.
+    capabilities = Capabilities(shadow_epsilon=2.0**-30, camera_grid=True)
 
     def __init__(
         self, vertices, triangles, objects=None, corner_normals=None, colors=None, pass_index=None
@@ -372,11 +374,9 @@ class MeshBackend:
         return out
 
     def surface(self, hits: Hits):
-        """core.analytic.Surface of the hits: base colour, pass index, object id and the scale of
+        """core.backend.Surface of the hits: base colour, pass index, object id and the scale of
         the coordinates embree traced them in (|p - scene centre| + scene size; misses: 0, 0, -1,
         0)."""
-        from .analytic import Surface
-
         h = hits.primitive >= 0
         p = np.where(h, hits.primitive, 0)
         if len(self.triangles) == 0:
@@ -537,28 +537,29 @@ def _flat_corner_normals(vertices, triangles) -> np.ndarray:
 
 
 class CombinedBackend:
-    """Several backends as one (hybrid scenes: analytic spheres + embreex meshes).
+    """Several core.backend.Backend as one (nearest hit wins, shadows cast between all).
 
     nearest: the nearest hit over all backends (on equal t the earlier backend wins); occluded:
     blocked by any. Hits.primitive is offset so that backend i's primitives follow those of
     backends 0..i-1 (``offsets``); Hits.object is each backend's own object id. ``surface``
-    dispatches every hit to the backend that made it. Shadow-ray lifting (core.shading):
-    shadow_epsilon is the smallest of the backends'; each hit's Surface.scale is rescaled by its
-    backend's epsilon over that, so every surface is lifted as its own backend requires.
+    dispatches every hit to the backend that made it. Shadow-ray lifting (core.shading): the
+    declared shadow_epsilon is the smallest of the backends'; each hit's Surface.scale is
+    rescaled by its backend's epsilon over that, so every surface is lifted as its own backend
+    requires.
     """
 
     def __init__(self, *backends):
         if not backends:
             raise ValueError("CombinedBackend needs at least one backend")
         for i, b in enumerate(backends):
-            if not (hasattr(b, "nearest") and hasattr(b, "occluded")):
-                raise ValueError(f"backend {i} ({type(b).__name__}) lacks nearest / occluded")
+            if not isinstance(b, Backend):
+                raise ValueError(f"backend {i} ({type(b).__name__}) is not a core.backend.Backend")
         self.backends = tuple(backends)
         sizes = [len(b) for b in backends]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        eps = [float(getattr(b, "shadow_epsilon", 2.0**-40)) for b in backends]
+        eps = [float(b.capabilities.shadow_epsilon) for b in backends]
         self.epsilons = np.array(eps)
-        self.shadow_epsilon = float(min(eps))
+        self.capabilities = Capabilities(shadow_epsilon=float(min(eps)), camera_grid=True)
 
     def __len__(self) -> int:
         return int(self.offsets[-1])
@@ -576,9 +577,10 @@ class CombinedBackend:
         return best
 
     def nearest_grid(self, grid, t_min=0.0, t_max=np.inf, workers=None) -> Hits:
-        """Camera grid: the first backend's fast path if it has one, the rest as plain rays."""
+        """Camera grid: the first backend's grid path if it declares one, the rest as plain
+        rays."""
         first = self.backends[0]
-        if hasattr(first, "nearest_grid"):
+        if first.capabilities.camera_grid:
             best = self._merge(None, first.nearest_grid(grid, t_min, t_max, workers=workers), 0)
         else:
             o, d = grid.rays()
@@ -608,10 +610,8 @@ class CombinedBackend:
             )
         return blocked
 
-    def surface(self, hits: Hits):
-        """core.analytic.Surface of combined hits, each from the backend that made it."""
-        from .analytic import Surface, default_surface
-
+    def surface(self, hits: Hits) -> Surface:
+        """core.backend.Surface of combined hits, each from the backend that made it."""
         n = len(hits.t)
         color = np.zeros((n, 3))
         pass_index = np.zeros(n, dtype=np.int64)
@@ -629,12 +629,12 @@ class CombinedBackend:
                 position=hits.position[rows],
                 normal=hits.normal[rows],
             )
-            s = backend.surface(part) if hasattr(backend, "surface") else default_surface(part)
+            s = backend.surface(part)
             color[rows] = s.color
             pass_index[rows] = s.pass_index
             object_id[rows] = s.object_id
             own = np.linalg.norm(part.position, axis=1) if s.scale is None else s.scale
-            scale[rows] = own * (self.epsilons[i] / self.shadow_epsilon)
+            scale[rows] = own * (self.epsilons[i] / self.capabilities.shadow_epsilon)
         return Surface(color, pass_index, object_id, scale)
 
     def _merge(self, best: Hits | None, hits: Hits, i: int) -> Hits:

@@ -21,13 +21,14 @@ backend=None, on_tile=None, store=True) -> Frame | None``
   (0, 1]. ``cancel()`` is polled before each tile is handed out and after each finishes; when it
   returns True, no further tile starts, unstarted tiles are dropped and ``RenderCancelled`` is
   raised once running tiles return (a few tiles at most) — no partial frame escapes.
-* ``backend``: anything with the Backend protocol (TEAM.md): ``nearest``, ``occluded``, optional
-  ``nearest_grid`` (camera fast path) and ``surface`` (colours / pass index / id; without it hits
-  are Blender's default grey). None: the analytic spheres + ellipsoids of the scene.
+* ``backend``: any core.backend.Backend (``nearest``, ``occluded``, ``surface``, and the
+  optional methods its ``capabilities`` declare). None: the analytic spheres + ellipsoids of the
+  scene.
 * Culling (analytic backend): the spheres are binned once per frame by their conservative screen
   rectangles (``tile_spheres``), so each tile's camera rays meet only its candidates, and each
-  tile's shadow rays only the spheres in the capsule towards the light (core.shading); the
-  intersection code itself is core.intersect / core.bundle. Culling changes no pixel (tested).
+  tile's shadow rays only the spheres in the capsule towards the light (core.shadow_culling);
+  the intersection code itself is core.intersect / core.bundle. Culling changes no pixel
+  (tested).
 """
 
 from __future__ import annotations
@@ -38,15 +39,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .analytic import AnalyticBackend, Surface, default_surface
+from .analytic import AnalyticBackend
+from .backend import Surface
 from .camera import View, ray_grid, screen_bounds, view
 from .frame import BACKGROUND_DEPTH, Frame
-from .lights import is_delta
+from .lights import is_delta, sample_ball
 from .parallel import default_workers
 from .products import dot
 from .sampling import filter_offsets, filter_support
 from .scene import RenderSettings, Scene
-from .shading import direct_lighting, false_color, shadow_ball
+from .shading import direct_lighting, false_color
 
 
 class RenderCancelled(Exception):
@@ -182,17 +184,17 @@ def render(
 
 
 def prepare_backend(backend, scene: Scene, settings: RenderSettings, v: View, workers) -> None:
-    """Let an analytic backend build what every tile will share (its kept cube maps: the
-    camera's, and those of the point, spot and area lights, whose shadow rays are traced from
-    the light: core.shading.shadow_ball)."""
-    if not isinstance(backend, AnalyticBackend):
+    """Let a backend that declares ``prepares_frame`` build what every tile will share (the
+    analytic backend's kept cube maps: the camera's, and those of the point, spot and area
+    lights, whose shadow rays are traced from the light: core.lights.sample_ball)."""
+    if not backend.capabilities.prepares_frame:
         return
     lights = []
     if settings.shadows and settings.shading == "SHADED":
         lights = [
             ball
             for light in scene.lights
-            if light.cast_shadow and (ball := shadow_ball(light)) is not None
+            if light.cast_shadow and (ball := sample_ball(light)) is not None
         ]
     eye = ray_grid(v, 0, 0, 1, 1).origin
     backend.prepare_frame(eye, not v.ortho, lights, workers)
@@ -263,7 +265,7 @@ def render_tile(
     analytic backend; None traces all."""
     backend = AnalyticBackend.from_scene(scene) if backend is None else backend
     camera_backend = backend
-    if spheres is not None and callable(getattr(backend, "restricted", None)):
+    if spheres is not None and backend.capabilities.restrictable:
         camera_backend = backend.restricted(spheres)
     v = view(scene.camera)
     w, h = tile.width, tile.height
@@ -363,12 +365,12 @@ def scatter_columns(target, rows, values) -> None:
 
 
 def hit_surface(backend, hits, hit, primitive):
-    """The Surface (core.analytic) of the hits ``hit`` (K,) (indices of rays that hit) on
-    ``primitive`` (K,): the backend's ``surface_at`` of those primitives where it has one, else
-    its ``surface`` (or the default grey) taken at them."""
-    if hasattr(backend, "surface_at"):
+    """The Surface (core.backend) of the hits ``hit`` (K,) (indices of rays that hit) on
+    ``primitive`` (K,): the backend's ``surface_at`` of those primitives where it declares
+    ``surface_by_primitive``, else its ``surface`` taken at them."""
+    if backend.capabilities.surface_by_primitive:
         return backend.surface_at(primitive)
-    surf = backend.surface(hits) if hasattr(backend, "surface") else default_surface(hits)
+    surf = backend.surface(hits)
     return Surface(
         color=np.take(surf.color, hit, axis=0),
         pass_index=np.take(surf.pass_index, hit),
@@ -393,8 +395,9 @@ def facing_normals(normals, positions, grid) -> np.ndarray:
 
 
 def camera_hits(backend, grid, v: View, workers):
-    """Nearest hits of a camera grid (flattened row-major), clipped to the camera's range."""
-    if hasattr(backend, "nearest_grid"):
+    """Nearest hits of a camera grid (flattened row-major), clipped to the camera's range: the
+    backend's ``nearest_grid`` where it declares ``camera_grid``, else ``nearest`` of its rays."""
+    if backend.capabilities.camera_grid:
         return backend.nearest_grid(grid, v.clip_start, v.clip_end, workers=workers)
     o, d = grid.rays()
     n = len(o)

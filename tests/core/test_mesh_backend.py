@@ -249,7 +249,7 @@ def test_without_embreex_import_works_and_the_backend_says_what_to_install():
 )
 def test_shadow_rays_traced_from_the_light_do_not_hit_their_own_surface(center, light):
     """As core.shading traces point-light shadows: from the light to the lifted point, t in (0, 1),
-    lifted by backend.shadow_epsilon x (surface scale + |light|)."""
+    lifted by the declared shadow_epsilon x (surface scale + |light|)."""
     center, light = np.array(center), np.array(light)
     v, t, _ = uv_spheres(center[None], np.ones(1), 32, 16)
     backend = MeshBackend(v, t)
@@ -258,7 +258,7 @@ def test_shadow_rays_traced_from_the_light_do_not_hit_their_own_surface(center, 
     p, n = hits.position[hits.hit], hits.normal[hits.hit]
     facing = np.einsum("ij,ij->i", n, light - p)
     surf = backend.surface(hits)
-    lift = backend.shadow_epsilon * (surf.scale[hits.hit] + np.linalg.norm(light))
+    lift = backend.capabilities.shadow_epsilon * (surf.scale[hits.hit] + np.linalg.norm(light))
     end = p + n * lift[:, None]
     blocked = backend.occluded(np.broadcast_to(light, end.shape), end - light, 0.0, 1.0)
     assert (facing > 0).sum() > 500 and (facing < 0).sum() > 500

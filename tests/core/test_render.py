@@ -1,11 +1,13 @@
 """core.render: pixels against closed forms, passes, tiling / threads / executors, cancel."""
 
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from core.analytic import AnalyticBackend
+from core.backend import Capabilities, default_surface
 from core.camera import ray_grid
 from core.frame import BACKGROUND_DEPTH
 from core.render import RenderCancelled, render
@@ -165,7 +167,10 @@ def test_progress_and_cancel():
 
 
 class PlainBackend:
-    """Only the two required protocol methods (no nearest_grid, no surface)."""
+    """Only the protocol's required methods, no optional capability, no declared shadow epsilon
+    and no materials."""
+
+    capabilities = Capabilities()
 
     def __init__(self, inner):
         self.inner = inner
@@ -178,6 +183,9 @@ class PlainBackend:
 
     def occluded(self, origins, directions, t_min, t_max, workers=None):
         return self.inner.occluded(origins, directions, t_min, t_max, workers)
+
+    def surface(self, hits):
+        return default_surface(hits)
 
 
 def test_a_backend_with_only_the_protocol_renders_grey():
@@ -228,7 +236,7 @@ def test_tiles_streamed_without_a_frame_in_bounded_memory():
 
 
 def test_combined_backend_equals_one_backend():
-    from core.mesh import CombinedBackend  # the mesh engineer's hybrid backend
+    from core.mesh import CombinedBackend
 
     scene = soft_scene()
     s = scene.spheres
@@ -247,7 +255,7 @@ def test_combined_backend_equals_one_backend():
     hit = ref.sphere_id >= 0
     assert np.array_equal(ours.sphere_id, ref.sphere_id)
     assert np.allclose(ours.depth, ref.depth) and np.allclose(ours.normal, ref.normal)
-    # the second backend has no surface(): its hits are default grey, the others keep colours
+    # the second backend has no materials: its hits are default grey, the others keep colours
     first = np.isin(ref.sphere_id, s.object_id[:half]) & hit
     assert np.array_equal(ours.combined[first], ref.combined[first])
 
@@ -268,7 +276,7 @@ def test_inside_a_sphere_the_inner_wall_is_lit_like_cycles_back_faces():
 class Unculled(AnalyticBackend):
     """The analytic backend with per-tile culling switched off (the reference)."""
 
-    restricted = None
+    capabilities = replace(AnalyticBackend.capabilities, restrictable=False)
 
 
 @pytest.mark.parametrize("kind", ["PERSP", "ORTHO"])
