@@ -1,5 +1,5 @@
 """Hybrid scenes: the mesh objects that are not spheres (a ground plane, a cube, Suzanne) traced
-through embreex together with the analytic spheres in one image (core.mesh.CombinedBackend:
+through embreex together with the analytic spheres in one image (core.combined.CombinedBackend:
 nearest hit wins, shadows cast between both ways). Without embreex: spheres only, and a message
 saying what was left out and what to install."""
 
@@ -10,7 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core.analytic import AnalyticBackend
-from .core.mesh import INSTALL_HINT, CombinedBackend, MeshBackend, embreex_available
+from .core.combined import CombinedBackend
+from .core.mesh import INSTALL_HINT, MeshBackend, embreex_available
 from .mesh_backend import mesh_backend, read_triangles, world_triangles
 
 

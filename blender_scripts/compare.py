@@ -22,7 +22,7 @@ with its own mesh; the two images show the whole scene.
 
 Mesh objects that are not analytic (the demo's ground plane, override Never) are traced through
 embreex in both renders with the add-on's own ``hybrid.other_mesh_backend`` and
-``core.mesh.CombinedBackend`` (nearest hit wins, shadows both ways); without embreex the job
+``core.combined.CombinedBackend`` (nearest hit wins, shadows both ways); without embreex the job
 stops with one line saying what to install. A short summary is printed at the end.
 """
 
@@ -226,8 +226,8 @@ def build_backends(project, extracted, tessellation=None, smooth=False) -> Backe
     if others is None:
         return Backends(analytic_backend, mesh_backend, meshes, timings)
     return Backends(
-        core.mesh.CombinedBackend(analytic_backend, others),
-        core.mesh.CombinedBackend(mesh_backend, others),
+        core.combined.CombinedBackend(analytic_backend, others),
+        core.combined.CombinedBackend(mesh_backend, others),
         meshes,
         timings,
     )

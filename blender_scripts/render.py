@@ -250,7 +250,7 @@ def make_backend(project, extracted: Extracted, kind: str, tessellation=None):
     else:
         primary = core.analytic.AnalyticBackend.from_scene(extracted.scene)
     others = extracted.details.get("other_backend")
-    return primary if others is None else core.mesh.CombinedBackend(primary, others)
+    return primary if others is None else core.combined.CombinedBackend(primary, others)
 
 
 def render_frame(project, extracted: Extracted, settings, backend, args, label: str):

@@ -7,7 +7,8 @@ pytest.importorskip("embreex")
 
 from core.analytic import AnalyticBackend  # noqa: E402
 from core.camera import project  # noqa: E402
-from core.mesh import CombinedBackend, MeshBackend  # noqa: E402
+from core.combined import CombinedBackend  # noqa: E402
+from core.mesh import MeshBackend  # noqa: E402
 from core.render import render  # noqa: E402
 from core.scene import Camera, PointLight, RenderSettings, Scene, Spheres  # noqa: E402
 

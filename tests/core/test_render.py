@@ -236,7 +236,7 @@ def test_tiles_streamed_without_a_frame_in_bounded_memory():
 
 
 def test_combined_backend_equals_one_backend():
-    from core.mesh import CombinedBackend
+    from core.combined import CombinedBackend
 
     scene = soft_scene()
     s = scene.spheres

@@ -1,5 +1,6 @@
 """compare.py's building blocks: UV meshes of the primitives and tessellation inference (checked
-against core's own references; the hybrid backend is core.mesh.CombinedBackend, tested in core)."""
+against core's own references; the hybrid backend is core.combined.CombinedBackend, tested in
+core)."""
 
 from __future__ import annotations
 
