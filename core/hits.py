@@ -1,4 +1,4 @@
-"""The hit record both backends (analytic spheres, embreex triangles) fill."""
+"""The hit record every backend (core.backend.Backend: analytic spheres, triangles) fills."""
 
 from __future__ import annotations
 
