@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .backend import Capabilities, Surface
 from .hits import Hits
 from .parallel import run_chunks
 from .spheres import as_interval, as_points, float_dtype
@@ -143,10 +144,11 @@ class MeshBackend:
     flipped towards the ray).
     """
 
-    # Relative lift of shadow-ray ends along the normal that core.shading applies (times the
-    # Surface scale + |light|). occluded() removes self-hits itself (see the module docstring),
-    # so the lift is kept negligible: a large one would detach shadows (light leaks) far away.
-    shadow_epsilon = 2.0**-30
+    # shadow_epsilon: the relative lift of shadow-ray ends along the normal that core.shading
+    # applies (times the Surface scale + |light|). occluded() removes self-hits itself (see the
+    # module docstring), so the lift is kept negligible: a large one would detach shadows (light
+    # leaks) far away.
+    capabilities = Capabilities(shadow_epsilon=2.0**-30, camera_grid=True)
 
     def __init__(
         self, vertices, triangles, objects=None, corner_normals=None, colors=None, pass_index=None
@@ -372,11 +374,9 @@ class MeshBackend:
         return out
 
     def surface(self, hits: Hits):
-        """core.analytic.Surface of the hits: base colour, pass index, object id and the scale of
+        """core.backend.Surface of the hits: base colour, pass index, object id and the scale of
         the coordinates embree traced them in (|p - scene centre| + scene size; misses: 0, 0, -1,
         0)."""
-        from .analytic import Surface
-
         h = hits.primitive >= 0
         p = np.where(h, hits.primitive, 0)
         if len(self.triangles) == 0:
@@ -534,118 +534,3 @@ def _flat_corner_normals(vertices, triangles) -> np.ndarray:
     v0, v1, v2 = (vertices[triangles[:, k]] for k in range(3))
     n = _normalized(np.cross(v1 - v0, v2 - v0))
     return np.repeat(n[:, None, :], 3, axis=1)
-
-
-class CombinedBackend:
-    """Several backends as one (hybrid scenes: analytic spheres + embreex meshes).
-
-    nearest: the nearest hit over all backends (on equal t the earlier backend wins); occluded:
-    blocked by any. Hits.primitive is offset so that backend i's primitives follow those of
-    backends 0..i-1 (``offsets``); Hits.object is each backend's own object id. ``surface``
-    dispatches every hit to the backend that made it. Shadow-ray lifting (core.shading):
-    shadow_epsilon is the smallest of the backends'; each hit's Surface.scale is rescaled by its
-    backend's epsilon over that, so every surface is lifted as its own backend requires.
-    """
-
-    def __init__(self, *backends):
-        if not backends:
-            raise ValueError("CombinedBackend needs at least one backend")
-        for i, b in enumerate(backends):
-            if not (hasattr(b, "nearest") and hasattr(b, "occluded")):
-                raise ValueError(f"backend {i} ({type(b).__name__}) lacks nearest / occluded")
-        self.backends = tuple(backends)
-        sizes = [len(b) for b in backends]
-        self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        eps = [float(getattr(b, "shadow_epsilon", 2.0**-40)) for b in backends]
-        self.epsilons = np.array(eps)
-        self.shadow_epsilon = float(min(eps))
-
-    def __len__(self) -> int:
-        return int(self.offsets[-1])
-
-    def nearest(self, origins, directions, t_min=0.0, t_max=np.inf, workers=None) -> Hits:
-        """Nearest hit over all backends; each later backend only searches up to the best t."""
-        o = np.asarray(origins)
-        n = len(o)
-        hi = np.broadcast_to(np.asarray(t_max, dtype=np.float64), (n,)).copy()
-        best = None
-        for i, backend in enumerate(self.backends):
-            hits = backend.nearest(origins, directions, t_min, hi, workers=workers)
-            best = self._merge(best, hits, i)
-            hi = np.minimum(hi, np.asarray(best.t, dtype=np.float64))
-        return best
-
-    def nearest_grid(self, grid, t_min=0.0, t_max=np.inf, workers=None) -> Hits:
-        """Camera grid: the first backend's fast path if it has one, the rest as plain rays."""
-        first = self.backends[0]
-        if hasattr(first, "nearest_grid"):
-            best = self._merge(None, first.nearest_grid(grid, t_min, t_max, workers=workers), 0)
-        else:
-            o, d = grid.rays()
-            best = self._merge(None, first.nearest(o, d, t_min, t_max, workers=workers), 0)
-        if len(self.backends) == 1:
-            return best
-        o, d = grid.rays()
-        hi = np.minimum(np.broadcast_to(np.asarray(t_max, np.float64), (len(o),)), best.t)
-        for i, backend in enumerate(self.backends[1:], start=1):
-            best = self._merge(best, backend.nearest(o, d, t_min, hi, workers=workers), i)
-            hi = np.minimum(hi, np.asarray(best.t, dtype=np.float64))
-        return best
-
-    def occluded(self, origins, directions, t_min=0.0, t_max=np.inf, workers=None) -> np.ndarray:
-        """(N,) bool: blocked by any backend (later backends only see still-open rays)."""
-        o, d = np.asarray(origins), np.asarray(directions)
-        n = len(o)
-        lo = np.broadcast_to(np.asarray(t_min, dtype=np.float64), (n,))
-        hi = np.broadcast_to(np.asarray(t_max, dtype=np.float64), (n,))
-        blocked = np.zeros(n, dtype=bool)
-        for backend in self.backends:
-            open_ = np.flatnonzero(~blocked)
-            if open_.size == 0:
-                break
-            blocked[open_] = backend.occluded(
-                o[open_], d[open_], lo[open_], hi[open_], workers=workers
-            )
-        return blocked
-
-    def surface(self, hits: Hits):
-        """core.analytic.Surface of combined hits, each from the backend that made it."""
-        from .analytic import Surface, default_surface
-
-        n = len(hits.t)
-        color = np.zeros((n, 3))
-        pass_index = np.zeros(n, dtype=np.int64)
-        object_id = np.full(n, -1, dtype=np.int64)
-        scale = np.zeros(n)
-        owner = np.searchsorted(self.offsets, hits.primitive, side="right") - 1
-        for i, backend in enumerate(self.backends):
-            rows = np.flatnonzero((hits.primitive >= 0) & (owner == i))
-            if rows.size == 0:
-                continue
-            part = Hits(
-                t=hits.t[rows],
-                primitive=hits.primitive[rows] - self.offsets[i],
-                object=hits.object[rows],
-                position=hits.position[rows],
-                normal=hits.normal[rows],
-            )
-            s = backend.surface(part) if hasattr(backend, "surface") else default_surface(part)
-            color[rows] = s.color
-            pass_index[rows] = s.pass_index
-            object_id[rows] = s.object_id
-            own = np.linalg.norm(part.position, axis=1) if s.scale is None else s.scale
-            scale[rows] = own * (self.epsilons[i] / self.shadow_epsilon)
-        return Surface(color, pass_index, object_id, scale)
-
-    def _merge(self, best: Hits | None, hits: Hits, i: int) -> Hits:
-        """best with the rays where backend i's hits are strictly nearer replaced by them."""
-        prim = np.where(hits.primitive >= 0, hits.primitive + self.offsets[i], -1)
-        hits = Hits(hits.t, prim, hits.object, hits.position, hits.normal)
-        if best is None:
-            return hits
-        nearer = hits.t < best.t
-        for name in ("t", "primitive", "object", "position", "normal"):
-            a, b = getattr(best, name), getattr(hits, name)
-            mask = nearer if a.ndim == 1 else nearer[:, None]
-            setattr(best, name, np.where(mask, b, a).astype(a.dtype, copy=False))
-        return best

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import passes as registry
-from .analytic import AnalyticBackend, Surface, default_surface
+from .analytic import AnalyticBackend
+from .backend import Surface
 from .camera import View, ray_grid, view
 from .lights import is_delta
 from .products import dot
@@ -63,7 +64,7 @@ def render_tile(
     analytic backend; None traces all."""
     backend = AnalyticBackend.from_scene(scene) if backend is None else backend
     camera_backend = backend
-    if spheres is not None and callable(getattr(backend, "restricted", None)):
+    if spheres is not None and backend.capabilities.restrictable:
         camera_backend = backend.restricted(spheres)
     v = view(scene.camera)
     w, h = tile.width, tile.height
@@ -167,12 +168,12 @@ def scatter_columns(target, rows, values) -> None:
 
 
 def hit_surface(backend, hits, hit, primitive):
-    """The Surface (core.analytic) of the hits ``hit`` (K,) (indices of rays that hit) on
-    ``primitive`` (K,): the backend's ``surface_at`` of those primitives where it has one, else
-    its ``surface`` (or the default grey) taken at them."""
-    if hasattr(backend, "surface_at"):
+    """The Surface (core.backend) of the hits ``hit`` (K,) (indices of rays that hit) on
+    ``primitive`` (K,): the backend's ``surface_at`` of those primitives where it declares
+    ``surface_by_primitive``, else its ``surface`` taken at them."""
+    if backend.capabilities.surface_by_primitive:
         return backend.surface_at(primitive)
-    surf = backend.surface(hits) if hasattr(backend, "surface") else default_surface(hits)
+    surf = backend.surface(hits)
     return Surface(
         color=np.take(surf.color, hit, axis=0),
         pass_index=np.take(surf.pass_index, hit),
@@ -197,8 +198,9 @@ def facing_normals(normals, positions, grid) -> np.ndarray:
 
 
 def camera_hits(backend, grid, v: View, workers):
-    """Nearest hits of a camera grid (flattened row-major), clipped to the camera's range."""
-    if hasattr(backend, "nearest_grid"):
+    """Nearest hits of a camera grid (flattened row-major), clipped to the camera's range: the
+    backend's ``nearest_grid`` where it declares ``camera_grid``, else ``nearest`` of its rays."""
+    if backend.capabilities.camera_grid:
         return backend.nearest_grid(grid, v.clip_start, v.clip_end, workers=workers)
     o, d = grid.rays()
     n = len(o)
