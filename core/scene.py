@@ -387,18 +387,18 @@ class World:
 # --- the scene and how to render it -----------------------------------------------------------
 
 
-@dataclass
+@dataclass(frozen=True)
 class Scene:
     """Everything the renderer needs. lights: a sequence of PointLight / SunLight / SpotLight /
-    AreaLight. meshes: hook for triangle geometry (core.mesh, mesh engineer); the analytic backend
-    ignores it, a mesh backend passed to ``core.render.render`` traces it."""
+    AreaLight (kept as a tuple). Triangle geometry is not part of the scene: a mesh backend
+    (core.mesh, core.combined) passed to ``core.render.render`` traces it. Frozen once
+    validated: derive a changed scene with ``dataclasses.replace``."""
 
     camera: Camera
     spheres: Spheres = field(default_factory=Spheres.empty)
     ellipsoids: Ellipsoids = field(default_factory=Ellipsoids.empty)
     lights: Any = ()
     world: World = field(default_factory=World)
-    meshes: Any = None
 
     def __post_init__(self):
         checks = (
@@ -411,7 +411,7 @@ class Scene:
             if not isinstance(getattr(self, name), kind):
                 got = type(getattr(self, name)).__name__
                 raise ValueError(f"scene.{name}: expected a {kind.__name__}; got {got}")
-        self.lights = tuple(self.lights)
+        _set(self, "lights", tuple(self.lights))
         for i, light in enumerate(self.lights):
             if not isinstance(light, LIGHT_TYPES):
                 raise ValueError(f"scene.lights[{i}]: not a light: {type(light).__name__}")

@@ -1,6 +1,8 @@
 """Rendering through the operator and the render engine, against core.render of the extracted
 scene, Blender's own camera projection and the multilayer EXR Blender writes."""
 
+import dataclasses
+
 import bpy
 import numpy as np
 import pytest
@@ -226,8 +228,7 @@ def test_viewport_projection_gives_the_same_camera(addon, fresh_scene, kind):
     render = addon.module("core.render").render
     settings = addon.module("core.scene").RenderSettings(passes=("combined", "depth"))
     ours = render(found.scene, settings, workers=1).depth
-    found.scene.camera = viewport
-    theirs = render(found.scene, settings, workers=1).depth
+    theirs = render(dataclasses.replace(found.scene, camera=viewport), settings, workers=1).depth
     np.testing.assert_allclose(theirs, ours, rtol=1e-6)
     assert (ours < 1e9).sum() > 50
 
@@ -516,8 +517,7 @@ def test_camera_view_renders_the_region_with_the_camera_frame_inside(addon, fres
     render = addon.module("core.render").render
     settings = addon.module("core.scene").RenderSettings(passes=("combined", "depth"))
     own = render(found.scene, settings, workers=1).depth
-    found.scene.camera = camera
-    region = render(found.scene, settings, workers=1).depth
+    region = render(dataclasses.replace(found.scene, camera=camera), settings, workers=1).depth
     assert region.shape == (60, 80)
     np.testing.assert_allclose(region[15:45, 10:50], own, rtol=1e-6)
     assert (own < 1e9).sum() > 50
