@@ -9,6 +9,7 @@ in ``view_draw`` only (headless Blender has no GPU context).
 import bpy
 import numpy as np
 
+from .border import border_region
 from .core.frame import BLENDER_PASSES
 from .extract import ExtractionError, camera_from_projection, extract
 from .hybrid import scene_backend
@@ -21,18 +22,6 @@ PASSES = {
     "Normal": (3, "XYZ", "VECTOR", "use_pass_normal", "normal"),
     INDEX_PASS: (1, "X", "VALUE", "use_pass_object_index", "index_ob"),
 }
-
-
-def border_region(render, width: int, height: int):
-    """(x0, y0, w, h), rows from the top, of the render border (as Blender rounds it), or None
-    without one."""
-    if not render.use_border:
-        return None
-    x0, x1 = int(render.border_min_x * width), int(render.border_max_x * width)
-    y0, y1 = int(render.border_min_y * height), int(render.border_max_y * height)
-    if x1 <= x0 or y1 <= y0:
-        return None
-    return x0, height - y1, x1 - x0, y1 - y0
 
 
 def enabled_passes(view_layer) -> list[str]:
