@@ -1,5 +1,5 @@
-"""The panel's Compare backend: the analytic spheres against their own UV-sphere meshes through
-the scene camera's pixel centres (core.compare), and the three heatmaps (core.heatmap).
+"""The panel's Compare: the analytic spheres against their own UV-sphere meshes through the scene
+camera's pixel centres (core.comparison), with the three heatmaps.
 
 Only spheres whose mesh is a Blender UV sphere (segments x rings inferred by extraction) are
 compared: the report's bounds need the tessellation. Ellipsoids, ico spheres and point clouds
@@ -8,15 +8,12 @@ are rendered but not compared.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from .core.analytic import AnalyticBackend
-from .core.compare import compare_views, trace_view
-from .core.heatmap import comparison_heatmaps
-from .core.mesh import MeshBackend
+from . import detect
+from .core import comparison
 from .core.scene import Spheres
 from .mesh_backend import sphere_mesh_parts, world_triangles
 
@@ -36,6 +33,33 @@ class Comparison:
     heatmaps: dict
     spheres: int
     total: int
+
+
+def _tessellations_of(extraction) -> np.ndarray:
+    """(M + K, 2) int64: (segments, rings) of the UV sphere each analytic primitive (spheres,
+    then ellipsoids) came from, (0, 0) where it is not one (ico spheres, point clouds).
+
+    Temporary until extraction records ``tessellations``: spheres from it when present, else
+    from ``sphere_tessellation``; ellipsoids from the mesh of the object each came from.
+    """
+    import bpy
+
+    scene = extraction.scene
+    found = getattr(extraction, "tessellations", None)
+    if found is None:
+        found = np.stack([np.asarray(a, np.int64) for a in extraction.sphere_tessellation], 1)
+    spheres = np.asarray(found, np.int64).reshape(len(scene.spheres), 2)
+    # one look per source object of the ellipsoids
+    names, per_ellipsoid = np.unique(
+        np.asarray(extraction.instance_names, np.int64)[scene.ellipsoids.object_id],
+        return_inverse=True,
+    )
+    looked_up = np.zeros((len(names), 2), np.int64)
+    for k, name_index in enumerate(names):
+        obj = bpy.data.objects.get(extraction.names[name_index])
+        if obj is not None and obj.type == "MESH":
+            looked_up[k] = detect.uv_tessellation(detect.read_mesh(obj.data)) or (0, 0)
+    return np.concatenate([spheres, looked_up[per_ellipsoid.reshape(-1)]])
 
 
 def triangle_spheres(extraction, known: np.ndarray, objects, vertices, triangles) -> np.ndarray:
@@ -67,39 +91,31 @@ def triangle_spheres(extraction, known: np.ndarray, objects, vertices, triangles
 
 def compare_spheres(extraction, timings: dict, workers=None) -> Comparison:
     """Report and heatmaps of the analytic spheres vs their meshes. timings: {"analytic":
-    {stage: s}, "mesh": {stage: s}} of the renders so far (extended here with the comparison's
-    own build and trace). Raises ValueError when no sphere has a known UV tessellation."""
+    {stage: s}, "mesh": {stage: s}} of the renders so far (extended with the comparison's own
+    "compare build" and "compare trace"). Raises ValueError when no sphere has a known UV
+    tessellation."""
     scene = extraction.scene
-    segments, rings = (np.asarray(a, np.int64) for a in extraction.sphere_tessellation)
+    segments, rings = _tessellations_of(extraction)[: len(scene.spheres)].T
     known = np.flatnonzero(segments > 0)
     if known.size == 0:
         raise ValueError(
             "Compare needs UV spheres (Add > Mesh > UV Sphere): none of the "
             f"{len(scene.spheres)} spheres has a known segments x rings tessellation"
         )
-    centers, radii = scene.spheres.centers[known], scene.spheres.radii[known]
-    timings = {k: dict(v) for k, v in timings.items()}
-
-    start = time.perf_counter()
-    analytic = AnalyticBackend(Spheres(centers, radii))
-    timings["analytic"]["compare build"] = time.perf_counter() - start
-    a_view, timings["analytic"]["compare trace"] = trace_view(analytic, scene.camera, workers)
-
-    start = time.perf_counter()
+    spheres = Spheres(scene.spheres.centers[known], scene.spheres.radii[known])
     arrays = world_triangles(sphere_mesh_parts(extraction))
     sphere = triangle_spheres(
         extraction, known, arrays["objects"], arrays["vertices"], arrays["triangles"]
     )
-    keep = sphere >= 0
-    mesh = MeshBackend(
+    stand_ins = comparison.StandIns(
         arrays["vertices"],
-        arrays["triangles"][keep],
-        corner_normals=arrays["corner_normals"][keep],
+        arrays["triangles"],
+        sphere,
+        arrays["corner_normals"],
+        segments[known],
+        rings[known],
     )
-    timings["mesh"]["compare build"] = time.perf_counter() - start
-    m_view, timings["mesh"]["compare trace"] = trace_view(mesh, scene.camera, workers, sphere[keep])
-    report, pixels = compare_views(
-        a_view, m_view, centers, radii, segments[known], rings[known], timings, return_pixels=True
+    result = comparison.compare_spheres(
+        spheres, stand_ins, scene.camera, workers=workers, timings=timings, stage="compare "
     )
-    heatmaps = comparison_heatmaps(pixels)
-    return Comparison(report, heatmaps, int(known.size), len(scene.spheres))
+    return Comparison(result.report, result.heatmaps, int(known.size), len(scene.spheres))

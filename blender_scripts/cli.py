@@ -508,6 +508,7 @@ SUBMODULES = (
     "core.mesh",
     "core.uvsphere",
     "core.compare",
+    "core.comparison",
     "core.heatmap",
 )
 

@@ -261,10 +261,10 @@ def run_comparison(project, extracted, settings, args) -> dict:
         if meshes.corner_normals is None
         else meshes.corner_normals[sphere_tris],
     )
-    a_view, timings["analytic"]["trace"] = core.compare.trace_view(
+    a_view, timings["analytic"]["trace"] = core.comparison.trace_view(
         spheres_only, scene.camera, args.workers
     )
-    m_view, timings["mesh"]["trace"] = core.compare.trace_view(
+    m_view, timings["mesh"]["trace"] = core.comparison.trace_view(
         sphere_mesh, scene.camera, args.workers, meshes.primitive[sphere_tris]
     )
     report, pixels = core.compare.compare_views(

@@ -5,7 +5,7 @@
 
 For segments x rings from 8x4 to 256x128 (rings = segments / 2, doubling), the same view of the
 same spheres is traced twice: analytically (core.analytic) and as Blender UV-sphere meshes through
-embreex (core.mesh); core.compare measures the difference. Writes
+embreex (core.mesh); core.comparison measures the difference. Writes
 
 * ``sweep.csv``: one row per tessellation: the bound and the measured radial, depth and normal
   errors, the silhouette IoU, and the time of every stage of both paths;
@@ -89,7 +89,7 @@ def look_at(eye, target) -> np.ndarray:
 
 
 def sweep_scene(core, count: int, width: int, height: int, seed: int = 0):
-    """(centers (M, 3), radii (M,), core.scene.Camera) of the sweep's view."""
+    """(core.scene.Spheres, core.scene.Camera) of the sweep's view."""
     rng = np.random.default_rng(seed)
     centers = rng.uniform(-5, 5, (count, 3))
     radii = rng.uniform(0.5, 1.5, count)
@@ -99,7 +99,7 @@ def sweep_scene(core, count: int, width: int, height: int, seed: int = 0):
         resolution_x=width,
         resolution_y=height,
     )
-    return centers, radii, camera
+    return core.scene.Spheres(centers, radii), camera
 
 
 def row_of(segments: int, rings: int, report: dict, core) -> dict:
@@ -262,19 +262,20 @@ def main(argv=None) -> int:
         raise cli.ScriptError(f"--output {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     project = cli.load_project()
-    for name in ("scene", "compare", "uvsphere", "mesh"):
+    for name in ("scene", "comparison", "uvsphere", "mesh"):
         importlib.import_module(f"{project.__name__}.core.{name}")
     core = importlib.import_module(f"{project.__name__}.core")
     if not core.mesh.embreex_available():
         raise cli.ScriptError(core.mesh.INSTALL_HINT)
-    centers, radii, camera = sweep_scene(core, args.spheres, width, height, args.seed)
+    spheres, camera = sweep_scene(core, args.spheres, width, height, args.seed)
+    normals = "blender" if args.smooth else None
     rows, reports = [], []
     warm = sweep_scene(core, 2, 16, 9, args.seed)  # first calls pay one-off costs: not timed
-    core.compare.compare_spheres(*warm, pairs[0][0], pairs[0][1], workers=args.workers)
+    core.comparison.compare_uv_spheres(*warm, *pairs[0], workers=args.workers)
     for segments, rings in pairs:
-        report = core.compare.compare_spheres(
-            centers, radii, camera, segments, rings, smooth=args.smooth, workers=args.workers
-        )
+        report = core.comparison.compare_uv_spheres(
+            spheres, camera, segments, rings, normals, workers=args.workers
+        ).report
         rows.append(row_of(segments, rings, report, core))
         reports.append(report)
         r = rows[-1]

@@ -15,12 +15,11 @@ JSON-serialisable report:
   1 - cos(pi/n_s) cos(pi/(2 n_r)) for its segments x rings; violations (must be 0);
 * ``timings``: seconds per stage per backend, totals and the speed ratio.
 
-``compare_spheres`` runs the whole thing for a set of spheres and a core.scene.Camera.
+core.comparison builds both backends of a set of spheres and traces them into these views.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -385,67 +384,3 @@ REPORT_FIELDS = {
     "radial": ("max_rel", "bound_rel", "max_ratio_to_bound", "violations", "spheres"),
     "timings": ("analytic", "mesh", "total_analytic", "total_mesh", "speed_ratio", "trace_ratio"),
 }
-
-
-# --- the whole comparison for spheres through a camera --------------------------------------
-
-
-def trace_view(backend, camera, workers=None, sphere_of_primitive=None) -> tuple[ViewHits, float]:
-    """Trace a core.scene.Camera's pixel-centre rays through a backend: (ViewHits, seconds)."""
-    from .camera import ray_grid
-
-    grid = ray_grid(camera)
-    start = time.perf_counter()
-    if hasattr(backend, "nearest_grid"):
-        hits = backend.nearest_grid(grid, camera.clip_start, camera.clip_end, workers=workers)
-    else:
-        o, d = grid.rays()
-        hits = backend.nearest(o, d, camera.clip_start, camera.clip_end, workers=workers)
-    seconds = time.perf_counter() - start
-    _, d = grid.rays()
-    view = ViewHits.from_hits(hits, d, grid.width, grid.height, sphere_of_primitive)
-    return view, seconds
-
-
-def compare_spheres(
-    centers,
-    radii,
-    camera,
-    segments: int = 32,
-    rings: int = 16,
-    smooth: bool = False,
-    workers=None,
-    return_pixels: bool = False,
-):
-    """Analytic spheres vs Blender UV-sphere meshes of them through one camera: the report.
-
-    centers (M, 3), radii (M,); camera: core.scene.Camera; smooth: shade the meshes smooth
-    (Blender's vertex normals interpolated) instead of flat. Times the stages: analytic build +
-    trace; mesh generation ("mesh"), embree build ("build") and trace.
-    """
-    from .analytic import AnalyticBackend
-    from .mesh import MeshBackend
-    from .scene import Spheres
-    from .uvsphere import unit_uv_sphere, uv_sphere_vertex_normals, uv_spheres
-
-    timings = {"analytic": {}, "mesh": {}}
-    start = time.perf_counter()
-    analytic = AnalyticBackend(Spheres(centers, radii))
-    timings["analytic"]["build"] = time.perf_counter() - start
-    a_view, timings["analytic"]["trace"] = trace_view(analytic, camera, workers)
-
-    start = time.perf_counter()
-    vertices, triangles, sphere = uv_spheres(centers, radii, segments, rings)
-    corner = None
-    if smooth:  # Blender's smooth-shaded vertex normals at the triangle corners
-        _, unit_t = unit_uv_sphere(segments, rings)
-        normals = uv_sphere_vertex_normals(segments, rings)
-        corner = np.tile(normals[unit_t], (len(np.asarray(radii)), 1, 1))
-    timings["mesh"]["mesh"] = time.perf_counter() - start
-    start = time.perf_counter()
-    mesh = MeshBackend(vertices, triangles, objects=sphere, corner_normals=corner)
-    timings["mesh"]["build"] = time.perf_counter() - start
-    m_view, timings["mesh"]["trace"] = trace_view(mesh, camera, workers, sphere)
-    return compare_views(
-        a_view, m_view, centers, radii, segments, rings, timings, return_pixels=return_pixels
-    )

@@ -119,6 +119,65 @@ def uv_sphere_vertex_normals(
     return np.tile(normals, (int(count), 1))
 
 
+def primitive_uv_meshes(centers, radii, ellipsoid_matrices, segments, rings, normals=None):
+    """Blender UV-sphere meshes of M spheres and K ellipsoids, each of its own tessellation.
+
+    centers (M, 3), radii (M,): the spheres; ellipsoid_matrices (K, 4, 4): each ellipsoid the unit
+    sphere mapped by its matrix; segments, rings (M + K,): the UV sphere of each primitive.
+    normals: None (flat shading), "exact" (the surface's own normal at each vertex: the unit
+    sphere's by the inverse transpose of the primitive's map) or "blender" (Blender's smooth
+    vertex normals, uv_sphere_vertex_normals; spheres keep them as they are, ellipsoids map them
+    by the inverse transpose).
+
+    Returns vertices (V, 3), triangles (T, 3) int64, primitive (T,) int64 (spheres 0..M-1,
+    ellipsoids M..M+K-1) and corner normals (T, 3, 3) or None. The triangles come grouped by
+    (segments, rings) in increasing order, primitives in index order inside a group; with a
+    single tessellation they are ``uv_spheres``' triangles.
+    """
+    if normals not in (None, "exact", "blender"):
+        raise ValueError(f"normals must be None, 'exact' or 'blender'; got {normals!r}")
+    centers = np.asarray(centers, np.float64).reshape(-1, 3)
+    m, k = len(centers), len(ellipsoid_matrices)
+    segments = np.asarray(segments, np.int64).reshape(m + k)
+    rings = np.asarray(rings, np.int64).reshape(m + k)
+    maps = np.zeros((m + k, 3, 4))
+    maps[:m, :3, :3] = np.eye(3) * np.asarray(radii, np.float64)[:, None, None]
+    maps[:m, :, 3] = centers
+    if k:
+        maps[m:] = np.asarray(ellipsoid_matrices, np.float64)[:, :3, :]
+    vs, ts, prims, corner = [], [], [], []
+    base = 0
+    for s, r in sorted(set(zip(segments.tolist(), rings.tolist(), strict=True))):
+        unit_v, unit_t = unit_uv_sphere(s, r)
+        which = np.flatnonzero((segments == s) & (rings == r))
+        a = maps[which]  # (n, 3, 4)
+        v = np.einsum("nij,vj->nvi", a[:, :, :3], unit_v) + a[:, None, :, 3]
+        vs.append(v.reshape(-1, 3))
+        offsets = base + len(unit_v) * np.arange(len(which))
+        ts.append((unit_t[None] + offsets[:, None, None]).reshape(-1, 3))
+        prims.append(np.repeat(which, len(unit_t)))
+        base += len(which) * len(unit_v)
+        if normals is not None:
+            corner.append(_corner_normals(a[:, :, :3], which < m, s, r, unit_v, unit_t, normals))
+    return (
+        np.concatenate(vs),
+        np.concatenate(ts).astype(np.int64),
+        np.concatenate(prims).astype(np.int64),
+        None if normals is None else np.concatenate(corner),
+    )
+
+
+def _corner_normals(linear, is_sphere, segments, rings, unit_v, unit_t, kind) -> np.ndarray:
+    """(n * T, 3, 3) corner normals of n UV spheres of one tessellation mapped by ``linear``."""
+    base = unit_v if kind == "exact" else uv_sphere_vertex_normals(segments, rings)
+    inv_t = np.linalg.inv(linear).transpose(0, 2, 1)
+    n = np.einsum("nij,vj->nvi", inv_t, base)
+    n /= np.linalg.norm(n, axis=2, keepdims=True)
+    if kind == "blender":  # a uniform scale keeps Blender's normals as they are
+        n[is_sphere] = base
+    return n[:, unit_t].reshape(-1, 3, 3)
+
+
 def _polygons(segments: int, rings: int) -> list[np.ndarray]:
     """Blender's faces of the unit UV sphere: [(n_s, 3) pole triangles x 2, (n_s*(n_r-2), 4)]."""
     n_s, n_r = _check_counts(segments, rings)

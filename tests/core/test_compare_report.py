@@ -8,7 +8,8 @@ import pytest
 pytest.importorskip("embreex")
 
 from core.camera import ray_grid  # noqa: E402
-from core.compare import REPORT_FIELDS, compare_spheres, compare_views, timing_report  # noqa: E402
+from core.compare import REPORT_FIELDS, compare_views, timing_report  # noqa: E402
+from core.comparison import compare_uv_spheres  # noqa: E402
 from core.heatmap import (  # noqa: E402
     NO_DATA,
     SILHOUETTE_COLORS,
@@ -19,7 +20,7 @@ from core.heatmap import (  # noqa: E402
     to_rgba8,
     write_png,
 )
-from core.scene import Camera  # noqa: E402
+from core.scene import Camera, Spheres  # noqa: E402
 from core.uvsphere import depth_error_bound, inscribed_ratio, radial_gap_bound  # noqa: E402
 
 CENTERS = np.array([[0.0, 0.0, 0.0], [1.1, 0.6, -1.0], [-1.2, -0.4, 0.3]])
@@ -33,14 +34,20 @@ def camera(width=96, height=72):
     return Camera(matrix_world=m, resolution_x=width, resolution_y=height, lens=35)
 
 
+def compare_uv(segments, rings):
+    """(report, PixelErrors) of the spheres against UV spheres of one tessellation."""
+    result = compare_uv_spheres(Spheres(CENTERS, RADII), camera(), segments, rings)
+    return result.report, result.pixels
+
+
 @pytest.fixture(scope="module")
 def fine():
-    return compare_spheres(CENTERS, RADII, camera(), 256, 128, return_pixels=True)
+    return compare_uv(256, 128)
 
 
 @pytest.fixture(scope="module")
 def coarse():
-    return compare_spheres(CENTERS, RADII, camera(), 8, 4, return_pixels=True)
+    return compare_uv(8, 4)
 
 
 def covered_by_spheres(cam):
@@ -192,7 +199,8 @@ def test_silhouette_heatmap_and_png_round_trip(tmp_path, coarse):
 
 def test_frames_give_the_same_report_as_hit_records():
     from core.analytic import AnalyticBackend
-    from core.compare import ViewHits, compare_frames, trace_view
+    from core.compare import ViewHits, compare_frames
+    from core.comparison import trace_view
     from core.frame import BACKGROUND_DEPTH, Frame
     from core.mesh import MeshBackend
     from core.scene import Spheres
