@@ -8,28 +8,14 @@ Every script runs two ways with the same options:
 Inside the Blender binary only the arguments after Blender's ``--`` belong to the script; with
 PyPI bpy they are ``sys.argv[1:]``. :func:`script_argv` picks them, so argparse sees the same list.
 
-Where project code comes from (decision): scripts run the add-on package exactly as Blender
-installs it, ``analytic_spheres`` with ``core`` vendored inside (``analytic_spheres.core``), so
-extraction, rendering and comparison all use one copy of ``core``. :func:`load_project` takes, in
-this order: (1) the Analytic Spheres extension when it is already enabled in the running Blender
-(a user's ``blender -b`` with the extension installed); (2) the zip given with ``--extension``
-(unpacked into a temporary folder, the user's Blender profile is not touched); (3) the checkout:
-``addon/`` plus ``core/`` staged into a temporary folder the same way
-``blender_scripts/build_extension.py`` stages the zip. Only (2) and (3) add a temporary folder to
-``sys.path``, in the script's process; the add-on itself never edits ``sys.path``.
-
 Failures a user can cause (missing file, bad resolution, unwritable output ...) are raised as
 :class:`ScriptError` (or ``ValueError`` from core) and :func:`run_main` turns them into one line on
-stderr and exit code 1 (2 for argparse usage errors). Outputs are written through
-:func:`atomic_output` (a temporary file in the same folder, ``os.replace`` when complete), so a
-failed run never leaves a half-written file behind.
+stderr and exit code 1 (2 for argparse usage errors).
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import json
 import os
 import re
 import sys
@@ -37,10 +23,9 @@ import time
 import traceback
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-
 #: Blender's own limit for scene.render.resolution_x / resolution_y.
 MAX_RESOLUTION = 65536
+
 
 #: Pass names as Blender's engines write them (4.2 names; see :func:`pass_name` for 5.0).
 PASS_NAMES = {"combined": "Combined", "depth": "Depth", "normal": "Normal", "index": "IndexOB"}
@@ -61,17 +46,9 @@ def pass_name(key: str, version: tuple | None = None) -> str:
 #: Float32 channels each pass holds per pixel.
 PASS_CHANNELS = {"combined": 4, "depth": 1, "normal": 3, "index": 1}
 
-IMAGE_FORMATS = {".png": "PNG", ".exr": "OPEN_EXR", ".jpg": "JPEG", ".jpeg": "JPEG"}
-
-BLEND_MAGICS = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")  # plain, gzip, zstd
-
 
 class ScriptError(Exception):
     """A failure the user can fix; its message is printed as the script's one error line."""
-
-
-# --------------------------------------------------------------------------------------------
-# Arguments
 
 
 def in_blender_binary() -> bool:
@@ -157,14 +134,16 @@ def pass_list(text: str) -> list[str]:
     return keys
 
 
-class _Parser(argparse.ArgumentParser):
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line and exit code 2."""
+
     def error(self, message):  # one line, exit code 2 (argparse's convention for usage errors)
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def make_parser(prog: str, description: str) -> argparse.ArgumentParser:
     """The options every script shares; scripts add their own to the returned parser."""
-    parser = _Parser(
+    parser = Parser(
         prog=prog,
         description=description,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -207,76 +186,6 @@ def parse_args(parser: argparse.ArgumentParser, argv: list[str] | None = None):
     return parser.parse_args(script_argv() if argv is None else argv)
 
 
-# --------------------------------------------------------------------------------------------
-# Checks of user input
-
-
-def check_blend_path(path: Path) -> Path:
-    """An existing, readable .blend file (by suffix and by its header), else ScriptError."""
-    path = Path(path)
-    if path.suffix.lower() != ".blend":
-        raise ScriptError(f"not a .blend file: {path}")
-    if not path.is_file():
-        raise ScriptError(f"no such .blend file: {path}")
-    try:
-        with open(path, "rb") as handle:
-            head = handle.read(8)
-    except OSError as error:
-        raise ScriptError(f"cannot read {path}: {error.strerror}") from None
-    if not head.startswith(BLEND_MAGICS):
-        raise ScriptError(f"{path} is not a Blender file (its header is not a .blend header)")
-    return path
-
-
-def check_output_path(path: Path, suffixes: dict[str, str] | None = None) -> Path:
-    """An output file path whose folder exists and takes new files, else ScriptError.
-
-    suffixes: allowed file-name endings (lower case) -> anything; None allows all. The check writes
-    and removes a temporary file in the folder (``os.access`` says yes to root for everything).
-    """
-    path = Path(path)
-    if suffixes is not None and path.suffix.lower() not in suffixes:
-        raise ScriptError(f"output {path} must end in one of {', '.join(sorted(suffixes))}")
-    folder = path.parent if str(path.parent) else Path(".")
-    if path.is_dir():
-        raise ScriptError(f"output {path} is a folder, expected a file name")
-    check_writable_folder(folder)
-    return path
-
-
-def check_output_folder(folder: Path) -> Path:
-    """An output folder that exists and takes files, or whose parent does (created later by
-    :func:`make_folder`, once the inputs are known to be good)."""
-    folder = Path(folder)
-    if folder.exists() or not folder.parent.is_dir():
-        return check_writable_folder(folder)
-    check_writable_folder(folder.parent)
-    return folder
-
-
-def make_folder(folder: Path) -> Path:
-    """Create ``folder`` (its parent exists) unless it is there."""
-    try:
-        Path(folder).mkdir(exist_ok=True)
-    except OSError as error:
-        raise ScriptError(f"cannot create output folder {folder}: {error.strerror}") from None
-    return Path(folder)
-
-
-def check_writable_folder(folder: Path) -> Path:
-    """A folder that exists and takes new files."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise ScriptError(f"output folder {folder} does not exist")
-    try:
-        fd, probe = _temp_name(folder / "probe")
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as error:
-        raise ScriptError(f"cannot write to {folder}: {error.strerror}") from None
-    return folder
-
-
 def available_memory() -> int:
     """Bytes of memory available to new allocations (MemAvailable; total RAM where unknown)."""
     try:
@@ -308,104 +217,6 @@ def check_memory(width: int, height: int, passes: list[str], copies: int = 1) ->
             f"{free / 2**30:.1f} GiB of memory available"
         )
     return needed
-
-
-# --------------------------------------------------------------------------------------------
-# Writing files without leaving half-written ones
-
-
-def _temp_name(path: Path) -> tuple[int, str]:
-    import tempfile
-
-    return tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".part{path.suffix}", dir=path.parent)
-
-
-@contextlib.contextmanager
-def atomic_output(path: Path):
-    """Yield a temporary path next to ``path``; on success it replaces ``path`` (os.replace).
-
-    The temporary path does not exist yet when yielded. On any exception it is removed and
-    ``path`` is left as it was. The temporary file keeps the suffix of ``path`` so Blender picks
-    the same image format from it.
-    """
-    path = Path(path)
-    fd, temp = _temp_name(path)
-    os.close(fd)
-    os.unlink(temp)  # a fresh name: writers that back up existing files (Blender) make no backup
-    try:
-        yield Path(temp)
-        if not os.path.exists(temp) or os.path.getsize(temp) == 0:
-            raise ScriptError(f"nothing was written for {path}")
-        os.replace(temp, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(temp)
-
-
-class StagedOutputs:
-    """Several output files written all or none: :meth:`path` gives, for each target, a path in a
-    temporary folder made next to the targets; :meth:`commit` moves them all into place; on
-    failure :meth:`discard` removes what was written (the targets stay as they were)."""
-
-    def __init__(self, folder: Path):
-        import tempfile
-
-        self.temp = Path(tempfile.mkdtemp(prefix=".analytic_spheres.", suffix=".part", dir=folder))
-        self.moves: list[tuple[Path, Path]] = []
-
-    def path(self, target: Path) -> Path:
-        staged = self.temp / f"{len(self.moves)}_{Path(target).name}"
-        self.moves.append((staged, Path(target)))
-        return staged
-
-    def commit(self) -> None:
-        import shutil
-
-        for staged, target in self.moves:
-            if staged.exists():
-                shutil.move(str(staged), str(target))
-        self.discard()
-
-    def discard(self) -> None:
-        import shutil
-
-        shutil.rmtree(self.temp, ignore_errors=True)
-
-
-@contextlib.contextmanager
-def staged_outputs(folder: Path):
-    """``with staged_outputs(folder) as stage: write(stage.path(target)) ...``: every target
-    appears at the end of the block, or (on any exception) none of them does."""
-    stage = StagedOutputs(folder)
-    try:
-        yield stage
-        stage.commit()
-    finally:
-        stage.discard()
-
-
-def write_json(path: Path, data) -> None:
-    """Write ``data`` as indented JSON, atomically."""
-    with atomic_output(Path(path)) as temp:
-        temp.write_text(json.dumps(data, indent=2, sort_keys=True, default=_json_default) + "\n")
-
-
-def _json_default(value):
-    try:
-        import numpy as np
-    except ImportError:  # pragma: no cover
-        raise TypeError(repr(value)) from None
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
-# --------------------------------------------------------------------------------------------
-# Progress and the main wrapper
 
 
 class Progress:
@@ -480,135 +291,3 @@ def one_line(error: BaseException) -> str:
     """The first non-empty line of an exception's message."""
     lines = [line.strip() for line in str(error).splitlines() if line.strip()]
     return lines[0] if lines else type(error).__name__
-
-
-PACKAGE = "analytic_spheres"
-_staged: list = []  # temporary folders holding staged packages, kept for the process's lifetime
-
-
-def enabled_extension_module() -> str | None:
-    """The module name of an enabled Analytic Spheres add-on in this Blender, else None."""
-    try:
-        import bpy
-    except ImportError:
-        return None
-    for name in bpy.context.preferences.addons.keys():
-        if name == PACKAGE or name.endswith("." + PACKAGE):
-            return name
-    return None
-
-
-#: The package's modules the scripts use, imported by :func:`load_project` (extract may be absent
-#: in an old build: the scripts then say so when they need it).
-SUBMODULES = (
-    "core.scene",
-    "core.frame",
-    "core.render",
-    "core.analytic",
-    "core.mesh",
-    "core.uvsphere",
-    "core.compare",
-    "core.comparison",
-    "core.heatmap",
-)
-
-
-def import_submodules(package) -> None:
-    """Import the modules of SUBMODULES (and ``extract``, ``colors`` when present)."""
-    import importlib
-
-    for name in SUBMODULES:
-        importlib.import_module(f"{package.__name__}.{name}")
-    for name in ("extract", "colors"):
-        try:
-            importlib.import_module(f"{package.__name__}.{name}")
-        except ModuleNotFoundError as error:
-            if error.name != f"{package.__name__}.{name}":
-                raise
-
-
-def _import_staged(folder: Path, source: str):
-    import importlib
-
-    if str(folder) not in sys.path:
-        sys.path.insert(0, str(folder))
-    module = importlib.import_module(PACKAGE)
-    if Path(module.__file__).resolve().parent != (folder / PACKAGE).resolve():
-        raise ScriptError(f"another '{PACKAGE}' package is already imported: {module.__file__}")
-    module.SCRIPT_SOURCE = source
-    import_submodules(module)
-    register_package(module)
-    return module
-
-
-def register_package(module) -> None:
-    """Run the staged package's ``register()`` once (its scene settings and the per-object
-    Always / Never override then read what the .blend saved) and ``unregister()`` at exit."""
-    import atexit
-
-    if getattr(module, "SCRIPT_REGISTERED", False) or not hasattr(module, "register"):
-        return
-    module.register()
-    module.SCRIPT_REGISTERED = True
-    atexit.register(unregister_package, module)  # Blender 4.2 crashes at exit with it registered
-
-
-def unregister_package(module) -> None:
-    """Undo :func:`register_package` (once; later calls do nothing)."""
-    if not getattr(module, "SCRIPT_REGISTERED", False):
-        return
-    module.SCRIPT_REGISTERED = False
-    with contextlib.suppress(Exception):  # Blender may already be shutting down
-        module.unregister()
-
-
-def scene_tolerance(scene, default: float = 1e-4) -> float:
-    """The scene's sphere-detection tolerance (``scene.analytic_spheres.tolerance``), saved in
-    the .blend; ``default`` where the add-on's settings are not registered."""
-    settings = getattr(scene, "analytic_spheres", None)
-    return float(getattr(settings, "tolerance", default))
-
-
-def load_project(extension_zip: Path | None = None):
-    """The ``analytic_spheres`` package the scripts run (see the module docstring).
-
-    Returns the imported package; ``package.SCRIPT_SOURCE`` says where it came from.
-    """
-    import importlib
-    import shutil
-    import tempfile
-    import zipfile
-
-    name = enabled_extension_module()
-    if name is not None and extension_zip is None:
-        module = importlib.import_module(name)
-        module.SCRIPT_SOURCE = f"enabled extension {name}"
-        import_submodules(module)
-        return module
-    if PACKAGE in sys.modules:
-        return sys.modules[PACKAGE]
-    temp = tempfile.TemporaryDirectory(prefix="analytic_spheres_")
-    _staged.append(temp)
-    folder = Path(temp.name)
-    package = folder / PACKAGE
-    if extension_zip is not None:
-        extension_zip = Path(extension_zip)
-        if not extension_zip.is_file():
-            raise ScriptError(f"no such extension zip: {extension_zip}")
-        try:
-            with zipfile.ZipFile(extension_zip) as archive:
-                archive.extractall(package)
-        except zipfile.BadZipFile:
-            raise ScriptError(f"{extension_zip} is not a zip file") from None
-        inner = [p.parent for p in package.glob("*/blender_manifest.toml")]
-        if not (package / "blender_manifest.toml").exists() and len(inner) == 1:
-            inner[0].rename(folder / "unpacked")
-            shutil.rmtree(package)
-            (folder / "unpacked").rename(package)
-        if not (package / "__init__.py").exists():
-            raise ScriptError(f"{extension_zip} does not hold the {PACKAGE} add-on")
-        return _import_staged(folder, f"extension zip {extension_zip}")
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
-    shutil.copytree(REPO_ROOT / "addon", package, ignore=ignore)
-    shutil.copytree(REPO_ROOT / "core", package / "core", ignore=ignore, dirs_exist_ok=True)
-    return _import_staged(folder, f"checkout {REPO_ROOT}")

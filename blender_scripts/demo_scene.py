@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-if __package__ in (None, ""):  # run as a script: make `blender_scripts.cli` importable
+if __package__ in (None, ""):  # run as a script: make `blender_scripts` importable
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from blender_scripts import cli  # noqa: E402
+from blender_scripts import cli, outputs  # noqa: E402
 
 #: (segments, rings) of the UV sphere meshes the duplicates use.
 TESSELLATIONS = ((12, 6), (16, 8), (32, 16), (64, 32))
@@ -317,7 +317,7 @@ def _fcurves(obj):
 
 
 def main(argv=None) -> int:
-    parser = cli._Parser(
+    parser = cli.Parser(
         prog="demo_scene.py",
         description="Build the Analytic Spheres demo scene and save it as a .blend file.",
     )
@@ -329,11 +329,11 @@ def main(argv=None) -> int:
     parser.add_argument("--animate", action="store_true", help="3 frames with moving spheres")
     parser.add_argument("--quiet", action="store_true")
     args = cli.parse_args(parser, argv)
-    output = cli.check_output_path(args.output, {".blend": "BLEND"})
+    output = outputs.check_output_path(args.output, {".blend": "BLEND"})
     counts = build_demo_scene(args.seed, resolution=args.resolution, animate=args.animate)
     import bpy
 
-    with cli.atomic_output(output) as temp:
+    with outputs.atomic_output(output) as temp:
         bpy.ops.wm.save_as_mainfile(filepath=str(temp), copy=True, compress=False)
     cli.say(f"demo scene (seed {args.seed}): {counts.total} spheres -> {output}", quiet=args.quiet)
     return 0

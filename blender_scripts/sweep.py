@@ -23,7 +23,6 @@ import argparse
 import csv
 import importlib
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -32,7 +31,7 @@ import numpy as np
 if __package__ in (None, ""):  # run as a script: make `blender_scripts` importable
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from blender_scripts import cli  # noqa: E402
+from blender_scripts import cli, outputs, project  # noqa: E402
 
 PROG = "sweep.py"
 COLUMNS = [
@@ -214,17 +213,13 @@ def plot(rows: list[dict], path: Path, title: str) -> None:
         ax.legend(fontsize=7)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    _write(path, lambda p: fig.savefig(p, dpi=110, format="png"))
+    with outputs.atomic_output(path) as temp:
+        fig.savefig(temp, dpi=110, format="png")
     plt.close(fig)
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit code 2 (argparse's convention for usage errors)
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
 def make_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser = cli.Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     parser.add_argument(
         "--spheres", type=cli.positive_int, default=20, help="sphere count (default 20)"
@@ -239,17 +234,6 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _write(path: Path, write) -> None:
-    """Write a file through a temporary name in the same folder, then rename (never half files)."""
-    temp = path.with_name(f".{path.name}.part")
-    try:
-        write(temp)
-        os.replace(temp, path)
-    finally:
-        if temp.exists():
-            temp.unlink()
-
-
 def main(argv=None) -> int:
     args = make_parser().parse_args(argv)
     quiet = args.quiet
@@ -261,10 +245,10 @@ def main(argv=None) -> int:
     if out.exists() and not out.is_dir():
         raise cli.ScriptError(f"--output {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    project = cli.load_project()
+    package = project.load_project()
     for name in ("scene", "comparison", "uvsphere", "mesh"):
-        importlib.import_module(f"{project.__name__}.core.{name}")
-    core = importlib.import_module(f"{project.__name__}.core")
+        importlib.import_module(f"{package.__name__}.core.{name}")
+    core = importlib.import_module(f"{package.__name__}.core")
     if not core.mesh.embreex_available():
         raise cli.ScriptError(core.mesh.INSTALL_HINT)
     spheres, camera = sweep_scene(core, args.spheres, width, height, args.seed)
@@ -289,15 +273,13 @@ def main(argv=None) -> int:
                 flush=True,
             )
 
-    def write_csv(path):
-        with open(path, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=COLUMNS)
-            writer.writeheader()
-            writer.writerows(rows)
-
-    _write(out / "sweep.csv", write_csv)
+    with outputs.atomic_output(out / "sweep.csv") as temp, open(temp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
     info = scene_info(args, width, height)
-    _write(out / "sweep.json", lambda p: p.write_text(json.dumps({"scene": info, "runs": reports})))
+    with outputs.atomic_output(out / "sweep.json") as temp:
+        temp.write_text(json.dumps({"scene": info, "runs": reports}))
     shading = "smooth" if args.smooth else "flat"
     title = f"{args.spheres} spheres, {width}x{height} px, {shading} shading, seed {args.seed}"
     plot(rows, out / "sweep.png", title)

@@ -1,7 +1,7 @@
 """Error heatmaps as RGBA float images with a colour-scale legend drawn in (pure numpy).
 
 Images are (H + legend, W, 4) float32 in [0, 1], rows top-first (numpy / PNG order; Blender
-image pixels start at the bottom row: flip with ``rgba[::-1]`` before ``pixels.foreach_set``).
+image pixels start at the bottom row: hand them over through ``core.frame.to_blender``).
 The legend strip under the image holds the colour bar and its scale (min, middle, max) in a
 small built-in bitmap font; ``write_png`` saves an image without any third-party package.
 """

@@ -466,15 +466,13 @@ def test_bulk_geometry_nodes_instances_of_a_cube_go_to_the_hybrid_meshes(addon, 
 
 
 def test_each_primitive_gets_the_tessellation_of_its_own_object(addon, fresh_scene):
-    from blender_scripts.compare import tessellation_of
-
     add_camera()
     add_uv_sphere("A", segments=8, rings=4, location=(-3, 0, 0))
     add_uv_sphere("B", segments=16, rings=8, location=(3, 0, 0))
     add_uv_sphere("C", segments=12, rings=6, location=(0, 0, -3)).scale = (1, 2, 1)  # ellipsoid
     bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=0.7, location=(0, 0, 3))
     found = extract(addon)
-    seg, rng = tessellation_of(found)
+    seg, rng = addon.module("compare_job")._tessellations_of(found).T
     scene = found.scene
     object_id = np.concatenate([scene.spheres.object_id, scene.ellipsoids.object_id])
     names = [found.names[i] for i in np.asarray(found.instance_names)[object_id]]

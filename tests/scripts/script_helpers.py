@@ -46,7 +46,7 @@ def run_script(
 
 HAS_EXTRACT = (REPO / "addon" / "extract.py").exists()
 needs_extract = pytest.mark.skipif(
-    not HAS_EXTRACT, reason="addon/extract.py (issue 4, add-on engineer) is not there yet"
+    not HAS_EXTRACT, reason="this checkout has no addon/extract.py"
 )
 
 

@@ -8,7 +8,7 @@ import os
 
 import pytest
 
-from blender_scripts import cli
+from blender_scripts import cli, outputs, scene_io
 
 
 def test_blender_binary_args_are_those_after_double_dash():
@@ -63,30 +63,32 @@ def test_resolution_frame_range_and_passes_parse():
 
 def test_blend_path_checks(tmp_path):
     with pytest.raises(cli.ScriptError, match="no such"):
-        cli.check_blend_path(tmp_path / "missing.blend")
+        scene_io.check_blend_path(tmp_path / "missing.blend")
     with pytest.raises(cli.ScriptError, match="not a .blend"):
-        cli.check_blend_path(tmp_path / "scene.txt")
+        scene_io.check_blend_path(tmp_path / "scene.txt")
     fake = tmp_path / "fake.blend"
     fake.write_text("hello")
     with pytest.raises(cli.ScriptError, match="not a Blender file"):
-        cli.check_blend_path(fake)
+        scene_io.check_blend_path(fake)
     real = tmp_path / "real.blend"
     real.write_bytes(b"BLENDER-v405RENDH" + bytes(100))
-    assert cli.check_blend_path(real) == real
+    assert scene_io.check_blend_path(real) == real
 
 
 def test_output_path_checks(tmp_path):
     with pytest.raises(cli.ScriptError, match="does not exist"):
-        cli.check_output_path(tmp_path / "nope" / "a.png")
+        outputs.check_output_path(tmp_path / "nope" / "a.png")
     blocker = tmp_path / "file"
     blocker.write_text("x")
     with pytest.raises(cli.ScriptError):
-        cli.check_output_path(blocker / "a.png")
+        outputs.check_output_path(blocker / "a.png")
     with pytest.raises(cli.ScriptError, match="must end in"):
-        cli.check_output_path(tmp_path / "a.gif", cli.IMAGE_FORMATS)
+        outputs.check_output_path(tmp_path / "a.gif", outputs.IMAGE_FORMATS)
     with pytest.raises(cli.ScriptError, match="folder"):
-        cli.check_output_path(tmp_path, None)
-    assert cli.check_output_path(tmp_path / "a.png", cli.IMAGE_FORMATS) == tmp_path / "a.png"
+        outputs.check_output_path(tmp_path, None)
+    assert (
+        outputs.check_output_path(tmp_path / "a.png", outputs.IMAGE_FORMATS) == tmp_path / "a.png"
+    )
     assert os.listdir(tmp_path) == ["file"]  # the write probe left nothing behind
 
 
@@ -100,12 +102,12 @@ def test_atomic_output_replaces_only_on_success(tmp_path):
     target = tmp_path / "report.json"
     target.write_text("old")
     with pytest.raises(RuntimeError):
-        with cli.atomic_output(target) as temp:
+        with outputs.atomic_output(target) as temp:
             temp.write_text("half")
             raise RuntimeError("boom")
     assert target.read_text() == "old"
     assert sorted(os.listdir(tmp_path)) == ["report.json"]
-    cli.write_json(target, {"a": 1})
+    outputs.write_json(target, {"a": 1})
     assert json.loads(target.read_text()) == {"a": 1}
     assert sorted(os.listdir(tmp_path)) == ["report.json"]
 

@@ -1,27 +1,27 @@
-"""compare.py's building blocks: UV meshes of the primitives and tessellation inference (checked
-against core's own references; the hybrid backend is core.mesh.CombinedBackend, tested in core)."""
+"""compare.py's building blocks: UV-sphere stand-ins of the primitives (core.comparison, checked
+against core's own references) and the UV tessellation read from an object's mesh (the add-on's
+detect rule; the hybrid backend is core.mesh.CombinedBackend, tested in core)."""
 
 from __future__ import annotations
-
-import types
 
 import numpy as np
 import pytest
 
-import core.analytic
 import core.uvsphere
-from blender_scripts.compare import uv_meshes, uv_tessellation
+from core.comparison import StandIns
 from core.scene import Ellipsoids, Spheres
 
-CORE = types.SimpleNamespace(uvsphere=core.uvsphere)
+
+def uv_meshes(spheres, ellipsoids, segments, rings, smooth):
+    return StandIns.uv_spheres(spheres, ellipsoids, segments, rings, "exact" if smooth else None)
 
 
 def test_uv_meshes_of_spheres_equal_core_uv_spheres():
     rng = np.random.default_rng(0)
     centers, radii = rng.normal(size=(5, 3)), rng.uniform(0.5, 2, 5)
-    meshes = uv_meshes(CORE, Spheres(centers, radii), Ellipsoids.empty(), [12] * 5, [6] * 5, False)
+    meshes = uv_meshes(Spheres(centers, radii), Ellipsoids.empty(), [12] * 5, [6] * 5, False)
     v, t, sphere = core.uvsphere.uv_spheres(centers, radii, 12, 6)
-    np.testing.assert_allclose(meshes.vertices, v, atol=1e-12)
+    np.testing.assert_array_equal(meshes.vertices, v)
     np.testing.assert_array_equal(meshes.triangles, t)
     np.testing.assert_array_equal(meshes.primitive, sphere)
     assert meshes.corner_normals is None
@@ -32,7 +32,7 @@ def test_uv_meshes_mixed_tessellations_and_ellipsoids_lie_on_their_surfaces():
     m = np.diag([1.0, 2.0, 0.5, 1.0])
     m[:3, 3] = (0, 5, 0)
     ellipsoids = Ellipsoids([m])
-    meshes = uv_meshes(CORE, spheres, ellipsoids, [8, 16, 32], [4, 8, 16], True)
+    meshes = uv_meshes(spheres, ellipsoids, [8, 16, 32], [4, 8, 16], True)
     counts = np.bincount(meshes.primitive)
     np.testing.assert_array_equal(counts, [2 * 8 * 3, 2 * 16 * 7, 2 * 32 * 15])
     for p, (c, r) in enumerate([((0, 0, 0), 1.0), ((5, 0, 0), 2.0)]):
@@ -49,9 +49,24 @@ def test_uv_meshes_mixed_tessellations_and_ellipsoids_lie_on_their_surfaces():
     assert meshes.segments.tolist() == [8, 16] and meshes.rings.tolist() == [4, 8]
 
 
+def test_smooth_blender_normals_of_spheres_are_blenders_vertex_normals():
+    spheres = Spheres([[0, 0, 0], [3, 0, 0]], [1.0, 0.5])
+    meshes = StandIns.uv_spheres(spheres, Ellipsoids.empty(), 12, 6, "blender")
+    _, unit_t = core.uvsphere.unit_uv_sphere(12, 6)
+    expected = core.uvsphere.uv_sphere_vertex_normals(12, 6)[unit_t]
+    np.testing.assert_array_equal(meshes.corner_normals, np.tile(expected, (2, 1, 1)))
+
+
 def test_tessellation_is_read_from_blender_uv_and_not_ico_spheres():
     bpy = pytest.importorskip("bpy")
     import bmesh
+
+    from blender_scripts import project
+
+    detect = project.load_project().detect
+
+    def uv_tessellation(mesh):
+        return detect.uv_tessellation(detect.read_mesh(mesh))
 
     def mesh(make):
         m = bpy.data.meshes.new("probe")

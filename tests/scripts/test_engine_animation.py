@@ -17,7 +17,7 @@ pytest.importorskip("bpy")
 
 needs_engine = pytest.mark.skipif(
     not (REPO / "addon" / "engine.py").exists(),
-    reason="addon/engine.py (issue 4, add-on engineer) is not there yet",
+    reason="this checkout has no addon/engine.py",
 )
 
 ANIMATE = textwrap.dedent(
@@ -25,9 +25,9 @@ ANIMATE = textwrap.dedent(
     import sys
     sys.path.insert(0, {repo!r})
     import bpy
-    from blender_scripts import cli
+    from blender_scripts import project
 
-    package = cli.load_project()  # registers the add-on
+    package = project.load_project()  # registers the add-on
     bpy.ops.wm.open_mainfile(filepath={blend!r})
     scene = bpy.context.scene
     scene.render.engine = "ANALYTIC_SPHERES"
@@ -38,7 +38,7 @@ ANIMATE = textwrap.dedent(
     settings.file_format = "OPEN_EXR_MULTILAYER"
     scene.render.filepath = {pattern!r}
     bpy.ops.render.render(animation=True)
-    cli.unregister_package(package)  # Blender 4.2 crashes at exit with an engine registered
+    project.unregister_package(package)  # Blender 4.2 crashes at exit with an engine registered
     """
 )
 

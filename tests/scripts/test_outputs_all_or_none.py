@@ -1,24 +1,24 @@
 """Multi-file outputs appear together or not at all: a frame range whose last frame fails leaves
-no frames behind (and no temporary folder); cli.staged_outputs moves everything at the end."""
+no frames behind (and no temporary folder); outputs.staged_outputs moves everything at the end."""
 
 from __future__ import annotations
 
 import pytest
 from script_helpers import make_sphere_blend, needs_extract
 
-from blender_scripts import cli
+from blender_scripts import outputs
 
 bpy = pytest.importorskip("bpy")
 
 
 def test_staged_outputs_commit_moves_all_and_failure_leaves_nothing(tmp_path):
     (tmp_path / "b.txt").write_text("old")
-    with cli.staged_outputs(tmp_path) as stage:
+    with outputs.staged_outputs(tmp_path) as stage:
         stage.path(tmp_path / "a.txt").write_text("A")
         stage.path(tmp_path / "b.txt").write_text("B")
         assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == ["b.txt"]
     assert (tmp_path / "a.txt").read_text() == "A" and (tmp_path / "b.txt").read_text() == "B"
-    with pytest.raises(RuntimeError), cli.staged_outputs(tmp_path) as stage:
+    with pytest.raises(RuntimeError), outputs.staged_outputs(tmp_path) as stage:
         stage.path(tmp_path / "c.txt").write_text("C")
         stage.path(tmp_path / "b.txt").write_text("new")
         raise RuntimeError("the third file failed")

@@ -187,7 +187,7 @@ def test_render_runs_the_code_of_a_built_extension_zip(script, tmp_path):
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     data = json.loads(report.read_text())
-    assert data["code"] == f"extension zip {zip_path}"
+    assert data["code"] == f"extension zip {zip_path.name}"
     np.testing.assert_array_equal(
         depth_pass(read_exr(tmp_path / "ball.exr")) < 1e9, expected_mask(0.0)
     )

@@ -23,9 +23,9 @@ ENGINE_RENDER = """
 import sys
 sys.path[:0] = [{repo!r}]
 import bpy
-from blender_scripts import cli
+from blender_scripts import project
 
-package = cli.load_project()  # registers the add-on
+package = project.load_project()  # registers the add-on
 bpy.ops.wm.open_mainfile(filepath={blend!r})
 scene = bpy.context.scene
 scene.analytic_spheres.shading = "NORMAL"
@@ -46,7 +46,7 @@ scene.render.filepath = {exr!r}
 scene.render.use_file_extension = False
 bpy.ops.render.render(write_still=True)
 bpy.ops.wm.save_as_mainfile(filepath={blend!r})
-cli.unregister_package(package)
+project.unregister_package(package)
 """
 
 

@@ -107,9 +107,9 @@ def override(mode: str):
 def override_blend(path: str) -> None:
     """Save the override scene as a user does: with the add-on registered (Blender 5 keeps
     Python-defined properties apart from custom properties, so they cannot be faked)."""
-    from blender_scripts import cli
+    from blender_scripts import project
 
-    cli.load_project()  # registers the staged add-on
+    project.load_project()  # registers the staged add-on
     layout = [
         ("Ball", "sphere", -2.5, override("NEVER")),
         ("Cube", "cube", 0.0, override("ALWAYS")),

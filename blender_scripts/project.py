@@ -1,0 +1,150 @@
+"""Where the scripts' project code comes from: the add-on package as Blender installs it.
+
+Scripts run ``analytic_spheres`` with ``core`` vendored inside (``analytic_spheres.core``), so
+extraction, rendering and comparison all use one copy of ``core``. :func:`load_project` takes, in
+this order: (1) the Analytic Spheres extension when it is already enabled in the running Blender
+(a user's ``blender -b`` with the extension installed); (2) the zip given with ``--extension``
+(unpacked into a temporary folder, the user's Blender profile is not touched); (3) the checkout:
+``addon/`` plus ``core/`` staged into a temporary folder the same way
+``blender_scripts/build_extension.py`` stages the zip. Only (2) and (3) add a temporary folder to
+``sys.path``, in the script's process; the add-on itself never edits ``sys.path``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from pathlib import Path
+
+from blender_scripts.cli import ScriptError
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+PACKAGE = "analytic_spheres"
+
+
+_staged: list = []  # temporary folders holding staged packages, kept for the process's lifetime
+
+
+def enabled_extension_module() -> str | None:
+    """The module name of an enabled Analytic Spheres add-on in this Blender, else None."""
+    try:
+        import bpy
+    except ImportError:
+        return None
+    for name in bpy.context.preferences.addons.keys():
+        if name == PACKAGE or name.endswith("." + PACKAGE):
+            return name
+    return None
+
+
+#: The package's modules the scripts use, imported by :func:`load_project` (extract may be absent
+#: in an old build: the scripts then say so when they need it).
+SUBMODULES = (
+    "core.scene",
+    "core.frame",
+    "core.render",
+    "core.analytic",
+    "core.mesh",
+    "core.uvsphere",
+    "core.compare",
+    "core.comparison",
+    "core.heatmap",
+)
+
+
+def import_submodules(package) -> None:
+    """Import the modules of SUBMODULES (and ``extract``, ``colors`` when present)."""
+    import importlib
+
+    for name in SUBMODULES:
+        importlib.import_module(f"{package.__name__}.{name}")
+    for name in ("extract", "colors"):
+        try:
+            importlib.import_module(f"{package.__name__}.{name}")
+        except ModuleNotFoundError as error:
+            if error.name != f"{package.__name__}.{name}":
+                raise
+
+
+def _import_staged(folder: Path, source: str):
+    import importlib
+
+    if str(folder) not in sys.path:
+        sys.path.insert(0, str(folder))
+    module = importlib.import_module(PACKAGE)
+    if Path(module.__file__).resolve().parent != (folder / PACKAGE).resolve():
+        raise ScriptError(f"another '{PACKAGE}' package is already imported: {module.__file__}")
+    module.SCRIPT_SOURCE = source
+    import_submodules(module)
+    register_package(module)
+    return module
+
+
+def register_package(module) -> None:
+    """Run the staged package's ``register()`` once (its scene settings and the per-object
+    Always / Never override then read what the .blend saved) and ``unregister()`` at exit."""
+    import atexit
+
+    if getattr(module, "SCRIPT_REGISTERED", False) or not hasattr(module, "register"):
+        return
+    module.register()
+    module.SCRIPT_REGISTERED = True
+    atexit.register(unregister_package, module)  # Blender 4.2 crashes at exit with it registered
+
+
+def unregister_package(module) -> None:
+    """Undo :func:`register_package` (once; later calls do nothing)."""
+    if not getattr(module, "SCRIPT_REGISTERED", False):
+        return
+    module.SCRIPT_REGISTERED = False
+    with contextlib.suppress(Exception):  # Blender may already be shutting down
+        module.unregister()
+
+
+def load_project(extension_zip: Path | None = None):
+    """The ``analytic_spheres`` package the scripts run (see the module docstring).
+
+    Returns the imported package; ``package.SCRIPT_SOURCE`` says where it came from, without
+    machine paths (reports quote it): "checkout", "extension zip NAME.zip" or "enabled
+    extension MODULE".
+    """
+    import importlib
+    import shutil
+    import tempfile
+    import zipfile
+
+    name = enabled_extension_module()
+    if name is not None and extension_zip is None:
+        module = importlib.import_module(name)
+        module.SCRIPT_SOURCE = f"enabled extension {name}"
+        import_submodules(module)
+        return module
+    if PACKAGE in sys.modules:
+        return sys.modules[PACKAGE]
+    temp = tempfile.TemporaryDirectory(prefix="analytic_spheres_")
+    _staged.append(temp)
+    folder = Path(temp.name)
+    package = folder / PACKAGE
+    if extension_zip is not None:
+        extension_zip = Path(extension_zip)
+        if not extension_zip.is_file():
+            raise ScriptError(f"no such extension zip: {extension_zip}")
+        try:
+            with zipfile.ZipFile(extension_zip) as archive:
+                archive.extractall(package)
+        except zipfile.BadZipFile:
+            raise ScriptError(f"{extension_zip} is not a zip file") from None
+        inner = [p.parent for p in package.glob("*/blender_manifest.toml")]
+        if not (package / "blender_manifest.toml").exists() and len(inner) == 1:
+            inner[0].rename(folder / "unpacked")
+            shutil.rmtree(package)
+            (folder / "unpacked").rename(package)
+        if not (package / "__init__.py").exists():
+            raise ScriptError(f"{extension_zip} does not hold the {PACKAGE} add-on")
+        return _import_staged(folder, f"extension zip {extension_zip.name}")
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    shutil.copytree(REPO_ROOT / "addon", package, ignore=ignore)
+    shutil.copytree(REPO_ROOT / "core", package / "core", ignore=ignore, dirs_exist_ok=True)
+    return _import_staged(folder, "checkout")
