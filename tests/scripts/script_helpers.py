@@ -45,9 +45,7 @@ def run_script(
 
 
 HAS_EXTRACT = (REPO / "addon" / "extract.py").exists()
-needs_extract = pytest.mark.skipif(
-    not HAS_EXTRACT, reason="this checkout has no addon/extract.py"
-)
+needs_extract = pytest.mark.skipif(not HAS_EXTRACT, reason="this checkout has no addon/extract.py")
 
 
 def make_sphere_blend(path, *, animate=False, sphere=True, resolution=(33, 33), pass_index=5):
