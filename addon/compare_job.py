@@ -12,9 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import detect
 from .core import comparison
 from .core.scene import Spheres
+from .core.uvtopology import uv_tessellation
+from .extract.mesh_source import read_mesh
 from .mesh_backend import sphere_mesh_parts, world_triangles
 
 IMAGE_NAMES = {
@@ -35,31 +36,32 @@ class Comparison:
     total: int
 
 
-def _tessellations_of(extraction) -> np.ndarray:
+def primitive_tessellations(extraction) -> np.ndarray:
     """(M + K, 2) int64: (segments, rings) of the UV sphere each analytic primitive (spheres,
-    then ellipsoids) came from, (0, 0) where it is not one (ico spheres, point clouds).
+    then ellipsoids) came from, (0, 0) where it is not one (ico spheres, point clouds)."""
+    spheres = np.asarray(extraction.tessellations, np.int64).reshape(-1, 2)
+    return np.concatenate([spheres, _ellipsoid_tessellations(extraction)])
 
-    Temporary until extraction records ``tessellations``: spheres from it when present, else
-    from ``sphere_tessellation``; ellipsoids from the mesh of the object each came from.
+
+def _ellipsoid_tessellations(extraction) -> np.ndarray:
+    """(K, 2) int64 (segments, rings) of the mesh of the object each ellipsoid came from.
+
+    Temporary: Extraction.tessellations has rows for the spheres only; this looks at the
+    source object's mesh by name until the extraction records the ellipsoids' too.
     """
     import bpy
 
-    scene = extraction.scene
-    found = getattr(extraction, "tessellations", None)
-    if found is None:
-        found = np.stack([np.asarray(a, np.int64) for a in extraction.sphere_tessellation], 1)
-    spheres = np.asarray(found, np.int64).reshape(len(scene.spheres), 2)
-    # one look per source object of the ellipsoids
+    ellipsoids = extraction.scene.ellipsoids
     names, per_ellipsoid = np.unique(
-        np.asarray(extraction.instance_names, np.int64)[scene.ellipsoids.object_id],
+        np.asarray(extraction.instance_names, np.int64)[ellipsoids.object_id],
         return_inverse=True,
     )
-    looked_up = np.zeros((len(names), 2), np.int64)
-    for k, name_index in enumerate(names):
+    found = np.zeros((len(names), 2), np.int64)
+    for k, name_index in enumerate(names):  # one look per source object
         obj = bpy.data.objects.get(extraction.names[name_index])
         if obj is not None and obj.type == "MESH":
-            looked_up[k] = detect.uv_tessellation(detect.read_mesh(obj.data)) or (0, 0)
-    return np.concatenate([spheres, looked_up[per_ellipsoid.reshape(-1)]])
+            found[k] = uv_tessellation(read_mesh(obj.data)) or (0, 0)
+    return found[per_ellipsoid.reshape(-1)]
 
 
 def triangle_spheres(extraction, known: np.ndarray, objects, vertices, triangles) -> np.ndarray:
@@ -95,7 +97,7 @@ def compare_spheres(extraction, timings: dict, workers=None) -> Comparison:
     "compare build" and "compare trace"). Raises ValueError when no sphere has a known UV
     tessellation."""
     scene = extraction.scene
-    segments, rings = _tessellations_of(extraction)[: len(scene.spheres)].T
+    segments, rings = np.asarray(extraction.tessellations, np.int64).reshape(-1, 2).T
     known = np.flatnonzero(segments > 0)
     if known.size == 0:
         raise ValueError(

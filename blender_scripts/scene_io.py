@@ -135,7 +135,7 @@ def extract(
                 result.scene
             )
         if stand_ins:
-            details["tessellations"] = compare_job._tessellations_of(result)
+            details["tessellations"] = compare_job.primitive_tessellations(result)
             if result.others() and project.core.mesh.embreex_available():
                 details["others"] = hybrid.other_mesh_backend(result)
         return result, details

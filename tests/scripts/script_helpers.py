@@ -44,8 +44,8 @@ def run_script(
     )
 
 
-HAS_EXTRACT = (REPO / "addon" / "extract.py").exists()
-needs_extract = pytest.mark.skipif(not HAS_EXTRACT, reason="this checkout has no addon/extract.py")
+HAS_EXTRACT = (REPO / "addon" / "extract" / "__init__.py").exists()
+needs_extract = pytest.mark.skipif(not HAS_EXTRACT, reason="this checkout has no addon/extract/")
 
 
 def make_sphere_blend(path, *, animate=False, sphere=True, resolution=(33, 33), pass_index=5):

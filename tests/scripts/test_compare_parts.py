@@ -1,8 +1,10 @@
 """compare.py's building blocks: UV-sphere stand-ins of the primitives (core.comparison, checked
-against core's own references) and the UV tessellation read from an object's mesh (the add-on's
-detect rule; the hybrid backend is core.mesh.CombinedBackend, tested in core)."""
+against core's own references) and the UV tessellation read from an object's mesh (core.uvtopology's
+rule; the hybrid backend is core.mesh.CombinedBackend, tested in core)."""
 
 from __future__ import annotations
+
+import importlib
 
 import numpy as np
 import pytest
@@ -63,10 +65,11 @@ def test_tessellation_is_read_from_blender_uv_and_not_ico_spheres():
 
     from blender_scripts import project
 
-    detect = project.load_project().detect
+    package = project.load_project()
+    read_mesh = importlib.import_module(f"{package.__name__}.extract.mesh_source").read_mesh
 
     def uv_tessellation(mesh):
-        return detect.uv_tessellation(detect.read_mesh(mesh))
+        return package.core.uvtopology.uv_tessellation(read_mesh(mesh))
 
     def mesh(make):
         m = bpy.data.meshes.new("probe")

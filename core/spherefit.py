@@ -61,50 +61,6 @@ class SphereFit:
         return not self.reason and len(self.radii) > 0
 
 
-def _attribute(mesh, name: str, width: int, dtype, key: str):
-    """A built-in attribute's data with one foreach_get (fast path), or None if absent."""
-    attribute = mesh.attributes.get(name)
-    if attribute is None:
-        return None
-    out = np.empty(len(attribute.data) * width, dtype)
-    attribute.data.foreach_get(key, out)
-    return out
-
-
-def read_mesh(mesh) -> MeshArrays:
-    """All arrays of a bpy Mesh with foreach_get (no Python loop per element). Reads the
-    built-in attributes (position, .edge_verts, .corner_vert, .corner_edge: Blender 4.x/5.x,
-    ~100x faster) and falls back to the element collections."""
-    nv, ne, nl, nf = len(mesh.vertices), len(mesh.edges), len(mesh.loops), len(mesh.polygons)
-    co = _attribute(mesh, "position", 3, np.float32, "vector")
-    if co is None or len(co) != nv * 3:
-        co = np.empty(nv * 3, np.float32)
-        mesh.vertices.foreach_get("co", co)
-    edges = _attribute(mesh, ".edge_verts", 2, np.int32, "value")
-    if edges is None or len(edges) != ne * 2:
-        edges = np.empty(ne * 2, np.int32)
-        mesh.edges.foreach_get("vertices", edges)
-    loop_vertex = _attribute(mesh, ".corner_vert", 1, np.int32, "value")
-    if loop_vertex is None or len(loop_vertex) != nl:
-        loop_vertex = np.empty(nl, np.int32)
-        mesh.loops.foreach_get("vertex_index", loop_vertex)
-    loop_edge = _attribute(mesh, ".corner_edge", 1, np.int32, "value")
-    if loop_edge is None or len(loop_edge) != nl:
-        loop_edge = np.empty(nl, np.int32)
-        mesh.loops.foreach_get("edge_index", loop_edge)
-    loop_start = np.empty(nf, np.int32)
-    mesh.polygons.foreach_get("loop_start", loop_start)
-    loop_total = np.diff(np.append(loop_start, nl)).astype(np.int32)
-    return MeshArrays(
-        co.reshape(-1, 3).astype(np.float64),
-        edges.reshape(-1, 2),
-        loop_vertex,
-        loop_edge,
-        loop_start,
-        loop_total,
-    )
-
-
 def connected_components(n_vertices: int, edges: np.ndarray) -> np.ndarray:
     """(V,) int component label per vertex (0..K-1, in order of first vertex): hook-and-shortcut
     label propagation over edges (E, 2), O(log) rounds of vectorised work."""
@@ -256,29 +212,3 @@ def enclosing_spheres(m: MeshArrays) -> SphereFit:
     if not keep.any():
         return SphereFit(np.zeros((0, 3)), np.zeros(0), "all vertices in one point")
     return SphereFit(centers[keep], radii[keep])
-
-
-def uv_tessellation(m: MeshArrays, k: int = 1) -> tuple[int, int] | None:
-    """(segments, rings) when a mesh is k equal UV spheres (Blender's primitive), else None.
-
-    A UV sphere has F = s·r faces (2s triangles at the poles, s(r - 2) quads) and
-    V = s(r - 1) + 2 vertices, so s = (F - V)/k + 2; its two poles have s edges each, every other
-    vertex 4.
-    """
-    v, f = len(m.vertices), len(m.loop_total)
-    if k < 1 or v % k or f % k:
-        return None
-    v, f = v // k, f // k
-    s = f - v + 2
-    if s < 3 or f % s or f // s < 2:
-        return None
-    r = f // s
-    sides = np.asarray(m.loop_total)
-    if np.count_nonzero(sides == 3) != 2 * s * k or np.count_nonzero(sides == 4) != s * (r - 2) * k:
-        return None
-    valence = np.bincount(np.asarray(m.edges, np.int64).ravel(), minlength=len(m.vertices))
-    poles = np.count_nonzero(valence == s)
-    others = np.count_nonzero(valence == 4)
-    if (s != 4 and (poles != 2 * k or others != (v - 2) * k)) or (s == 4 and others != v * k):
-        return None
-    return s, r
