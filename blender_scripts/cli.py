@@ -27,26 +27,6 @@ from pathlib import Path
 MAX_RESOLUTION = 65536
 
 
-#: Pass names as Blender's engines write them (4.2 names; see :func:`pass_name` for 5.0).
-PASS_NAMES = {"combined": "Combined", "depth": "Depth", "normal": "Normal", "index": "IndexOB"}
-
-
-def pass_name(key: str, version: tuple | None = None) -> str:
-    """The Render Result pass name of ``key`` in this Blender: Cycles 5.0 calls IndexOB
-    "Object Index" (its multilayer EXR channel ``Object Index.X``)."""
-    if version is None:
-        import bpy
-
-        version = bpy.app.version
-    if key == "index" and tuple(version) >= (5, 0, 0):
-        return "Object Index"
-    return PASS_NAMES[key]
-
-
-#: Float32 channels each pass holds per pixel.
-PASS_CHANNELS = {"combined": 4, "depth": 1, "normal": 3, "index": 1}
-
-
 class ScriptError(Exception):
     """A failure the user can fix; its message is printed as the script's one error line."""
 
@@ -119,19 +99,28 @@ def frame_range(text: str) -> tuple[int, int]:
     return start, end
 
 
+#: Other spellings --passes takes for a pass option of core.passes.
+PASS_ALIASES = {"z": "depth", "indexob": "index", "object_index": "index", "objectindex": "index"}
+
+
 def pass_list(text: str) -> list[str]:
-    """argparse type: comma-separated pass names -> canonical keys, Combined always first."""
-    keys = ["combined"]
-    aliases = {"z": "depth", "indexob": "index", "object_index": "index", "objectindex": "index"}
+    """argparse type: comma-separated pass names -> their core.passes options (aliases
+    resolved, duplicates dropped), Combined always first; :func:`pass_specs` checks them."""
+    options = ["combined"]
     for item in filter(None, (part.strip().lower() for part in text.split(","))):
-        key = aliases.get(item, item)
-        if key not in PASS_NAMES:
-            raise argparse.ArgumentTypeError(
-                f"unknown pass {item!r}; choose from {', '.join(PASS_NAMES)}"
-            )
-        if key not in keys:
-            keys.append(key)
-    return keys
+        option = PASS_ALIASES.get(item, item)
+        if option not in options:
+            options.append(option)
+    return options
+
+
+def pass_specs(parser, options: list[str], registry) -> list:
+    """The core.passes specs of --passes options (registry: the project's core.passes); an
+    unknown one is a usage error of ``parser`` (one line, exit code 2)."""
+    try:
+        return [registry.by_option(option) for option in options]
+    except ValueError as error:
+        parser.error(f"argument --passes: {error}")
 
 
 class Parser(argparse.ArgumentParser):
@@ -201,14 +190,14 @@ def available_memory() -> int:
         return 1 << 62
 
 
-def check_memory(width: int, height: int, passes: list[str], copies: int = 1) -> int:
-    """Raise ScriptError when width×height images of ``passes`` cannot fit in memory.
+def check_memory(width: int, height: int, passes, copies: int = 1) -> int:
+    """Raise ScriptError when width×height images of ``passes`` (core.passes specs) cannot fit.
 
     Counts, per pixel, the float32 channels of the passes twice (our Frame and Blender's Render
     Result / image buffer) plus an RGBA float image for saving, ``copies`` times (2 for a
     comparison). Returns the estimate in bytes.
     """
-    channels = sum(PASS_CHANNELS[p] for p in passes)
+    channels = sum(spec.channels for spec in passes)
     needed = int(width) * int(height) * (channels * 4 * 2 + 16) * copies
     free = available_memory()
     if needed > free:

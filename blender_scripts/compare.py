@@ -77,8 +77,9 @@ def main(argv=None) -> int:
     if args.frame is not None:
         scene.frame_set(args.frame)
     width, height = scene_io.render_size(scene)
-    cli.check_memory(width, height, list(cli.PASS_CHANNELS), copies=3)
     package = project.load_project(args.extension)
+    every_pass = [spec for spec in package.core.passes.PASSES if spec.option is not None]
+    cli.check_memory(width, height, every_pass, copies=3)
     if not package.core.mesh.embreex_available():
         raise cli.ScriptError(package.core.mesh.INSTALL_HINT)
     cli.say(f"{PROG}: {source}, {width}x{height}, {args.samples} sample(s)", quiet=args.quiet)

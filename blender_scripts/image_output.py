@@ -15,34 +15,16 @@ import numpy as np
 from blender_scripts import cli
 from blender_scripts.outputs import IMAGE_FORMATS, atomic_output
 
-#: --passes keys -> core.frame.Frame attributes / core.scene.RenderSettings.passes names.
-FRAME_ATTRIBUTES = {
-    "combined": "combined",
-    "depth": "depth",
-    "normal": "normal",
-    "index": "index_ob",
-}
 
-#: Blender's register_pass layout of the data passes: key -> (channels, channel ids, type).
-_PASS_LAYOUT = {
-    "depth": (1, "Z", "VALUE"),
-    "normal": (3, "XYZ", "VECTOR"),
-    "index": (1, "X", "VALUE"),
-}
-
-#: What Blender leaves outside a render border (no crop): transparent black, Cycles' background
-#: depth 1e10, zero normal and index.
-OUTSIDE_BORDER = {"combined": 0.0, "depth": 1e10, "normal": 0.0, "index": 0.0}
-
-
-def frame_passes(frame) -> dict[str, np.ndarray]:
-    """A core Frame's passes: {--passes key: (H, W, C) float32, rows top-first}."""
+def frame_passes(frame, specs) -> dict[str, np.ndarray]:
+    """The passes ``specs`` (core.passes) of a core Frame that it has: {key: (H, W, C) float32,
+    rows top-first}."""
     out = {}
-    for key, attr in FRAME_ATTRIBUTES.items():
-        image = getattr(frame, attr, None)
+    for spec in specs:
+        image = frame.passes.get(spec.key)
         if image is not None:
             image = np.asarray(image, np.float32)
-            out[key] = image[..., None] if image.ndim == 2 else image
+            out[spec.key] = image[..., None] if image.ndim == 2 else image
     return out
 
 
@@ -109,25 +91,29 @@ def save_display_rgba(project, rgba, path: Path) -> None:
 
 
 #: What the writer engine copies into its Render Result: "passes" {key: (h, w, C) top-first},
-#: "to_blender" (core.frame's row flip); it leaves "error" when Blender's result differs.
+#: "specs" (their core.passes specs), "to_blender" (core.frame's row flip); it leaves "error"
+#: when Blender's result differs.
 _pending: dict = {}
 
 
-def _writer_engine():
+def _writer_engine(registry):
     """A minimal RenderEngine that copies an already rendered Frame into Blender's Render Result,
-    so ``render.render(write_still=True)`` writes it as a multilayer EXR with standard passes."""
+    so ``render.render(write_still=True)`` writes it as a multilayer EXR with standard passes
+    (registry: the project's core.passes, which names them)."""
     import bpy
+
+    def name(spec) -> str:
+        return registry.blender_name(spec, bpy.app.version)
 
     class FrameWriter(bpy.types.RenderEngine):
         bl_idname = "ANALYTIC_SPHERES_SCRIPT_WRITER"
         bl_label = "Analytic Spheres (script output)"
 
         def update_render_passes(self, scene=None, renderlayer=None):
-            self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
-            for key, (channels, chan_id, kind) in _PASS_LAYOUT.items():
-                if key in _pending.get("passes", {}):
-                    name = cli.pass_name(key)
-                    self.register_pass(scene, renderlayer, name, channels, chan_id, kind)
+            for spec in _pending.get("specs", ()):
+                self.register_pass(
+                    scene, renderlayer, name(spec), spec.channels, spec.channel_ids, spec.kind
+                )
 
         def render(self, depsgraph):
             passes = _pending["passes"]
@@ -141,10 +127,10 @@ def _writer_engine():
                 )
                 return
             layer = result.layers[0]
-            for key, image in passes.items():
-                target = layer.passes.find_by_name(cli.pass_name(key), "")
+            for spec in _pending["specs"]:
+                target = layer.passes.find_by_name(name(spec), "")
                 if target is not None:
-                    target.rect.foreach_set(_pending["to_blender"](image))
+                    target.rect.foreach_set(_pending["to_blender"](passes[spec.key]))
             self.end_result(result)
 
     return FrameWriter
@@ -155,17 +141,20 @@ def save_multilayer(project, passes: dict[str, np.ndarray], path: Path, scene) -
     render.render(write_still); h x w: the full frame or the render border the passes cover."""
     import bpy
 
-    engine_class = _writer_engine()
+    registry = project.core.passes
+    specs = [spec for spec in registry.PASSES if spec.key in passes]
+    switches = [spec.view_layer_switch for spec in registry.PASSES if spec.view_layer_switch]
+    engine_class = _writer_engine(registry)
     bpy.utils.register_class(engine_class)
     view_layer = scene.view_layers[0] if not bpy.context.view_layer else bpy.context.view_layer
     saved = (scene.render.engine, scene.render.filepath, scene.render.use_file_extension)
-    uses = (view_layer.use_pass_z, view_layer.use_pass_normal, view_layer.use_pass_object_index)
+    uses = {switch: getattr(view_layer, switch) for switch in switches}
     _pending.clear()
-    _pending.update(passes=passes, to_blender=project.core.frame.to_blender)
+    _pending.update(passes=passes, specs=specs, to_blender=project.core.frame.to_blender)
     try:
-        view_layer.use_pass_z = "depth" in passes
-        view_layer.use_pass_normal = "normal" in passes
-        view_layer.use_pass_object_index = "index" in passes
+        for spec in registry.PASSES:
+            if spec.view_layer_switch:
+                setattr(view_layer, spec.view_layer_switch, spec.key in passes)
         scene.render.engine = engine_class.bl_idname
         _set_format(scene, path, multilayer=True)
         scene.render.use_file_extension = False
@@ -176,14 +165,17 @@ def save_multilayer(project, passes: dict[str, np.ndarray], path: Path, scene) -
                 raise cli.ScriptError(f"cannot write {path}: {_pending['error']}")
     finally:
         scene.render.engine, scene.render.filepath, scene.render.use_file_extension = saved
-        (view_layer.use_pass_z, view_layer.use_pass_normal, view_layer.use_pass_object_index) = uses
+        for switch, value in uses.items():
+            setattr(view_layer, switch, value)
         _pending.clear()
         bpy.utils.unregister_class(engine_class)
 
 
-def apply_border(images: dict[str, np.ndarray], region, crop: bool) -> dict[str, np.ndarray]:
+def apply_border(project, images: dict[str, np.ndarray], region, crop: bool):
     """Blender's render border on full-frame passes {key: (H, W, C)}: with ``crop`` the border's
-    pixels only, without it the full frame with the outside set to OUTSIDE_BORDER."""
+    pixels only, without it the full frame with the outside set to each pass's background
+    (core.passes; what Blender leaves outside a border: transparent black, Cycles' depth 1e10,
+    zero normal and index)."""
     if region is None:
         return images
     x0, y0, w, h = region
@@ -193,24 +185,27 @@ def apply_border(images: dict[str, np.ndarray], region, crop: bool) -> dict[str,
         if crop:
             out[key] = np.ascontiguousarray(inside)
         else:
-            full = np.full_like(image, OUTSIDE_BORDER.get(key, 0.0))
+            full = np.full_like(image, project.core.passes.by_key(key).background)
             full[y0 : y0 + h, x0 : x0 + w] = inside
             out[key] = full
     return out
 
 
-def save_frame(project, frame, path: Path, scene, passes: list[str], region=None) -> None:
-    """Save a rendered Frame: Combined alone, or a multilayer EXR with the requested passes.
-    region: the render border (scene_io.border_region), applied as Blender does (see
-    :func:`apply_border`)."""
-    images = frame_passes(frame)
-    if passes == ["combined"]:
-        combined = apply_border(images, region, scene.render.use_crop_to_border)["combined"]
-        save_rgba(project, combined, path, scene)
+def save_frame(project, frame, path: Path, scene, passes, region=None) -> None:
+    """Save a rendered Frame: Combined alone, or a multilayer EXR with the requested passes
+    (core.passes specs). region: the render border (scene_io.border_region), applied as Blender
+    does (see :func:`apply_border`)."""
+    import bpy
+
+    images = frame_passes(frame, passes)
+    if [spec.key for spec in passes] == ["combined"]:
+        crop = scene.render.use_crop_to_border
+        save_rgba(project, apply_border(project, images, region, crop)["combined"], path, scene)
         return
-    missing = [cli.PASS_NAMES[p] for p in passes if p not in images]
+    registry = project.core.passes
+    missing = [spec for spec in passes if spec.key not in images]
     if missing:
-        raise cli.ScriptError(f"the renderer gave no {', '.join(missing)} pass")
+        names = ", ".join(registry.blender_name(spec, bpy.app.version) for spec in missing)
+        raise cli.ScriptError(f"the renderer gave no {names} pass")
     # Blender's Render Result covers the border only; Blender itself crops or pads when saving.
-    chosen = apply_border({p: images[p] for p in passes}, region, crop=True)
-    save_multilayer(project, chosen, path, scene)
+    save_multilayer(project, apply_border(project, images, region, crop=True), path, scene)

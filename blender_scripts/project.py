@@ -44,6 +44,7 @@ def enabled_extension_module() -> str | None:
 SUBMODULES = (
     "core.scene",
     "core.frame",
+    "core.passes",
     "core.render",
     "core.analytic",
     "core.mesh",

@@ -101,7 +101,8 @@ def make_parser():
 
 
 def main(argv=None) -> int:
-    args = cli.parse_args(make_parser(), argv)
+    parser = make_parser()
+    args = cli.parse_args(parser, argv)
     if not args.dask_timeout > 0:
         raise cli.ScriptError(f"--dask-timeout must be positive; got {args.dask_timeout:g}")
     if args.backend == "compare" and args.frames is not None:
@@ -114,9 +115,10 @@ def main(argv=None) -> int:
 
     scene, source = scene_io.load_blender_scene(args, animate_demo=args.animate_demo)
     width, height = scene_io.render_size(scene)
-    # compare: the analytic and the mesh frames plus the comparison's images (as compare.py)
-    cli.check_memory(width, height, args.passes, copies=3 if args.backend == "compare" else 1)
     package = project.load_project(args.extension)
+    passes = cli.pass_specs(parser, args.passes, package.core.passes)
+    # compare: the analytic and the mesh frames plus the comparison's images (as compare.py)
+    cli.check_memory(width, height, passes, copies=3 if args.backend == "compare" else 1)
     frames = scene_io.frames_to_render(scene, args)
     cli.say(
         f"{PROG}: {source}, {width}x{height}, {args.samples} sample(s), "
@@ -133,7 +135,7 @@ def main(argv=None) -> int:
         "frames": [],
     }
     if args.backend == "compare":
-        return compare_job(package, scene, args, output, report)
+        return compare_job(package, scene, args, passes, output, report)
     stand_ins = args.backend == "mesh" and args.tessellation is not None
     # All frames (and the report) appear together at the end, or none on a failure.
     with outputs.staged_outputs(output.parent) as stage:
@@ -153,7 +155,7 @@ def main(argv=None) -> int:
             path = outputs.frame_path(output, frame_number, len(frames) > 1)
             start = time.perf_counter()
             region = scene_io.border_region(package, scene)
-            image_output.save_frame(package, frame, stage.path(path), scene, args.passes, region)
+            image_output.save_frame(package, frame, stage.path(path), scene, passes, region)
             save_seconds = time.perf_counter() - start
             rays = width * height * args.samples
             cli.say(
@@ -178,7 +180,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def compare_job(package, scene, args, output: Path, report: dict) -> int:
+def compare_job(package, scene, args, passes, output: Path, report: dict) -> int:
     """--backend compare: the analytic render to ``output`` (with its passes), the mesh render to
     ``<stem>_mesh<suffix>``, heatmaps to ``<stem>_<heatmap>.png``, the report to --report or
     ``<stem>_report.json``."""
@@ -190,9 +192,9 @@ def compare_job(package, scene, args, output: Path, report: dict) -> int:
     region = scene_io.border_region(package, scene)
     analytic, mesh = result.frames
     with outputs.staged_outputs(output.parent) as stage:  # all files, or none on a failure
-        image_output.save_frame(package, analytic, stage.path(output), scene, args.passes, region)
+        image_output.save_frame(package, analytic, stage.path(output), scene, passes, region)
         mesh_path = output.with_name(f"{output.stem}_mesh{output.suffix}")
-        image_output.save_frame(package, mesh, stage.path(mesh_path), scene, args.passes, region)
+        image_output.save_frame(package, mesh, stage.path(mesh_path), scene, passes, region)
         for name, image in result.heatmaps.items():
             heatmap = output.with_name(f"{output.stem}_{name}.png")
             image_output.save_display_rgba(package, image, stage.path(heatmap))

@@ -8,18 +8,18 @@ import time
 
 from blender_scripts import cli
 from blender_scripts.dask_executor import DASK_TIMEOUT, BoundedExecutor, DaskStalled, dask_executor
-from blender_scripts.image_output import FRAME_ATTRIBUTES
 
 
 def render_settings(project, args, bpy_scene):
     """core.scene.RenderSettings as the add-on's engine makes them: the add-on's one settings
     function (``render_settings.settings_from_scene``: the scene's Analytic Spheres settings
     saved in the .blend when the add-on registered them, Cycles' pixel filter and the seed of the
-    scene's current frame) with the script's --samples and passes. Call it after ``frame_set``:
-    an animated seed changes with the frame."""
+    scene's current frame) with the script's --samples and --passes. Call it after
+    ``frame_set``: an animated seed changes with the frame."""
     import dataclasses
 
-    passes = tuple(FRAME_ATTRIBUTES[p] for p in getattr(args, "passes", ["combined"]))
+    options = getattr(args, "passes", ["combined"])
+    passes = tuple(project.core.passes.by_option(option).key for option in options)
     settings_module = importlib.import_module(f"{project.__name__}.render_settings")
     settings = settings_module.settings_from_scene(bpy_scene, passes=passes)
     return dataclasses.replace(settings, samples=args.samples)

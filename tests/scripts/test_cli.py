@@ -8,6 +8,7 @@ import os
 
 import pytest
 
+import core.passes
 from blender_scripts import cli, outputs, scene_io
 
 
@@ -57,8 +58,12 @@ def test_resolution_frame_range_and_passes_parse():
     with pytest.raises(argparse.ArgumentTypeError):
         cli.frame_range("3:1")
     assert cli.pass_list("normal,z,IndexOB") == ["combined", "normal", "depth", "index"]
-    with pytest.raises(argparse.ArgumentTypeError):
-        cli.pass_list("albedo")
+    parser = cli.make_parser("render.py", "test")
+    specs = cli.pass_specs(parser, cli.pass_list("normal,z,IndexOB"), core.passes)
+    assert [spec.key for spec in specs] == ["combined", "normal", "depth", "index_ob"]
+    with pytest.raises(SystemExit) as exit_info:
+        cli.pass_specs(parser, cli.pass_list("albedo"), core.passes)
+    assert exit_info.value.code == 2
 
 
 def test_blend_path_checks(tmp_path):
@@ -93,9 +98,10 @@ def test_output_path_checks(tmp_path):
 
 
 def test_memory_check_refuses_what_cannot_fit_and_accepts_small():
-    assert cli.check_memory(64, 64, ["combined"]) == 64 * 64 * (4 * 4 * 2 + 16)
+    combined = [core.passes.by_key("combined")]
+    assert cli.check_memory(64, 64, combined) == 64 * 64 * (4 * 4 * 2 + 16)
     with pytest.raises(cli.ScriptError, match="GiB"):
-        cli.check_memory(cli.MAX_RESOLUTION, cli.MAX_RESOLUTION, list(cli.PASS_CHANNELS), 2)
+        cli.check_memory(cli.MAX_RESOLUTION, cli.MAX_RESOLUTION, list(core.passes.PASSES), 2)
 
 
 def test_atomic_output_replaces_only_on_success(tmp_path):

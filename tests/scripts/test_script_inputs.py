@@ -77,6 +77,7 @@ def test_bad_inputs_give_one_line_and_no_output(script, tmp_path, no_camera_blen
             (["-o", tmp_path / "notes.txt" / "out.png"], ("does not exist",), 1),
             (["-o", tmp_path / "out.gif"], (".png",), 1),
             (["-o", tmp_path / "out.png", "--passes", "depth"], (".exr",), 1),
+            (["-o", tmp_path / "out.exr", "--passes", "albedo"], ("unknown pass",), 2),
         ]
     for args, needles, code in cases:
         result = script(name, *args)
