@@ -21,6 +21,7 @@ from .camera import ray_grid
 from .compare import PixelErrors, ViewHits, compare_views
 from .heatmap import comparison_heatmaps
 from .mesh import CombinedBackend, MeshBackend
+from .scene import Ellipsoids
 from .uvsphere import primitive_uv_meshes
 
 
@@ -142,8 +143,6 @@ def compare_spheres(
     with "build" (the traced backends; with ``render`` the full-scene ones), "render" and
     "trace", each name prefixed with ``stage``.
     """
-    from .scene import Ellipsoids
-
     ellipsoids = Ellipsoids.empty() if ellipsoids is None else ellipsoids
     timings = {side: dict((timings or {}).get(side, {})) for side in ("analytic", "mesh")}
     build, trace = f"{stage}build", f"{stage}trace"
@@ -192,8 +191,6 @@ def compare_uv_spheres(
 ) -> Comparison:
     """compare_spheres against Blender UV spheres of one tessellation, their generation timed
     as the mesh side's "mesh" stage. normals: None (flat), "blender" (smooth shaded)."""
-    from .scene import Ellipsoids
-
     start = time.perf_counter()
     stand_ins = StandIns.uv_spheres(spheres, Ellipsoids.empty(), segments, rings, normals)
     timings = {"analytic": {}, "mesh": {"mesh": time.perf_counter() - start}}
