@@ -18,9 +18,10 @@ import numpy as np
 
 from .analytic import AnalyticBackend
 from .camera import ray_grid
+from .combined import CombinedBackend
 from .compare import PixelErrors, ViewHits, compare_views
 from .heatmap import comparison_heatmaps
-from .mesh import CombinedBackend, MeshBackend
+from .mesh import MeshBackend
 from .scene import Ellipsoids
 from .uvsphere import primitive_uv_meshes
 
@@ -93,7 +94,7 @@ def trace_view(backend, camera, workers=None, sphere_of_primitive=None) -> tuple
 
 def scene_backends(spheres, ellipsoids, stand_ins: StandIns, others=None, timings=None):
     """(analytic, mesh): full-scene backends of the primitives, exact and as their stand-ins,
-    each with the ``others`` backend (core.mesh.CombinedBackend) when given.
+    each with the ``others`` backend (core.combined.CombinedBackend) when given.
 
     The stand-ins carry their primitive's instance id, colour and pass index. timings: a
     {"analytic": {}, "mesh": {}} dict that gets each backend's "build" seconds.

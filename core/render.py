@@ -24,13 +24,14 @@ so every caller renders the same pixels through the one scheduler.
   (0, 1]. ``cancel()`` is polled before tiles are handed out and after each step; when it
   returns True, no further tile starts, unstarted tiles are dropped and ``RenderCancelled`` is
   raised once running tiles return (a few tiles at most) — no partial frame escapes.
-* ``backend``: anything with the backend protocol (``nearest``, ``occluded``, optional
-  ``nearest_grid`` for camera grids and ``surface`` for colours / pass index / id). None: the
-  analytic spheres + ellipsoids of the scene.
+* ``backend``: any core.backend.Backend (``nearest``, ``occluded``, ``surface``, and the
+  optional methods its ``capabilities`` declare). None: the analytic spheres + ellipsoids of the
+  scene.
 * Culling (analytic backend): the spheres are binned once per frame by their conservative screen
   rectangles (``tile_spheres``), so each tile's camera rays meet only its candidates, and each
-  tile's shadow rays only the spheres in the capsule towards the light (core.shading); the
-  intersection code itself is core.intersect / core.bundle. Culling changes no pixel (tested).
+  tile's shadow rays only the spheres in the capsule towards the light (core.shadow_culling);
+  the intersection code itself is core.intersect / core.bundle. Culling changes no pixel
+  (tested).
 """
 
 from __future__ import annotations
@@ -44,10 +45,10 @@ import numpy as np
 from .analytic import AnalyticBackend
 from .camera import View, ray_grid, screen_bounds, view
 from .frame import Frame
+from .lights import sample_ball
 from .parallel import default_workers
 from .sampling import filter_support
 from .scene import RenderSettings, Scene
-from .shading import shadow_ball
 from .tile import Tile, TileResult, render_tile
 
 
@@ -132,8 +133,9 @@ class RenderJob:
         if backend is None and executor is None:
             backend = AnalyticBackend.from_scene(scene)  # this thread's or the pool's threads'
         self.backend = backend
-        analytic = backend is None or isinstance(backend, AnalyticBackend)
-        culled = tile_spheres(scene, settings, todo) if analytic else None
+        # backend None: each task builds the analytic backend, which is restrictable
+        restrictable = backend is None or backend.capabilities.restrictable
+        culled = tile_spheres(scene, settings, todo) if restrictable else None
         self.pending = deque(zip(todo, culled or [None] * len(todo), strict=True))
         self.total = len(self.pending)
         self.finished = 0
@@ -266,17 +268,17 @@ def render(
 
 
 def prepare_backend(backend, scene: Scene, settings: RenderSettings, v: View, workers) -> None:
-    """Let an analytic backend build what every tile will share (its kept cube maps: the
-    camera's, and those of the point, spot and area lights, whose shadow rays are traced from
-    the light: core.shading.shadow_ball)."""
-    if not isinstance(backend, AnalyticBackend):
+    """Let a backend that declares ``prepares_frame`` build what every tile will share (the
+    analytic backend's kept cube maps: the camera's, and those of the point, spot and area
+    lights, whose shadow rays are traced from the light: core.lights.sample_ball)."""
+    if not backend.capabilities.prepares_frame:
         return
     lights = []
     if settings.shadows and settings.shading == "SHADED":
         lights = [
             ball
             for light in scene.lights
-            if light.cast_shadow and (ball := shadow_ball(light)) is not None
+            if light.cast_shadow and (ball := sample_ball(light)) is not None
         ]
     eye = ray_grid(v, 0, 0, 1, 1).origin
     backend.prepare_frame(eye, not v.ortho, lights, workers)

@@ -1,6 +1,6 @@
 """compare.py's building blocks: UV-sphere stand-ins of the primitives (core.comparison, checked
-against core's own references) and the UV tessellation read from an object's mesh (core.uvtopology's
-rule; the hybrid backend is core.mesh.CombinedBackend, tested in core)."""
+against core's own references) and the UV tessellation read from an object's mesh (the rule of
+core.uvtopology; the hybrid backend is core.combined.CombinedBackend, tested in core)."""
 
 from __future__ import annotations
 
