@@ -1,5 +1,5 @@
-"""The panel's Compare backend: the analytic spheres against their own UV-sphere meshes through
-the scene camera's pixel centres (core.compare), and the three heatmaps (core.heatmap).
+"""The panel's Compare: the analytic spheres against their own UV-sphere meshes through the scene
+camera's pixel centres (core.comparison), with the three heatmaps.
 
 Only spheres whose mesh is a Blender UV sphere (segments x rings inferred by extraction) are
 compared: the report's bounds need the tessellation. Ellipsoids, ico spheres and point clouds
@@ -8,16 +8,14 @@ are rendered but not compared.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from .core.analytic import AnalyticBackend
-from .core.compare import compare_views, trace_view
-from .core.heatmap import comparison_heatmaps
-from .core.mesh import MeshBackend
+from .core import comparison
 from .core.scene import Spheres
+from .core.uvtopology import uv_tessellation
+from .extract.mesh_source import read_mesh
 from .mesh_backend import sphere_mesh_parts, world_triangles
 
 IMAGE_NAMES = {
@@ -36,6 +34,34 @@ class Comparison:
     heatmaps: dict
     spheres: int
     total: int
+
+
+def primitive_tessellations(extraction) -> np.ndarray:
+    """(M + K, 2) int64: (segments, rings) of the UV sphere each analytic primitive (spheres,
+    then ellipsoids) came from, (0, 0) where it is not one (ico spheres, point clouds)."""
+    spheres = np.asarray(extraction.tessellations, np.int64).reshape(-1, 2)
+    return np.concatenate([spheres, _ellipsoid_tessellations(extraction)])
+
+
+def _ellipsoid_tessellations(extraction) -> np.ndarray:
+    """(K, 2) int64 (segments, rings) of the mesh of the object each ellipsoid came from.
+
+    Temporary: Extraction.tessellations has rows for the spheres only; this looks at the
+    source object's mesh by name until the extraction records the ellipsoids' too.
+    """
+    import bpy
+
+    ellipsoids = extraction.scene.ellipsoids
+    names, per_ellipsoid = np.unique(
+        np.asarray(extraction.instance_names, np.int64)[ellipsoids.object_id],
+        return_inverse=True,
+    )
+    found = np.zeros((len(names), 2), np.int64)
+    for k, name_index in enumerate(names):  # one look per source object
+        obj = bpy.data.objects.get(extraction.names[name_index])
+        if obj is not None and obj.type == "MESH":
+            found[k] = uv_tessellation(read_mesh(obj.data)) or (0, 0)
+    return found[per_ellipsoid.reshape(-1)]
 
 
 def triangle_spheres(extraction, known: np.ndarray, objects, vertices, triangles) -> np.ndarray:
@@ -67,39 +93,31 @@ def triangle_spheres(extraction, known: np.ndarray, objects, vertices, triangles
 
 def compare_spheres(extraction, timings: dict, workers=None) -> Comparison:
     """Report and heatmaps of the analytic spheres vs their meshes. timings: {"analytic":
-    {stage: s}, "mesh": {stage: s}} of the renders so far (extended here with the comparison's
-    own build and trace). Raises ValueError when no sphere has a known UV tessellation."""
+    {stage: s}, "mesh": {stage: s}} of the renders so far (extended with the comparison's own
+    "compare build" and "compare trace"). Raises ValueError when no sphere has a known UV
+    tessellation."""
     scene = extraction.scene
-    segments, rings = (np.asarray(a, np.int64) for a in extraction.sphere_tessellation)
+    segments, rings = np.asarray(extraction.tessellations, np.int64).reshape(-1, 2).T
     known = np.flatnonzero(segments > 0)
     if known.size == 0:
         raise ValueError(
             "Compare needs UV spheres (Add > Mesh > UV Sphere): none of the "
             f"{len(scene.spheres)} spheres has a known segments x rings tessellation"
         )
-    centers, radii = scene.spheres.centers[known], scene.spheres.radii[known]
-    timings = {k: dict(v) for k, v in timings.items()}
-
-    start = time.perf_counter()
-    analytic = AnalyticBackend(Spheres(centers, radii))
-    timings["analytic"]["compare build"] = time.perf_counter() - start
-    a_view, timings["analytic"]["compare trace"] = trace_view(analytic, scene.camera, workers)
-
-    start = time.perf_counter()
+    spheres = Spheres(scene.spheres.centers[known], scene.spheres.radii[known])
     arrays = world_triangles(sphere_mesh_parts(extraction))
     sphere = triangle_spheres(
         extraction, known, arrays["objects"], arrays["vertices"], arrays["triangles"]
     )
-    keep = sphere >= 0
-    mesh = MeshBackend(
+    stand_ins = comparison.StandIns(
         arrays["vertices"],
-        arrays["triangles"][keep],
-        corner_normals=arrays["corner_normals"][keep],
+        arrays["triangles"],
+        sphere,
+        arrays["corner_normals"],
+        segments[known],
+        rings[known],
     )
-    timings["mesh"]["compare build"] = time.perf_counter() - start
-    m_view, timings["mesh"]["compare trace"] = trace_view(mesh, scene.camera, workers, sphere[keep])
-    report, pixels = compare_views(
-        a_view, m_view, centers, radii, segments[known], rings[known], timings, return_pixels=True
+    result = comparison.compare_spheres(
+        spheres, stand_ins, scene.camera, workers=workers, timings=timings, stage="compare "
     )
-    heatmaps = comparison_heatmaps(pixels)
-    return Comparison(report, heatmaps, int(known.size), len(scene.spheres))
+    return Comparison(result.report, result.heatmaps, int(known.size), len(scene.spheres))

@@ -10,24 +10,13 @@ import dataclasses
 
 import bpy
 
+from .border import border_region
 from .core import passes as registry
 from .core.frame import to_blender
 from .core.render import RenderJob
 from .extract import ExtractionError, camera_from_projection, extract
 from .hybrid import scene_backend
 from .render_settings import settings_from_scene
-
-
-def border_region(render, width: int, height: int):
-    """(x0, y0, w, h), rows from the top, of the render border (as Blender rounds it), or None
-    without one."""
-    if not render.use_border:
-        return None
-    x0, x1 = int(render.border_min_x * width), int(render.border_max_x * width)
-    y0, y1 = int(render.border_min_y * height), int(render.border_max_y * height)
-    if x1 <= x0 or y1 <= y0:
-        return None
-    return x0, height - y1, x1 - x0, y1 - y0
 
 
 def blender_name(spec) -> str:
