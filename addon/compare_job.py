@@ -14,8 +14,6 @@ import numpy as np
 
 from .core import comparison
 from .core.scene import Spheres
-from .core.uvtopology import uv_tessellation
-from .extract.mesh_source import read_mesh
 from .mesh_backend import sphere_mesh_parts, world_triangles
 
 IMAGE_NAMES = {
@@ -34,34 +32,6 @@ class Comparison:
     heatmaps: dict
     spheres: int
     total: int
-
-
-def primitive_tessellations(extraction) -> np.ndarray:
-    """(M + K, 2) int64: (segments, rings) of the UV sphere each analytic primitive (spheres,
-    then ellipsoids) came from, (0, 0) where it is not one (ico spheres, point clouds)."""
-    spheres = np.asarray(extraction.tessellations, np.int64).reshape(-1, 2)
-    return np.concatenate([spheres, _ellipsoid_tessellations(extraction)])
-
-
-def _ellipsoid_tessellations(extraction) -> np.ndarray:
-    """(K, 2) int64 (segments, rings) of the mesh of the object each ellipsoid came from.
-
-    Temporary: Extraction.tessellations has rows for the spheres only; this looks at the
-    source object's mesh by name until the extraction records the ellipsoids' too.
-    """
-    import bpy
-
-    ellipsoids = extraction.scene.ellipsoids
-    names, per_ellipsoid = np.unique(
-        np.asarray(extraction.instance_names, np.int64)[ellipsoids.object_id],
-        return_inverse=True,
-    )
-    found = np.zeros((len(names), 2), np.int64)
-    for k, name_index in enumerate(names):  # one look per source object
-        obj = bpy.data.objects.get(extraction.names[name_index])
-        if obj is not None and obj.type == "MESH":
-            found[k] = uv_tessellation(read_mesh(obj.data)) or (0, 0)
-    return found[per_ellipsoid.reshape(-1)]
 
 
 def triangle_spheres(extraction, known: np.ndarray, objects, vertices, triangles) -> np.ndarray:
@@ -97,7 +67,7 @@ def compare_spheres(extraction, timings: dict, workers=None) -> Comparison:
     "compare build" and "compare trace"). Raises ValueError when no sphere has a known UV
     tessellation."""
     scene = extraction.scene
-    segments, rings = np.asarray(extraction.tessellations, np.int64).reshape(-1, 2).T
+    segments, rings = extraction.sphere_tessellation
     known = np.flatnonzero(segments > 0)
     if known.size == 0:
         raise ValueError(

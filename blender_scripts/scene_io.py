@@ -124,7 +124,6 @@ def extract(
         )
     tolerance = scene_tolerance(bpy_scene)
     hybrid = importlib.import_module(f"{project.__name__}.hybrid")
-    compare_job = importlib.import_module(f"{project.__name__}.compare_job")
 
     def run(depsgraph):
         result = project.extract.extract(depsgraph, tolerance)
@@ -135,7 +134,7 @@ def extract(
                 result.scene
             )
         if stand_ins:
-            details["tessellations"] = compare_job.primitive_tessellations(result)
+            details["tessellations"] = result.tessellations
             if result.others() and project.core.mesh.embreex_available():
                 details["others"] = hybrid.other_mesh_backend(result)
         return result, details

@@ -70,11 +70,13 @@ class LocalSpheres:
 @dataclass
 class PlacedSpheres:
     """World-space primitives of some instances: spheres and ellipsoids (object_id: the
-    instance's row), and per sphere its row in the LocalSpheres (sphere_source (S,) int)."""
+    instance's row), and per sphere / ellipsoid its row in the LocalSpheres (sphere_source (S,)
+    int, ellipsoid_source (E,) int)."""
 
     spheres: Spheres
     ellipsoids: Ellipsoids
     sphere_source: np.ndarray
+    ellipsoid_source: np.ndarray
 
 
 def place_spheres(
@@ -122,4 +124,4 @@ def place_spheres(
     affine[:, :3, 3] = centers[ell]
     affine[:, 3, 3] = 1.0
     ellipsoids = Ellipsoids(affine, color[ell], pass_index[instance[ell]], instance[ell])
-    return PlacedSpheres(spheres, ellipsoids, component[sph])
+    return PlacedSpheres(spheres, ellipsoids, component[sph], component[ell])

@@ -10,7 +10,7 @@ older Blender, ``depsgraph.object_instances`` is iterated (``iterating.py``).
 Visibility follows Cycles' render visibility (``visibility.py``), also for a viewport depsgraph.
 Mesh objects that are not analytic are kept per instance in ``Extraction.others()`` for hybrid
 renders; the analytic ones' own triangles in ``Extraction.triangles()`` for the mesh backend;
-``Extraction.tessellations`` holds each sphere's UV-sphere (segments, rings).
+``Extraction.tessellations`` holds each primitive's UV-sphere (segments, rings).
 """
 
 from .camera import camera_from_blender, camera_from_projection

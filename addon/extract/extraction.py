@@ -77,7 +77,10 @@ def extract(
             table.pass_index,
         )
         spheres, ellipsoids = placed.spheres, placed.ellipsoids
-        tessellations = collector.catalog.local_tessellations()[placed.sphere_source]
+        local = collector.catalog.local_tessellations()
+        tessellations = np.concatenate(
+            [local[placed.sphere_source], local[placed.ellipsoid_source]]
+        )
         mesh_instances = _sphere_meshes(collector, table)
     else:
         spheres, ellipsoids = core_scene.Spheres.empty(), core_scene.Ellipsoids.empty()

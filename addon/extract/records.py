@@ -84,9 +84,10 @@ class Extraction:
     number); skipped: names of objects that are not spheres (unique, in scene order); reasons:
     name -> why; seconds: time spent; bulk_instances: instances read in bulk from evaluated
     geometry; mesh_instances: SphereMesh per analytic mesh; other_meshes: OtherMesh per
-    non-analytic mesh object; tessellations (len(scene.spheres), 2) int64: (segments, rings)
-    of the UV sphere each analytic sphere came from, (0, 0) where it came from no UV sphere
-    (ico sphere, point cloud, other closed mesh)."""
+    non-analytic mesh object; tessellations (len(scene.spheres) + len(scene.ellipsoids), 2)
+    int64: (segments, rings) of the UV sphere each analytic primitive (the spheres, then the
+    ellipsoids) came from, (0, 0) where it came from no UV sphere (ico sphere, point cloud,
+    other closed mesh)."""
 
     scene: core_scene.Scene
     names: list[str]
@@ -104,8 +105,9 @@ class Extraction:
 
     @property
     def sphere_tessellation(self) -> tuple[np.ndarray, np.ndarray]:
-        """(segments (S,), rings (S,)): the columns of ``tessellations``."""
-        return self.tessellations[:, 0].copy(), self.tessellations[:, 1].copy()
+        """(segments (S,), rings (S,)) of the spheres: the first S rows of ``tessellations``."""
+        spheres = self.tessellations[: len(self.scene.spheres)]
+        return spheres[:, 0].copy(), spheres[:, 1].copy()
 
     def other_names(self) -> list[str]:
         """Names of the mesh objects that are not spheres (unique, in scene order)."""

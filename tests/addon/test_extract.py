@@ -472,7 +472,7 @@ def test_each_primitive_gets_the_tessellation_of_its_own_object(addon, fresh_sce
     add_uv_sphere("C", segments=12, rings=6, location=(0, 0, -3)).scale = (1, 2, 1)  # ellipsoid
     bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=0.7, location=(0, 0, 3))
     found = extract(addon)
-    seg, rng = addon.module("compare_job").primitive_tessellations(found).T
+    seg, rng = found.tessellations.T  # the spheres', then the ellipsoids' rows
     scene = found.scene
     object_id = np.concatenate([scene.spheres.object_id, scene.ellipsoids.object_id])
     names = [found.names[i] for i in np.asarray(found.instance_names)[object_id]]
@@ -483,10 +483,11 @@ def test_each_primitive_gets_the_tessellation_of_its_own_object(addon, fresh_sce
 
 def _tessellation_by_radius(found) -> dict:
     spheres = found.scene.spheres
-    assert found.tessellations.shape == (len(spheres), 2)
+    assert found.tessellations.shape == (len(spheres) + len(found.scene.ellipsoids), 2)
     assert found.tessellations.dtype == np.int64
     pairs = {}
-    for radius, row in zip(np.round(spheres.radii, 6), found.tessellations.tolist(), strict=True):
+    rows = found.tessellations[: len(spheres)].tolist()
+    for radius, row in zip(np.round(spheres.radii, 6), rows, strict=True):
         pairs.setdefault(float(radius), set()).add(tuple(row))
     return pairs
 
@@ -555,8 +556,9 @@ def test_tessellations_of_collection_instances_and_array_copies(addon, fresh_sce
     array.count = 3
     array.relative_offset_displace = (3, 0, 0)
     stretched = add_uv_sphere(name="Stretched", segments=16, rings=8, location=(0, -2, 0))
-    stretched.scale = (1, 2, 1)  # an ellipsoid: no row in tessellations
+    stretched.scale = (1, 2, 1)  # an ellipsoid: its row comes after the spheres'
     found = extract(addon)
     assert len(found.scene.ellipsoids) == 1
     assert _tessellation_by_radius(found) == {0.3: {(24, 12)}, 0.4: {(8, 4)}}
-    assert len(found.tessellations) == 2 + 3
+    assert len(found.tessellations) == 2 + 3 + 1
+    assert found.tessellations[-1].tolist() == [16, 8]
