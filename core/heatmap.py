@@ -3,13 +3,10 @@
 Images are (H + legend, W, 4) float32 in [0, 1], rows top-first (numpy / PNG order; Blender
 image pixels start at the bottom row: hand them over through ``core.frame.to_blender``).
 The legend strip under the image holds the colour bar and its scale (min, middle, max) in a
-small built-in bitmap font; ``write_png`` saves an image without any third-party package.
+small built-in bitmap font. The product saves them through Blender's image output.
 """
 
 from __future__ import annotations
-
-import struct
-import zlib
 
 import numpy as np
 
@@ -189,28 +186,3 @@ def comparison_heatmaps(pixels) -> dict[str, np.ndarray]:
         "normal_error": error_heatmap(pixels.normal_deg),
         "silhouette": silhouette_heatmap(pixels.analytic_hit, pixels.mesh_hit),
     }
-
-
-def to_rgba8(rgba) -> np.ndarray:
-    """(H, W, 4) float in [0, 1] -> uint8, rounded."""
-    x = np.asarray(rgba, dtype=np.float64)
-    if x.ndim != 3 or x.shape[2] != 4:
-        raise ValueError(f"expected an (H, W, 4) RGBA image; got shape {x.shape}")
-    return np.round(np.clip(x, 0.0, 1.0) * 255).astype(np.uint8)
-
-
-def write_png(path, rgba) -> None:
-    """Write an (H, W, 4) float RGBA image (rows top-first) as an 8-bit PNG (stdlib zlib)."""
-    px = to_rgba8(rgba)
-    h, w = px.shape[:2]
-    raw = np.concatenate([np.zeros((h, 1), np.uint8), px.reshape(h, w * 4)], axis=1).tobytes()
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
-
-    header = struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)
-    with open(path, "wb") as f:
-        f.write(b"\x89PNG\r\n\x1a\n")
-        f.write(chunk(b"IHDR", header))
-        f.write(chunk(b"IDAT", zlib.compress(raw, 6)))
-        f.write(chunk(b"IEND", b""))

@@ -17,8 +17,6 @@ from core.heatmap import (  # noqa: E402
     comparison_heatmaps,
     error_heatmap,
     silhouette_heatmap,
-    to_rgba8,
-    write_png,
 )
 from core.scene import Camera, Spheres  # noqa: E402
 from core.uvsphere import depth_error_bound, inscribed_ratio, radial_gap_bound  # noqa: E402
@@ -176,7 +174,7 @@ def test_error_heatmap_colours_and_legend():
         error_heatmap(np.zeros(5))
 
 
-def test_silhouette_heatmap_and_png_round_trip(tmp_path, coarse):
+def test_silhouette_heatmap_colours(coarse):
     _, pixels = coarse
     maps = comparison_heatmaps(pixels)
     assert set(maps) == {"depth_error", "normal_error", "silhouette"}
@@ -187,12 +185,6 @@ def test_silhouette_heatmap_and_png_round_trip(tmp_path, coarse):
     np.testing.assert_allclose(sil[:h][only_a] - SILHOUETTE_COLORS["analytic only"], 0, atol=1e-7)
     both = pixels.analytic_hit & pixels.mesh_hit
     np.testing.assert_allclose(sil[:h][both] - SILHOUETTE_COLORS["both"], 0, atol=1e-7)
-    image = pytest.importorskip("matplotlib.image")
-    path = tmp_path / "depth.png"
-    write_png(path, maps["depth_error"])
-    np.testing.assert_array_equal(
-        np.round(image.imread(path) * 255).astype(np.uint8), to_rgba8(maps["depth_error"])
-    )
     with pytest.raises(ValueError, match="one shape"):
         silhouette_heatmap(np.zeros((2, 2), bool), np.zeros((2, 3), bool))
 
