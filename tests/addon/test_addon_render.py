@@ -13,6 +13,8 @@ from mathutils import Vector
 
 from core.scene import RenderSettings
 
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
+
 
 def small_scene():
     add_camera(location=(0.0, -8.0, 0.5), rotation=(np.pi / 2, 0.0, 0.0), lens=40.0)

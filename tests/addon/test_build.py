@@ -11,6 +11,8 @@ pytest.importorskip("bpy")  # the extension CLI ships inside PyPI bpy
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "blender_scripts"))
 import build_extension  # noqa: E402
 
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
+
 sys.path.pop(0)
 
 

@@ -4,8 +4,11 @@ depsgraph, so camera framing and depth must agree to within edge pixels."""
 
 import bpy
 import numpy as np
+import pytest
 from exr import read_exr
 from helpers import add_camera, geometry_nodes_points_to_instances, use_float_exr
+
+pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
 
 
 def _render(scene, engine, tmp_path, name):

@@ -6,6 +6,8 @@ import pytest
 from helpers import add_camera, add_uv_sphere, geometry_nodes_points_to_instances
 from mathutils import Matrix
 
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
+
 
 def extract(addon, **kwargs):
     depsgraph = bpy.context.evaluated_depsgraph_get()

@@ -8,6 +8,8 @@ import pytest
 from exr import read_exr
 from helpers import add_camera, add_light, add_material, add_uv_sphere, render_engine_exr
 
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
+
 SPHERE_A = (np.array([0.0, 0.0, 1.0]), 1.0)
 SPHERE_B = (np.array([2.5, 0.0, 0.7]), 0.7)
 PLANE = (np.array([-3.0, -4.0]), np.array([5.0, 4.0]))  # x, y extent at z = 0

@@ -6,6 +6,9 @@ import sys
 import zipfile
 
 import bpy
+import pytest
+
+pytestmark = pytest.mark.bpy
 
 
 def test_zip_vendors_core_relatively(addon):
@@ -55,6 +58,7 @@ def test_blender_panels_show_for_the_engine(addon):
 NO_BPY_IMPORT = """
 import pickle, sys
 import numpy as np
+import pytest
 import analytic_spheres
 from analytic_spheres.core.scene import Scene
 from analytic_spheres.core.render import render

@@ -8,6 +8,8 @@ import pytest
 from exr import read_exr
 from helpers import add_camera, add_light, add_uv_sphere, render_engine_exr
 
+pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
+
 #: (seed, frame, subframe) -> the seed Cycles 5.0.1 renders with under use_animated_seed: a render
 #: with the animated seed equals, bit for bit, one with this seed and the animation off.
 ANIMATED_SEEDS = {

@@ -18,6 +18,8 @@ from core.heatmap import (  # noqa: E402
     error_heatmap,
     silhouette_heatmap,
 )
+
+pytestmark = pytest.mark.embreex
 from core.scene import Camera, Spheres  # noqa: E402
 from core.uvsphere import depth_error_bound, inscribed_ratio, radial_gap_bound  # noqa: E402
 

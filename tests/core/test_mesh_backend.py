@@ -17,6 +17,8 @@ from core.uvsphere import (
     uv_spheres,
 )
 
+pytestmark = pytest.mark.embreex
+
 mesh = pytest.importorskip("core.mesh")
 pytest.importorskip("embreex")
 MeshBackend = mesh.MeshBackend

@@ -12,6 +12,8 @@ from core.mesh import MeshBackend  # noqa: E402
 from core.render import render  # noqa: E402
 from core.scene import Camera, PointLight, RenderSettings, Scene, Spheres  # noqa: E402
 
+pytestmark = pytest.mark.embreex
+
 LIGHT = np.array([5.0, 0.0, 6.0])
 EYE = np.array([0.5, -9.0, 5.0])
 SPHERES = Spheres(np.array([[0.0, 0, 1.2], [-2.5, -2.0, 0.5]]), np.array([1.0, 0.5]))

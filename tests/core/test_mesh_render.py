@@ -11,6 +11,8 @@ from core.render import render  # noqa: E402
 from core.scene import Camera, PointLight, RenderSettings, Scene, Spheres  # noqa: E402
 from core.uvsphere import uv_spheres  # noqa: E402
 
+pytestmark = pytest.mark.embreex
+
 CENTERS = np.array([[0.0, 0, 0], [1.1, 0.6, -1.0], [-1.2, -0.4, 0.3], [0, -101.2, 0]])
 RADII = np.array([1.0, 0.45, 0.3, 100.0])  # the last one is the ground
 COLORS = np.array([[0.8, 0.2, 0.2], [0.2, 0.8, 0.2], [0.2, 0.2, 0.8], [0.8, 0.8, 0.8]])

@@ -22,6 +22,8 @@ from core.scene import (
     World,
 )
 
+pytestmark = pytest.mark.embreex
+
 
 def at(position):
     m = np.eye(4)

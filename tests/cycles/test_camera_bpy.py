@@ -12,6 +12,8 @@ from mathutils import Vector  # noqa: E402
 from core.camera import normalized_view  # noqa: E402
 from core.scene import Camera  # noqa: E402
 
+pytestmark = pytest.mark.bpy
+
 CASES = [
     dict(type="PERSP", lens=50, sensor_fit="AUTO", res=(64, 48, 100), aspect=(1, 1)),
     dict(type="PERSP", lens=35, sensor_fit="AUTO", res=(40, 90, 100), aspect=(1, 1)),

@@ -24,6 +24,8 @@ from core.scene import (  # noqa: E402
     World,
 )
 
+pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
+
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)):
     eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))

@@ -11,6 +11,8 @@ from cycles_harness import cycles_scene, rendered_rgba  # noqa: E402
 
 from core.sampling import filter_inverse_cdf  # noqa: E402
 
+pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
+
 WIDTH_PX, HEIGHT_PX, SAMPLES = 40, 4, 2048
 
 

@@ -18,6 +18,8 @@ from core.mesh import MeshBackend, instance_mesh  # noqa: E402
 from core.scene import Camera  # noqa: E402
 from core.uvsphere import normal_angle_bound  # noqa: E402
 
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex, pytest.mark.cycles]
+
 W, H = 64, 48
 
 

@@ -5,6 +5,8 @@ import math
 import numpy as np
 import pytest
 
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex, pytest.mark.cycles]
+
 bpy = pytest.importorskip("bpy")
 pytest.importorskip("embreex")
 image = pytest.importorskip("matplotlib.image")

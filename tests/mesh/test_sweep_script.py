@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
+
 pytest.importorskip("embreex")
 pytest.importorskip("matplotlib")
 

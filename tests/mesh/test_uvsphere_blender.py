@@ -5,6 +5,8 @@ import pytest
 
 from core.uvsphere import unit_uv_sphere, uv_sphere_counts, uv_sphere_vertex_normals, uv_spheres
 
+pytestmark = pytest.mark.bpy
+
 bpy = pytest.importorskip("bpy")
 
 

@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
 SCRIPTS = REPO / "blender_scripts"
@@ -44,8 +44,24 @@ def run_script(
     )
 
 
-HAS_EXTRACT = (REPO / "addon" / "extract" / "__init__.py").exists()
-needs_extract = pytest.mark.skipif(not HAS_EXTRACT, reason="this checkout has no addon/extract/")
+#: The test camera of ``make_sphere_blend``: a 50 mm lens on a 36 mm sensor, SIZE² px.
+SIZE = 33
+HALF_WIDTH = 18.0 / 50.0  # sensor half-width / lens: image-plane half-size at distance 1
+
+
+def expected_mask(center_x: float, size: int = SIZE) -> np.ndarray:
+    """(H, W) bool: pixel-centre rays of the test camera that hit the unit sphere at
+    (center_x, 0, 0) seen from (0, -10, 0), computed from the geometry alone."""
+    px = 2 * HALF_WIDTH / size
+    u = -HALF_WIDTH + (np.arange(size) + 0.5) * px  # camera x of the pixel centres
+    v = HALF_WIDTH - (np.arange(size) + 0.5) * px  # camera y, rows top-first
+    uu, vv = np.meshgrid(u, v)
+    d = np.stack([uu, np.ones_like(uu), vv], axis=-1)  # world directions (x, y=forward, z=up)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    c = np.array([center_x, 10.0, 0.0])
+    along = d @ c
+    miss2 = c @ c - along**2
+    return (miss2 < 1.0) & (along > 0)
 
 
 def make_sphere_blend(path, *, animate=False, sphere=True, resolution=(33, 33), pass_index=5):

@@ -11,6 +11,8 @@ import pytest
 import core.passes
 from blender_scripts import cli, outputs, scene_io
 
+pytestmark = pytest.mark.bpy
+
 
 def test_blender_binary_args_are_those_after_double_dash():
     argv = ["blender", "-b", "scene.blend", "-P", "render.py", "--", "--samples", "4", "x.png"]

@@ -5,11 +5,11 @@ from __future__ import annotations
 import json
 
 import pytest
-from script_helpers import needs_extract
+
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
 
 pytest.importorskip("bpy")
 pytest.importorskip("embreex")
-pytestmark = needs_extract
 
 
 def test_demo_comparison_writes_images_report_and_summary(script, tmp_path):

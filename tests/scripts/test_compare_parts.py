@@ -13,6 +13,8 @@ import core.uvsphere
 from core.comparison import StandIns
 from core.scene import Ellipsoids, Spheres
 
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
+
 
 def uv_meshes(spheres, ellipsoids, segments, rings, smooth):
     return StandIns.uv_spheres(spheres, ellipsoids, segments, rings, "exact" if smooth else None)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.bpy
+
 distributed = pytest.importorskip("dask.distributed")
 
 from core.render import render  # noqa: E402

@@ -9,6 +9,8 @@ bpy = pytest.importorskip("bpy")
 
 from blender_scripts.demo_scene import TESSELLATIONS, build_demo_scene  # noqa: E402
 
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
+
 
 def fingerprint() -> dict:
     """Everything that defines the current scene's render: names, transforms, geometry, colours."""

@@ -10,15 +10,11 @@ import textwrap
 import numpy as np
 import pytest
 from exr import read_exr
-from script_helpers import REPO, make_sphere_blend, needs_extract
-from test_render_end_to_end import expected_mask
+from script_helpers import REPO, expected_mask, make_sphere_blend
+
+pytestmark = pytest.mark.bpy
 
 pytest.importorskip("bpy")
-
-needs_engine = pytest.mark.skipif(
-    not (REPO / "addon" / "engine.py").exists(),
-    reason="this checkout has no addon/engine.py",
-)
 
 ANIMATE = textwrap.dedent(
     """
@@ -43,8 +39,6 @@ ANIMATE = textwrap.dedent(
 )
 
 
-@needs_extract
-@needs_engine
 def test_engine_renders_three_frames(tmp_path):
     blend = make_sphere_blend(tmp_path / "anim.blend", animate=True)
     code = ANIMATE.format(repo=str(REPO), blend=str(blend), pattern=str(tmp_path / "frame_###"))

@@ -4,9 +4,11 @@ no frames behind (and no temporary folder); outputs.staged_outputs moves everyth
 from __future__ import annotations
 
 import pytest
-from script_helpers import make_sphere_blend, needs_extract
+from script_helpers import make_sphere_blend
 
 from blender_scripts import outputs
+
+pytestmark = pytest.mark.bpy
 
 bpy = pytest.importorskip("bpy")
 
@@ -26,7 +28,6 @@ def test_staged_outputs_commit_moves_all_and_failure_leaves_nothing(tmp_path):
     assert (tmp_path / "b.txt").read_text() == "B"
 
 
-@needs_extract
 def test_frame_range_failing_at_its_last_frame_leaves_no_frames(script, tmp_path):
     blend = make_sphere_blend(tmp_path / "anim.blend", animate=True, resolution=(9, 9))
     bpy.ops.wm.open_mainfile(filepath=str(blend))

@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from exr import read_exr
-from script_helpers import make_sphere_blend, needs_extract
+from script_helpers import make_sphere_blend
+
+pytestmark = pytest.mark.bpy
 
 bpy = pytest.importorskip("bpy")
 
-pytestmark = needs_extract
 
 # Border x 0.25..0.75, y 0.5..1.0 (Blender's y is up) of 33 x 33: columns 8..23, rows 0..16.
 COLUMNS, ROWS = slice(8, 24), slice(0, 17)

@@ -8,12 +8,13 @@ import time
 import numpy as np
 import pytest
 from exr import read_exr
-from script_helpers import make_sphere_blend, needs_extract
+from script_helpers import make_sphere_blend
+
+pytestmark = pytest.mark.bpy
 
 pytest.importorskip("bpy")
 pytest.importorskip("dask.distributed")
 
-pytestmark = needs_extract
 
 #: A Dask worker preload that makes ``analytic_spheres`` unimportable in the worker, as in a
 #: worker process that has no Blender (the reviewer's ``No module named '_bpy'``).

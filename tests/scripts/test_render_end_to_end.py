@@ -8,28 +8,11 @@ import json
 import numpy as np
 import pytest
 from exr import read_exr
-from script_helpers import make_sphere_blend, needs_extract
+from script_helpers import HALF_WIDTH, SIZE, expected_mask, make_sphere_blend
+
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
 
 bpy = pytest.importorskip("bpy")
-pytestmark = needs_extract
-
-SIZE = 33
-HALF_WIDTH = 18.0 / 50.0  # sensor half-width / lens: image-plane half-size at distance 1
-
-
-def expected_mask(center_x: float, size: int = SIZE) -> np.ndarray:
-    """(H, W) bool: pixel-centre rays of the test camera that hit the unit sphere at
-    (center_x, 0, 0) seen from (0, -10, 0), computed from the geometry alone."""
-    px = 2 * HALF_WIDTH / size
-    u = -HALF_WIDTH + (np.arange(size) + 0.5) * px  # camera x of the pixel centres
-    v = HALF_WIDTH - (np.arange(size) + 0.5) * px  # camera y, rows top-first
-    uu, vv = np.meshgrid(u, v)
-    d = np.stack([uu, np.ones_like(uu), vv], axis=-1)  # world directions (x, y=forward, z=up)
-    d /= np.linalg.norm(d, axis=-1, keepdims=True)
-    c = np.array([center_x, 10.0, 0.0])
-    along = d @ c
-    miss2 = c @ c - along**2
-    return (miss2 < 1.0) & (along > 0)
 
 
 def depth_pass(images):

@@ -11,11 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from exr import read_exr
-from script_helpers import REPO, make_sphere_blend, needs_extract
+from script_helpers import REPO, make_sphere_blend
+
+pytestmark = pytest.mark.bpy
 
 pytest.importorskip("bpy")
 
-pytestmark = needs_extract
 
 HERE = Path(__file__).resolve().parent
 

@@ -6,12 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from exr import read_exr
-from script_helpers import add_front_camera, needs_extract
+from script_helpers import add_front_camera
+
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
 
 bpy = pytest.importorskip("bpy")
 pytest.importorskip("embreex")
 
-pytestmark = needs_extract
 
 SIZE = 33
 HALF = 18.0 / 50.0  # image-plane half-size at distance 1 (36 mm sensor, 50 mm lens)

@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from exr import read_exr
-from script_helpers import REPO, add_front_camera, needs_extract
+from script_helpers import REPO, add_front_camera
+
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
 
 bpy = pytest.importorskip("bpy")
 
-pytestmark = needs_extract
 
 HERE = Path(__file__).resolve().parent
 SIZE = 40

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import pytest
 
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
+
 bpy = pytest.importorskip("bpy")
 
 SCRIPTS = ("render.py", "compare.py")

@@ -3,7 +3,10 @@ triangles for the memory, or no matplotlib for sweep.png."""
 
 from __future__ import annotations
 
+import pytest
 from script_helpers import run_script
+
+pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
 
 
 def test_too_large_max_segments_is_one_line_before_anything_is_written(tmp_path):
