@@ -19,11 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import ellipsoids as ell
-from .bundle import RayGrid, shared_row, trace_grid
+from .bundle import shared_row, trace_grid
 from .cubemap import CubeMap
 from .hits import Hits
 from .intersect import from_cone, from_point, intersect_spheres, occluded_spheres
 from .parallel import run_chunks
+from .raygrid import RayGrid
 from .scene import DEFAULT_COLOR, Ellipsoids, Scene, Spheres
 
 

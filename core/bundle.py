@@ -17,8 +17,6 @@ from one point: core.cubemap.)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from .footprint import PAD, bin_spheres
@@ -26,6 +24,7 @@ from .nearest import NO_HIT
 from .pairs import blocks, rounding_slack, test_candidates
 from .parallel import CACHE_RAYS, ray_chunks, run_chunks
 from .products import cross, dot
+from .raygrid import RayGrid, pixel_table
 from .roots import choose_root
 from .spheres import float_dtype, validate_spheres
 
@@ -36,53 +35,6 @@ LEVEL_RUNS = 8  # tiles with at most this many pairs are reduced pair by pair
 RAY_CHUNK = 1 << 16  # rays one worker takes at a time on a virtual screen
 PAIR_BLOCK = 1 << 18  # ray-sphere pairs evaluated at once
 _BIG = np.iinfo(np.int64).max
-
-
-@dataclass(frozen=True)
-class RayGrid:
-    """The rays of a pixel grid, affine in the pixel coordinates.
-
-    Ray (x, y), x in [0, width), y in [0, height) (row y = 0 first):
-        origin    = origin    + x·origin_dx    + y·origin_dy
-        direction = direction + x·direction_dx + y·direction_dy
-    A pinhole camera has origin_dx = origin_dy = 0; an orthographic one direction_dx =
-    direction_dy = 0. Sub-pixel offsets are folded into ``origin`` / ``direction``. All vectors
-    (3,) float64; t is in units of the direction.
-    """
-
-    origin: np.ndarray
-    origin_dx: np.ndarray
-    origin_dy: np.ndarray
-    direction: np.ndarray
-    direction_dx: np.ndarray
-    direction_dy: np.ndarray
-    width: int
-    height: int
-
-    @property
-    def pinhole(self) -> bool:
-        return not (np.any(self.origin_dx) or np.any(self.origin_dy))
-
-    def rays(self, rows: slice = slice(None)):
-        """Materialised (origins (K, 3), directions (K, 3)) of the given rows, row-major."""
-        ys = np.arange(self.height, dtype=np.float64)[rows]
-        xs = np.arange(self.width, dtype=np.float64)
-        y, x = np.meshgrid(ys, xs, indexing="ij")
-        x = x.reshape(-1, 1)
-        y = y.reshape(-1, 1)
-        o = self.origin + x * self.origin_dx + y * self.origin_dy
-        d = self.direction + x * self.direction_dx + y * self.direction_dy
-        return o, d
-
-
-def _pixel_table(values, height: int, width: int, dtype) -> np.ndarray | None:
-    """A scalar or per-pixel (H·W,) / (H, W) bound as an (H, W) array (None for a scalar)."""
-    arr = np.asarray(values, dtype=dtype)
-    if arr.ndim == 0:
-        return None
-    if arr.size != height * width:
-        raise ValueError(f"t_min/t_max must be scalars or have {height * width} values")
-    return arr.reshape(height, width)
 
 
 def trace_grid(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, *, workers=None):
@@ -99,8 +51,8 @@ def trace_grid(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, *, worker
     dtype = float_dtype(centers, radii)
     centers, radii = validate_spheres(centers, radii, dtype)
     h, w = int(grid.height), int(grid.width)
-    tmin_px = _pixel_table(t_min, h, w, dtype)
-    tmax_px = _pixel_table(t_max, h, w, dtype)
+    tmin_px = pixel_table(t_min, h, w, dtype)
+    tmax_px = pixel_table(t_max, h, w, dtype)
     t_lo = float(np.min(t_min)) if np.size(t_min) else 0.0
     if not grid.pinhole or t_lo < 0 or len(centers) == 0 or h * w == 0:
         o, d = grid.rays()

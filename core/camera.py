@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bundle import RayGrid
 from .products import transform
+from .raygrid import RayGrid
 from .scene import Camera
 
 

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from core.bundle import TILE_H, TILE_W, RayGrid, trace_grid
+from core.bundle import TILE_H, TILE_W, trace_grid
 from core.intersect import intersect_spheres
+from core.raygrid import RayGrid
 
 
 def pinhole(eye, target, width, height, fov=0.8):

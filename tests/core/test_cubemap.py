@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from core import analytic
-from core.bundle import RayGrid
 from core.cubemap import CubeMap, grid_cells, ring_heads, ring_slots, sphere_grids
 from core.intersect import from_point, intersect_spheres, occluded_spheres
+from core.raygrid import RayGrid
 from tests.core.test_intersect_strategies import (
     EYES,
     intervals,

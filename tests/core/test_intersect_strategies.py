@@ -471,7 +471,8 @@ def test_camera_grid_matches_brute_force_and_the_exact_roots(dtype, camera, per_
     from reference import exact_pairs
     from test_intersect_accuracy import COND_ULP, T_ULP, ambiguous, conditioning, error_in_ulp
 
-    from core.bundle import RayGrid, trace_grid
+    from core.bundle import trace_grid
+    from core.raygrid import RayGrid
 
     rng = np.random.default_rng(15)
     if camera == "dense":
