@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .intersect import BruteForce, RaySet
+from .brute import BruteForce
 from .pairs import blocks, rounding_slack, test_candidates
 from .parallel import ray_chunks, run_chunks
+from .rays import RaySet
 
 RAY_CHUNK = 1 << 15  # rays one worker traverses together
 PAIR_BLOCK = 1 << 18  # ray-sphere pairs evaluated at once

@@ -19,12 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import ellipsoids as ell
-from .bundle import shared_row, trace_grid
 from .cubemap import CubeMap
 from .hits import Hits
-from .intersect import from_cone, from_point, intersect_spheres, occluded_spheres
+from .intersect import from_cone, from_point, intersect_spheres, occluded_spheres, trace_grid
 from .parallel import run_chunks
 from .raygrid import RayGrid
+from .rays import shared_row
 from .scene import DEFAULT_COLOR, Ellipsoids, Scene, Spheres
 
 

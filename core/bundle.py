@@ -1,8 +1,9 @@
 """Coherent ray bundles: camera pixel grids, rays from one point, rays along one direction.
 
-Pinhole pixel grid (``trace_grid``): spheres are binned into screen tiles by their exact
-silhouette rectangle (core.footprint); a (sphere, tile) pair survives only if the sphere's cone
-can reach the tile's cone and no sphere nearer than it covers the whole tile. Inside a tile the
+Pinhole pixel grid (``trace_pinhole``, chosen by core.intersect.trace_grid): spheres are binned
+into screen tiles by their exact silhouette rectangle (core.footprint); a (sphere, tile) pair
+survives only if the sphere's cone can reach the tile's cone and no sphere nearer than it covers
+the whole tile. Inside a tile the
 quantities of the quadratic are affine in the pixel offset (px, py):
     w = f × d = W0 + px·W1 + py·W2,   b = f·d = b0 + px·b1 + py·b2,   a = |d|² (per pixel),
 (f = eye - centre), so one small matrix product per pair against a fixed (3, tile pixels) table
@@ -22,11 +23,11 @@ import numpy as np
 from .footprint import PAD, bin_spheres
 from .nearest import NO_HIT
 from .pairs import blocks, rounding_slack, test_candidates
-from .parallel import CACHE_RAYS, ray_chunks, run_chunks
+from .parallel import ray_chunks, run_chunks
 from .products import cross, dot
-from .raygrid import RayGrid, pixel_table
+from .raygrid import RayGrid
+from .rays import shared_direction
 from .roots import choose_root
-from .spheres import float_dtype, validate_spheres
 
 TILE_W, TILE_H = 16, 8  # pixels per screen tile
 PAIR_BUDGET = 8192  # (sphere, tile) pairs one worker evaluates at once: ~80 MB of temporaries
@@ -37,29 +38,16 @@ PAIR_BLOCK = 1 << 18  # ray-sphere pairs evaluated at once
 _BIG = np.iinfo(np.int64).max
 
 
-def trace_grid(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, *, workers=None):
-    """Nearest hits of a pixel grid: (t (height, width), index (height, width) int64).
+def trace_pinhole(grid: RayGrid, centers, radii, t_min, t_max, tmin_px, tmax_px, *, workers=None):
+    """Nearest hits of a pinhole pixel grid: (t (height, width), index (height, width) int64).
 
-    centers (M, 3), radii (M,) are validated as in intersect_spheres; the pixel work is done in
-    their dtype (float32 spheres: float32 pixels, about twice as fast; float64 otherwise). t_min,
-    t_max: scalars or one value per pixel. A pinhole grid with t_min >= 0 takes the tiled path;
-    other grids go through intersect_spheres. Memory: O(width·height) outputs plus about
-    PAIR_BUDGET · TILE_W · TILE_H · 80 bytes per worker.
+    centers (M, 3), radii (M,): validated, M > 0, in the dtype of the pixel work. t_min (>= 0),
+    t_max: scalars or one value per pixel; tmin_px, tmax_px: the same as (height, width) tables
+    in that dtype, None for a scalar (core.raygrid.pixel_table). Memory: O(width·height) outputs
+    plus about PAIR_BUDGET · TILE_W · TILE_H · 80 bytes per worker.
     """
-    from .intersect import intersect_spheres
-
-    dtype = float_dtype(centers, radii)
-    centers, radii = validate_spheres(centers, radii, dtype)
+    dtype = centers.dtype
     h, w = int(grid.height), int(grid.width)
-    tmin_px = pixel_table(t_min, h, w, dtype)
-    tmax_px = pixel_table(t_max, h, w, dtype)
-    t_lo = float(np.min(t_min)) if np.size(t_min) else 0.0
-    if not grid.pinhole or t_lo < 0 or len(centers) == 0 or h * w == 0:
-        o, d = grid.rays()
-        tt, ii = intersect_spheres(
-            o.astype(dtype), d.astype(dtype), centers, radii, t_min, t_max, workers=workers
-        )
-        return tt.reshape(h, w), ii.reshape(h, w)
     tracer = _PinholeTracer(grid, centers, radii, t_min, t_max, tmin_px, tmax_px, dtype)
     shape = (tracer.bins.tiles_y * TILE_H, tracer.bins.tiles_x * TILE_W)
     t = np.full(shape, np.inf, dtype=dtype)
@@ -70,7 +58,7 @@ def trace_grid(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, *, worker
 
 
 class _PinholeTracer:
-    """The tiled pinhole path of trace_grid (set-up in float64, pixel work in ``dtype``)."""
+    """The tiled path of trace_pinhole (set-up in float64, pixel work in ``dtype``)."""
 
     def __init__(self, grid, centers, radii, t_min, t_max, tmin_px, tmax_px, dtype):
         self.grid = grid
@@ -319,34 +307,6 @@ class _PinholeTracer:
             cols = x0[:, None] + self.px
             out.append(pad[rows, cols][pair_tile])
         return out
-
-
-def shared_origin(rays) -> np.ndarray | None:
-    """The one origin every valid ray starts at, or None. rays: core.intersect.RaySet."""
-    if "origin" not in rays._shared:
-        rays._shared["origin"] = shared_row(rays.origins, rays.ok)
-    return rays._shared["origin"]
-
-
-def shared_direction(rays) -> np.ndarray | None:
-    """The one unit direction of every valid ray, or None."""
-    if "direction" not in rays._shared:
-        rays._shared["direction"] = shared_row(rays.unit, rays.ok)
-    return rays._shared["direction"]
-
-
-def shared_row(a, ok):
-    """a[k] if every row a[ok] equals it, else None (checked in cache-sized steps, stopping at
-    the first step that differs)."""
-    if not ok.any():
-        return None
-    first = a[np.argmax(ok)]
-    for part in ray_chunks(len(a), CACHE_RAYS):
-        rows = a[part]
-        same = (rows[:, 0] == first[0]) & (rows[:, 1] == first[1]) & (rows[:, 2] == first[2])
-        if not (same | ~ok[part]).all():
-            return None
-    return first.copy()
 
 
 class _CandidateBins:

@@ -35,11 +35,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bundle import shared_origin
 from .footprint import PAD
 from .nearest import NO_HIT
 from .parallel import ray_chunks, run_chunks
 from .products import cross, transform
+from .rays import shared_origin
 from .roots import near_root_outside, nearest_root_xyz, norm3, sphere_c_term
 
 RAYS_PER_CELL = 64  # target rays per cell when the grid is sized for a ray set (measured best)
@@ -411,7 +411,7 @@ class CubeMap:
         return self._cache["unshadowed"]
 
     def nearest(self, rays, centers, radii, t, index, workers=None):
-        """Nearest hits of rays (a core.intersect.RaySet starting at ``eye``) written into t,
+        """Nearest hits of rays (a core.rays.RaySet starting at ``eye``) written into t,
         index (N,), which hold (inf, NO_HIT) on entry (rays that meet nothing keep them)."""
         self._run(rays, t, index, None, workers)
 

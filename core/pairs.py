@@ -11,7 +11,7 @@ from .roots import nearest_root
 def test_candidates(rays, ids, start, count, items, centers, radii, t, index, blocked) -> None:
     """Pair each ray ids[k] with the spheres items[start[k] : start[k] + count[k]].
 
-    rays: a core.intersect.RaySet; ids, start, count (K,) int64 with count > 0. For nearest
+    rays: a core.rays.RaySet; ids, start, count (K,) int64 with count > 0. For nearest
     queries (blocked is None) the pairs' hits are folded into t, index (N,); for occlusion
     queries blocked (N,) is set where any pair hits.
     Temporaries: O(count.sum()).

@@ -1,10 +1,10 @@
-"""The tiled pinhole path (core.bundle.trace_grid) against brute force on the materialised rays."""
+"""trace_grid's tiled pinhole path (core.bundle) against brute force on the materialised rays."""
 
 import numpy as np
 import pytest
 
-from core.bundle import TILE_H, TILE_W, trace_grid
-from core.intersect import intersect_spheres
+from core.bundle import TILE_H, TILE_W
+from core.intersect import intersect_spheres, trace_grid
 from core.raygrid import RayGrid
 
 

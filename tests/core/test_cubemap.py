@@ -249,9 +249,8 @@ def test_rays_in_a_corner_of_the_spheres_get_finer_cells_and_the_same_answers():
     """The point strategy sizes its cells for where a sample of the rays lies: a narrow bundle
     into a wide cloud gets more cells than its ray count alone asks for, with brute force's
     answers for every ray (those outside the sample's box included)."""
-    from core.bundle import shared_origin
     from core.cubemap import CubeMap
-    from core.intersect import prepare
+    from core.rays import prepare, shared_origin
 
     rng = np.random.default_rng(12)
     c = rng.uniform([-40, 30, -40], [40, 90, 40], (3000, 3))

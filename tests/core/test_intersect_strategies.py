@@ -14,7 +14,7 @@
   origin, spheres behind it and crossing its planes, radii from 1e-4 to 1e3 mixed, scenes scaled
   to 2^±600 / 2^±70; nearly-shared origins / directions must not be taken for bundles; near
   ties of two spheres on either side of a grid cell boundary (white-box).
-* core.bundle.trace_grid (the camera's tiled path, its own arithmetic): indices as brute force
+* core.intersect.trace_grid (the camera's tiled path, its own arithmetic): indices as brute force
   except where rounding may decide, t within test_intersect_accuracy's bounds of the exact roots.
 """
 
@@ -449,7 +449,7 @@ def test_large_ray_counts_in_many_chunks_match_brute_force():
     assert_matches_brute(o, d, c, r, "auto", t_min=1.0, t_max=100.0)
 
 
-# ---- the camera pixel grid (core.bundle.trace_grid) -----------------------------------------
+# ---- the camera pixel grid (core.intersect.trace_grid) --------------------------------------
 
 CAMERAS = {
     "outside": ([0.5, -30.0, 2.0], [0.0, 1.0, 0.05]),
@@ -471,7 +471,7 @@ def test_camera_grid_matches_brute_force_and_the_exact_roots(dtype, camera, per_
     from reference import exact_pairs
     from test_intersect_accuracy import COND_ULP, T_ULP, ambiguous, conditioning, error_in_ulp
 
-    from core.bundle import trace_grid
+    from core.intersect import trace_grid
     from core.raygrid import RayGrid
 
     rng = np.random.default_rng(15)
