@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .binning import bin_boxes, cell_range
 from .brute import BruteForce
 from .pairs import blocks, rounding_slack, test_candidates
 from .parallel import ray_chunks, run_chunks
@@ -64,31 +65,13 @@ class Grid:
         res = np.clip(np.ceil(extent / side), 1, MAX_RES).astype(np.int64)
         cell = extent / res
 
-        pad_r = r * 1e-6 + pad
-        i_lo = np.clip(np.floor((c - (r + pad_r)[:, None] - lo) / cell), 0, res - 1).astype(
-            np.int64
-        )
-        i_hi = np.clip(np.floor((c + (r + pad_r)[:, None] - lo) / cell), 0, res - 1).astype(
-            np.int64
-        )
-        span = i_hi - i_lo + 1
-        n_cells = span.prod(axis=1)
+        grown = (r + (r * 1e-6 + pad))[:, None]  # each radius, padded
+        i_lo, i_hi, _ = cell_range(c - grown, c + grown, lo, cell, res)
+        n_cells = (i_hi - i_lo + 1).prod(axis=1)
         big |= n_cells > MAX_CELLS_SPANNED
         keep = np.flatnonzero(~big)
-
-        # Expand each kept sphere's box of cells into (cell id, sphere) pairs.
-        counts = n_cells[keep]
-        sphere = np.repeat(keep, counts)
-        local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-        sx, sy = span[sphere, 0], span[sphere, 1]
-        ix = i_lo[sphere, 0] + local % sx
-        iy = i_lo[sphere, 1] + (local // sx) % sy
-        iz = i_lo[sphere, 2] + local // (sx * sy)
-        cell_id = (iz * res[1] + iy) * res[0] + ix
-        order = np.lexsort((sphere, cell_id))
-        cell_items = sphere[order]
-        cell_start = np.searchsorted(cell_id[order], np.arange(res.prod() + 1))
-        return cls(lo, cell, res, cell_start.astype(np.int64), cell_items, np.flatnonzero(big))
+        cell_items, cell_start = bin_boxes(keep, i_lo.T[:, keep], i_hi.T[:, keep], res)
+        return cls(lo, cell, res, cell_start, cell_items, np.flatnonzero(big))
 
     # -- queries -------------------------------------------------------------------------------
 

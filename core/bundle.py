@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .binning import bin_boxes, cell_range, key_order
 from .footprint import PAD, bin_spheres
 from .nearest import NO_HIT
 from .pairs import blocks, rounding_slack, test_candidates
@@ -35,7 +36,6 @@ RAYS_PER_TILE = 64  # target rays per tile of a virtual screen
 LEVEL_RUNS = 8  # tiles with at most this many pairs are reduced pair by pair
 RAY_CHUNK = 1 << 16  # rays one worker takes at a time on a virtual screen
 PAIR_BLOCK = 1 << 18  # ray-sphere pairs evaluated at once
-_BIG = np.iinfo(np.int64).max
 
 
 def trace_pinhole(grid: RayGrid, centers, radii, t_min, t_max, tmin_px, tmax_px, *, workers=None):
@@ -326,12 +326,15 @@ class _CandidateBins:
         self.offset = offset  # (N,) float64 or scalar: subtracted from key for each ray
 
     @classmethod
-    def from_tiles(cls, ray_tile, tile, sphere, n_tiles, sphere_key, offset):
-        """Build from (tile, sphere) pairs; sphere_key (M,) is each sphere's distance bound."""
-        key = sphere_key[sphere]
-        order = np.lexsort((sphere, key, tile))
-        start = np.searchsorted(tile[order], np.arange(n_tiles + 1))
-        return cls(ray_tile, start.astype(np.int64), sphere[order], key[order], offset)
+    def from_boxes(cls, ray_tile, listed, lo, hi, shape, sphere_key, offset):
+        """Build from the tile boxes (lo, hi: first and last tile per axis, (M,) each, see
+        core.binning) of the spheres where ``listed`` (M,) bool; sphere_key (M,) is each
+        sphere's distance bound: a tile lists its spheres by ascending (key, index)."""
+        by_key = key_order(sphere_key)[0]
+        sel = by_key[listed[by_key]]
+        box = [a[sel] for a in lo], [b[sel] for b in hi]
+        items, start = bin_boxes(sel, *box, shape)
+        return cls(ray_tile, start, items, sphere_key[items], offset)
 
     def _run(self, rays, centers, radii, t, index, blocked, workers):
         valid = np.flatnonzero(self.ray_tile >= 0)
@@ -403,24 +406,6 @@ def _screen_grid(u, v, n_rays):
     return u0, v0, span_u / nx, span_v / ny, nx, ny
 
 
-def _cells(lo, hi, origin, step, n):
-    """Cell ranges [floor((lo - origin)/step), floor((hi - origin)/step)] clipped to [0, n)."""
-    a = np.floor((lo - origin) / step)
-    b = np.floor((hi - origin) / step)
-    ok = (b >= 0) & (a <= n - 1)
-    return np.clip(a, 0, n - 1).astype(np.int64), np.clip(b, 0, n - 1).astype(np.int64), ok
-
-
-def _expand(sel, x0, x1, y0, y1, nx):
-    """(tile, sphere) pairs of the cell rectangles [x0, x1] × [y0, y1] of spheres sel."""
-    sx, sy = x1 - x0 + 1, y1 - y0 + 1
-    counts = sx * sy
-    k = np.repeat(np.arange(len(sel)), counts)
-    local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    tile = (y0[k] + local // sx[k]) * nx + x0[k] + local % sx[k]
-    return tile, sel[k]
-
-
 class ParallelBundle(_CandidateBins):
     """Rays along one direction: the plane across it is the virtual screen (2-D grid).
 
@@ -457,11 +442,9 @@ class ParallelBundle(_CandidateBins):
             drift = np.maximum(dot(c, d) + reach - low, 0.0) * slope * (1 + PAD)
         cu, cv = dot(c, e1), dot(c, e2)
         grown = reach + drift
-        x0, x1, ok_x = _cells(cu - grown, cu + grown, u0, du, nx)
-        y0, y1, ok_y = _cells(cv - grown, cv + grown, v0, dv, ny)
-        sel = np.flatnonzero(ok_x & ok_y)
-        tile, sphere = _expand(sel, x0[sel], x1[sel], y0[sel], y1[sel], nx)
+        x0, x1, ok_x = cell_range(cu - grown, cu + grown, u0, du, nx)
+        y0, y1, ok_y = cell_range(cv - grown, cv + grown, v0, dv, ny)
         # Along the ray, sphere j starts no nearer than c·d - r - o·d.
         depth = dot(c, d) - reach
         offset = np.where(valid, dot(o, d), 0.0)
-        return cls.from_tiles(ray_tile, tile, sphere, nx * ny, depth, offset)
+        return cls.from_boxes(ray_tile, ok_x & ok_y, (x0, y0), (x1, y1), (nx, ny), depth, offset)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .binning import bin_boxes
 from .products import cross, dot
 
 PAD = 1e-6  # relative padding of every bound, far above the rounding of the float64 set-up
@@ -91,15 +92,5 @@ def bin_spheres(eye, d0, dx, dy, width, height, tile_w, tile_h, centers, radii) 
     keep &= (y_hi >= 0) & (y_lo <= height - 1)
     sel = np.flatnonzero(keep)
     tx0, tx1, ty0, ty1 = (v[sel].astype(np.int64) for v in (tx0, tx1, ty0, ty1))
-    nx = tx1 - tx0 + 1
-    ny = ty1 - ty0 + 1
-    counts = nx * ny
-    sphere = np.repeat(sel, counts)
-    local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    k = np.repeat(np.arange(len(sel)), counts)
-    tx = tx0[k] + local % nx[k]
-    ty = ty0[k] + local // nx[k]
-    tile = ty * tiles_x + tx
-    order = np.argsort(tile, kind="stable")  # stable: spheres stay ascending within a tile
-    start = np.searchsorted(tile[order], np.arange(tiles_x * tiles_y + 1))
-    return TileBins(tiles_x, tiles_y, start.astype(np.int64), sphere[order], always)
+    items, start = bin_boxes(sel, (tx0, ty0), (tx1, ty1), (tiles_x, tiles_y))
+    return TileBins(tiles_x, tiles_y, start, items, always)

@@ -213,6 +213,8 @@ def tile_spheres(scene: Scene, settings: RenderSettings, tile_list: list[Tile]):
     """Per tile (as listed by ``tiles``), the sorted indices of the spheres whose silhouette may
     reach the tile's camera rays (conservative screen rectangles, core.camera.screen_bounds,
     widened by the pixel filter); None when that would not pay (pathologically many pairs)."""
+    from .binning import bin_boxes, cell_range
+
     v = view(scene.camera)
     size = settings.tile_size
     s = scene.spheres
@@ -226,26 +228,12 @@ def tile_spheres(scene: Scene, settings: RenderSettings, tile_list: list[Tile]):
         keep = ~hidden & ~everywhere & (x1 >= -margin) & (x0 <= v.width + margin)
         keep &= (y1 >= -margin) & (y0 <= v.height + margin)
     idx = np.flatnonzero(keep)
-
-    def tile_range(lo, hi, count):
-        a = np.clip(np.floor((lo[idx] - margin) / size), 0, count - 1).astype(np.int64)
-        b = np.clip(np.floor((hi[idx] + margin) / size), 0, count - 1).astype(np.int64)
-        return a, b
-
-    tx0, tx1 = tile_range(x0, x1, ntx)
-    ty0, ty1 = tile_range(y0, y1, nty)
-    nx, ny = tx1 - tx0 + 1, ty1 - ty0 + 1
-    count = nx * ny
-    total = int(count.sum())
-    if total > 8 * len(s) + (1 << 22):
+    tx0, tx1, _ = cell_range(x0[idx] - margin, x1[idx] + margin, 0.0, size, ntx)
+    ty0, ty1, _ = cell_range(y0[idx] - margin, y1[idx] + margin, 0.0, size, nty)
+    binned = bin_boxes(idx, (tx0, ty0), (tx1, ty1), (ntx, nty), max_pairs=8 * len(s) + (1 << 22))
+    if binned is None:
         return None
-    first = np.repeat(np.cumsum(count) - count, count)
-    local = np.arange(total) - first
-    width = np.repeat(nx, count)
-    tile_id = (np.repeat(ty0, count) + local // width) * ntx + np.repeat(tx0, count) + local % width
-    order = np.argsort(tile_id, kind="stable")  # keeps sphere order within a tile
-    members, tile_id = np.repeat(idx, count)[order], tile_id[order]
-    starts = np.searchsorted(tile_id, np.arange(ntx * nty + 1))
+    members, starts = binned
     always = np.flatnonzero(everywhere)
     result = []
     for t in tile_list:
