@@ -1,4 +1,4 @@
-"""Kept cube maps (core.cubemap.sphere_grids + core.intersect.from_point) and the analytic
+"""Kept cube maps (core.cubefaces.sphere_grids + core.intersect.from_point) and the analytic
 backend's use of them: the same answers as brute force, bit for bit, for any rays from the map's
 point (rays off the grids included), and the usual strategies for rays from elsewhere."""
 
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from core import analytic
-from core.cubemap import CubeMap, grid_cells, ring_heads, ring_slots, sphere_grids
+from core.cubefaces import grid_cells, ring_heads, ring_slots, sphere_grids
+from core.cubemap import CubeMap
 from core.intersect import from_point, intersect_spheres, occluded_spheres
 from core.raygrid import RayGrid
 from tests.core.test_intersect_strategies import (
