@@ -16,8 +16,8 @@ slash, on 2M further float32 and 40k further exact float64 rays:
 * every hit: <= COND_ULP = 3 U · (1 + min(r/h, sqrt(r/U)))  [2.1 / 2.1]. The factor is the problem's
   own conditioning: a ray moved sideways by δ moves a grazing hit point by δ·r/h (at most
   ~sqrt(r·δ)); no formulation does better from inputs rounded to U.
-The textbook b² - 4ac root is shown to fail on the issue's far-small-sphere case, so these tests
-guard the formulation, not just the code's current state.
+The textbook b² - 4ac root is shown to fail on a small sphere far from the eye (r = 0.1 at
+1e7), so these tests guard the formulation, not just the code's current state.
 """
 
 from __future__ import annotations
@@ -329,7 +329,7 @@ def test_naive_quadratic_fails_on_the_far_small_sphere():
     with np.errstate(invalid="ignore"):
         naive_err = np.abs(naive - ref["t"])[hit & np.isfinite(naive)]
     assert np.median(naive_err) > 1e5 * eps_of(float) * 1e7  # > 1e5 ulp of 1e7
-    # the issue's ray itself (offset 0.095): naive is wrong there too
+    # a ray passing 0.095 from the centre (inside the sphere's 0.1): naive is wrong there too
     k = int(np.argmin(np.abs(offsets - 0.095)))
     assert not (abs(naive[k] - ref["t"][k]) <= 1e3 * eps_of(float) * 1e7)
 
