@@ -17,6 +17,9 @@ rule, so "grid" and "point" return exactly what "brute" returns. Memory: besides
 and the (N,) direction lengths and validity, the "grid", "parallel" and "brute" strategies hold an
 (N, 3) copy of the unit directions ("point" divides per step); each worker holds O(chunk)
 temporaries, independent of N.
+
+``trace_grid`` answers a camera's pixel grid (core.raygrid.RayGrid): pinhole grids take the tiled
+path of core.bundle (its own arithmetic, see there), other grids the queries above.
 """
 
 from __future__ import annotations
