@@ -17,16 +17,17 @@ import numpy as np
 
 from . import ellipsoids as ell
 from .backend import Capabilities, Surface, default_surface
-from .bundle import RayGrid, shared_row, trace_grid
 from .cubemap import CubeMap
 from .hits import Hits
-from .intersect import from_cone, from_point, intersect_spheres, occluded_spheres
+from .intersect import from_cone, from_point, intersect_spheres, occluded_spheres, trace_grid
 from .parallel import run_chunks
+from .raygrid import RayGrid
+from .rays import shared_row
 from .scene import Ellipsoids, Scene, Spheres
 from .shadow_culling import SphereOccluders, sphere_occluders
 
 POINT_MAP_SPHERES = 64  # from this many spheres, rays from one point use a kept cube map
-CAMERA_MAP_SPHERES = 20_000  # ... and pinhole camera grids too (fewer: core.bundle.trace_grid)
+CAMERA_MAP_SPHERES = 20_000  # ... and pinhole camera grids too (fewer: core.intersect.trace_grid)
 MAP_CELLS = (16384, 1 << 16)  # a kept map's cells: 16 per sphere, within these bounds (measured)
 
 
@@ -40,7 +41,7 @@ class AnalyticBackend:
     (and its restricted views) for all later calls, such as the other tiles of a frame;
     restricted views then trace all spheres: their restriction is a culling hint that changes
     no hit. Camera rays of fewer spheres take the tiled pixel-grid
-    path (core.bundle.trace_grid), faster there (measured, full 1920x1080 frame of the render
+    path (core.intersect.trace_grid), faster there (measured, full 1920x1080 frame of the render
     benchmark, 2 threads: 1000 spheres 0.06 s against 0.19 s; 1 M spheres 4.4 s against 1.7 s).
     """
 

@@ -27,7 +27,7 @@ class Capabilities:
 
     shadow_epsilon: relative lift of shadow-ray ends along the surface normal, times
         (Surface.scale + |light position|), beyond which the backend never re-hits the surface;
-    camera_grid: ``nearest_grid`` traces a camera grid (core.bundle.RayGrid) faster than
+    camera_grid: ``nearest_grid`` traces a camera grid (core.raygrid.RayGrid) faster than
         ``nearest`` of its rays (the same hits);
     surface_by_primitive: ``surface_at`` gives the Surface of hits from their primitives alone;
     restrictable: ``restricted`` gives a view tracing only some spheres (a culling hint that

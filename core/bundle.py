@@ -1,8 +1,9 @@
 """Coherent ray bundles: camera pixel grids, rays from one point, rays along one direction.
 
-Pinhole pixel grid (``trace_grid``): spheres are binned into screen tiles by their exact
-silhouette rectangle (core.footprint); a (sphere, tile) pair survives only if the sphere's cone
-can reach the tile's cone and no sphere nearer than it covers the whole tile. Inside a tile the
+Pinhole pixel grid (``trace_pinhole``, chosen by core.intersect.trace_grid): spheres are binned
+into screen tiles by their exact silhouette rectangle (core.footprint); a (sphere, tile) pair
+survives only if the sphere's cone can reach the tile's cone and no sphere nearer than it covers
+the whole tile. Inside a tile the
 quantities of the quadratic are affine in the pixel offset (px, py):
     w = f × d = W0 + px·W1 + py·W2,   b = f·d = b0 + px·b1 + py·b2,   a = |d|² (per pixel),
 (f = eye - centre), so one small matrix product per pair against a fixed (3, tile pixels) table
@@ -17,17 +18,17 @@ from one point: core.cubemap.)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from .binning import bin_boxes, cell_range, key_order
 from .footprint import PAD, bin_spheres
 from .nearest import NO_HIT
 from .pairs import blocks, rounding_slack, test_candidates
-from .parallel import CACHE_RAYS, ray_chunks, run_chunks
+from .parallel import ray_chunks, run_chunks
 from .products import cross, dot
+from .raygrid import RayGrid
+from .rays import shared_direction
 from .roots import choose_root
-from .spheres import float_dtype, validate_spheres
 
 TILE_W, TILE_H = 16, 8  # pixels per screen tile
 PAIR_BUDGET = 8192  # (sphere, tile) pairs one worker evaluates at once: ~80 MB of temporaries
@@ -35,79 +36,18 @@ RAYS_PER_TILE = 64  # target rays per tile of a virtual screen
 LEVEL_RUNS = 8  # tiles with at most this many pairs are reduced pair by pair
 RAY_CHUNK = 1 << 16  # rays one worker takes at a time on a virtual screen
 PAIR_BLOCK = 1 << 18  # ray-sphere pairs evaluated at once
-_BIG = np.iinfo(np.int64).max
 
 
-@dataclass(frozen=True)
-class RayGrid:
-    """The rays of a pixel grid, affine in the pixel coordinates.
+def trace_pinhole(grid: RayGrid, centers, radii, t_min, t_max, tmin_px, tmax_px, *, workers=None):
+    """Nearest hits of a pinhole pixel grid: (t (height, width), index (height, width) int64).
 
-    Ray (x, y), x in [0, width), y in [0, height) (row y = 0 first):
-        origin    = origin    + x·origin_dx    + y·origin_dy
-        direction = direction + x·direction_dx + y·direction_dy
-    A pinhole camera has origin_dx = origin_dy = 0; an orthographic one direction_dx =
-    direction_dy = 0. Sub-pixel offsets are folded into ``origin`` / ``direction``. All vectors
-    (3,) float64; t is in units of the direction.
+    centers (M, 3), radii (M,): validated, M > 0, in the dtype of the pixel work. t_min (>= 0),
+    t_max: scalars or one value per pixel; tmin_px, tmax_px: the same as (height, width) tables
+    in that dtype, None for a scalar (core.raygrid.pixel_table). Memory: O(width·height) outputs
+    plus about PAIR_BUDGET · TILE_W · TILE_H · 80 bytes per worker.
     """
-
-    origin: np.ndarray
-    origin_dx: np.ndarray
-    origin_dy: np.ndarray
-    direction: np.ndarray
-    direction_dx: np.ndarray
-    direction_dy: np.ndarray
-    width: int
-    height: int
-
-    @property
-    def pinhole(self) -> bool:
-        return not (np.any(self.origin_dx) or np.any(self.origin_dy))
-
-    def rays(self, rows: slice = slice(None)):
-        """Materialised (origins (K, 3), directions (K, 3)) of the given rows, row-major."""
-        ys = np.arange(self.height, dtype=np.float64)[rows]
-        xs = np.arange(self.width, dtype=np.float64)
-        y, x = np.meshgrid(ys, xs, indexing="ij")
-        x = x.reshape(-1, 1)
-        y = y.reshape(-1, 1)
-        o = self.origin + x * self.origin_dx + y * self.origin_dy
-        d = self.direction + x * self.direction_dx + y * self.direction_dy
-        return o, d
-
-
-def _pixel_table(values, height: int, width: int, dtype) -> np.ndarray | None:
-    """A scalar or per-pixel (H·W,) / (H, W) bound as an (H, W) array (None for a scalar)."""
-    arr = np.asarray(values, dtype=dtype)
-    if arr.ndim == 0:
-        return None
-    if arr.size != height * width:
-        raise ValueError(f"t_min/t_max must be scalars or have {height * width} values")
-    return arr.reshape(height, width)
-
-
-def trace_grid(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, *, workers=None):
-    """Nearest hits of a pixel grid: (t (height, width), index (height, width) int64).
-
-    centers (M, 3), radii (M,) are validated as in intersect_spheres; the pixel work is done in
-    their dtype (float32 spheres: float32 pixels, about twice as fast; float64 otherwise). t_min,
-    t_max: scalars or one value per pixel. A pinhole grid with t_min >= 0 takes the tiled path;
-    other grids go through intersect_spheres. Memory: O(width·height) outputs plus about
-    PAIR_BUDGET · TILE_W · TILE_H · 80 bytes per worker.
-    """
-    from .intersect import intersect_spheres
-
-    dtype = float_dtype(centers, radii)
-    centers, radii = validate_spheres(centers, radii, dtype)
+    dtype = centers.dtype
     h, w = int(grid.height), int(grid.width)
-    tmin_px = _pixel_table(t_min, h, w, dtype)
-    tmax_px = _pixel_table(t_max, h, w, dtype)
-    t_lo = float(np.min(t_min)) if np.size(t_min) else 0.0
-    if not grid.pinhole or t_lo < 0 or len(centers) == 0 or h * w == 0:
-        o, d = grid.rays()
-        tt, ii = intersect_spheres(
-            o.astype(dtype), d.astype(dtype), centers, radii, t_min, t_max, workers=workers
-        )
-        return tt.reshape(h, w), ii.reshape(h, w)
     tracer = _PinholeTracer(grid, centers, radii, t_min, t_max, tmin_px, tmax_px, dtype)
     shape = (tracer.bins.tiles_y * TILE_H, tracer.bins.tiles_x * TILE_W)
     t = np.full(shape, np.inf, dtype=dtype)
@@ -118,7 +58,7 @@ def trace_grid(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, *, worker
 
 
 class _PinholeTracer:
-    """The tiled pinhole path of trace_grid (set-up in float64, pixel work in ``dtype``)."""
+    """The tiled path of trace_pinhole (set-up in float64, pixel work in ``dtype``)."""
 
     def __init__(self, grid, centers, radii, t_min, t_max, tmin_px, tmax_px, dtype):
         self.grid = grid
@@ -369,34 +309,6 @@ class _PinholeTracer:
         return out
 
 
-def shared_origin(rays) -> np.ndarray | None:
-    """The one origin every valid ray starts at, or None. rays: core.intersect.RaySet."""
-    if "origin" not in rays._shared:
-        rays._shared["origin"] = shared_row(rays.origins, rays.ok)
-    return rays._shared["origin"]
-
-
-def shared_direction(rays) -> np.ndarray | None:
-    """The one unit direction of every valid ray, or None."""
-    if "direction" not in rays._shared:
-        rays._shared["direction"] = shared_row(rays.unit, rays.ok)
-    return rays._shared["direction"]
-
-
-def shared_row(a, ok):
-    """a[k] if every row a[ok] equals it, else None (checked in cache-sized steps, stopping at
-    the first step that differs)."""
-    if not ok.any():
-        return None
-    first = a[np.argmax(ok)]
-    for part in ray_chunks(len(a), CACHE_RAYS):
-        rows = a[part]
-        same = (rows[:, 0] == first[0]) & (rows[:, 1] == first[1]) & (rows[:, 2] == first[2])
-        if not (same | ~ok[part]).all():
-            return None
-    return first.copy()
-
-
 class _CandidateBins:
     """Rays binned into tiles of a virtual screen, spheres into the same tiles.
 
@@ -414,12 +326,15 @@ class _CandidateBins:
         self.offset = offset  # (N,) float64 or scalar: subtracted from key for each ray
 
     @classmethod
-    def from_tiles(cls, ray_tile, tile, sphere, n_tiles, sphere_key, offset):
-        """Build from (tile, sphere) pairs; sphere_key (M,) is each sphere's distance bound."""
-        key = sphere_key[sphere]
-        order = np.lexsort((sphere, key, tile))
-        start = np.searchsorted(tile[order], np.arange(n_tiles + 1))
-        return cls(ray_tile, start.astype(np.int64), sphere[order], key[order], offset)
+    def from_boxes(cls, ray_tile, listed, lo, hi, shape, sphere_key, offset):
+        """Build from the tile boxes (lo, hi: first and last tile per axis, (M,) each, see
+        core.binning) of the spheres where ``listed`` (M,) bool; sphere_key (M,) is each
+        sphere's distance bound: a tile lists its spheres by ascending (key, index)."""
+        by_key = key_order(sphere_key)[0]
+        sel = by_key[listed[by_key]]
+        box = [a[sel] for a in lo], [b[sel] for b in hi]
+        items, start = bin_boxes(sel, *box, shape)
+        return cls(ray_tile, start, items, sphere_key[items], offset)
 
     def _run(self, rays, centers, radii, t, index, blocked, workers):
         valid = np.flatnonzero(self.ray_tile >= 0)
@@ -491,24 +406,6 @@ def _screen_grid(u, v, n_rays):
     return u0, v0, span_u / nx, span_v / ny, nx, ny
 
 
-def _cells(lo, hi, origin, step, n):
-    """Cell ranges [floor((lo - origin)/step), floor((hi - origin)/step)] clipped to [0, n)."""
-    a = np.floor((lo - origin) / step)
-    b = np.floor((hi - origin) / step)
-    ok = (b >= 0) & (a <= n - 1)
-    return np.clip(a, 0, n - 1).astype(np.int64), np.clip(b, 0, n - 1).astype(np.int64), ok
-
-
-def _expand(sel, x0, x1, y0, y1, nx):
-    """(tile, sphere) pairs of the cell rectangles [x0, x1] × [y0, y1] of spheres sel."""
-    sx, sy = x1 - x0 + 1, y1 - y0 + 1
-    counts = sx * sy
-    k = np.repeat(np.arange(len(sel)), counts)
-    local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    tile = (y0[k] + local // sx[k]) * nx + x0[k] + local % sx[k]
-    return tile, sel[k]
-
-
 class ParallelBundle(_CandidateBins):
     """Rays along one direction: the plane across it is the virtual screen (2-D grid).
 
@@ -545,11 +442,9 @@ class ParallelBundle(_CandidateBins):
             drift = np.maximum(dot(c, d) + reach - low, 0.0) * slope * (1 + PAD)
         cu, cv = dot(c, e1), dot(c, e2)
         grown = reach + drift
-        x0, x1, ok_x = _cells(cu - grown, cu + grown, u0, du, nx)
-        y0, y1, ok_y = _cells(cv - grown, cv + grown, v0, dv, ny)
-        sel = np.flatnonzero(ok_x & ok_y)
-        tile, sphere = _expand(sel, x0[sel], x1[sel], y0[sel], y1[sel], nx)
+        x0, x1, ok_x = cell_range(cu - grown, cu + grown, u0, du, nx)
+        y0, y1, ok_y = cell_range(cv - grown, cv + grown, v0, dv, ny)
         # Along the ray, sphere j starts no nearer than c·d - r - o·d.
         depth = dot(c, d) - reach
         offset = np.where(valid, dot(o, d), 0.0)
-        return cls.from_tiles(ray_tile, tile, sphere, nx * ny, depth, offset)
+        return cls.from_boxes(ray_tile, ok_x & ok_y, (x0, y0), (x1, y1), (nx, ny), depth, offset)

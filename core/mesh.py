@@ -392,7 +392,7 @@ class MeshBackend:
         )
 
     def nearest_grid(self, grid, t_min=0.0, t_max=np.inf, workers=None) -> Hits:
-        """Closest hits of a core.bundle.RayGrid, flattened row-major (H*W rays)."""
+        """Closest hits of a core.raygrid.RayGrid, flattened row-major (H*W rays)."""
         o, d = grid.rays()
         return self.nearest(o, d, t_min, t_max, workers=workers)
 

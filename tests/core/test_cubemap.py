@@ -1,4 +1,4 @@
-"""Kept cube maps (core.cubemap.sphere_grids + core.intersect.from_point) and the analytic
+"""Kept cube maps (core.cubefaces.sphere_grids + core.intersect.from_point) and the analytic
 backend's use of them: the same answers as brute force, bit for bit, for any rays from the map's
 point (rays off the grids included), and the usual strategies for rays from elsewhere."""
 
@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from core import analytic
-from core.bundle import RayGrid
-from core.cubemap import CubeMap, grid_cells, ring_heads, ring_slots, sphere_grids
+from core.cubefaces import grid_cells, ring_heads, ring_slots, sphere_grids
+from core.cubemap import CubeMap
 from core.intersect import from_point, intersect_spheres, occluded_spheres
+from core.raygrid import RayGrid
 from tests.core.test_intersect_strategies import (
     EYES,
     intervals,
@@ -249,9 +250,8 @@ def test_rays_in_a_corner_of_the_spheres_get_finer_cells_and_the_same_answers():
     """The point strategy sizes its cells for where a sample of the rays lies: a narrow bundle
     into a wide cloud gets more cells than its ray count alone asks for, with brute force's
     answers for every ray (those outside the sample's box included)."""
-    from core.bundle import shared_origin
     from core.cubemap import CubeMap
-    from core.intersect import prepare
+    from core.rays import prepare, shared_origin
 
     rng = np.random.default_rng(12)
     c = rng.uniform([-40, 30, -40], [40, 90, 40], (3000, 3))
