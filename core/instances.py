@@ -4,7 +4,9 @@ An instance places all spheres of one *entry* (the spheres fitted to one mesh, t
 point cloud) with a 4x4 world matrix M = [A | t] (column vectors: world = M @ local). A
 similarity (A = s R, R a rotation) keeps a sphere a sphere: centre A c + t, radius s r. Any other
 linear part (non-uniform scale, shear) makes an ellipsoid: the affine map of the unit sphere
-onto it, [A r | A c + t] (core.scene.Ellipsoids).
+onto it, [A r | A c + t] (core.scene.Ellipsoids). Instances and spheres that cannot be
+rendered (core.renderable: non-finite, zero scale, radius not > 0) are left out and listed in
+PlacedSpheres.skipped.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import renderable
 from .scene import Ellipsoids, Spheres
 
 SIMILARITY_TOLERANCE = 1e-6  # relative: |A^T A - s^2 I| <= tol * s^2 -> uniform scale
@@ -68,15 +71,30 @@ class LocalSpheres:
 
 
 @dataclass
+class SkippedSpheres:
+    """The spheres left out of a placement (R of them): instance (R,) int, the instance row of
+    each; reason (R,) int8, its code in core.renderable.REASONS."""
+
+    instance: np.ndarray
+    reason: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.instance)
+
+
+@dataclass
 class PlacedSpheres:
     """World-space primitives of some instances: spheres and ellipsoids (object_id: the
     instance's row), and per sphere / ellipsoid its row in the LocalSpheres (sphere_source (S,)
-    int, ellipsoid_source (E,) int)."""
+    int, ellipsoid_source (E,) int); instance_kept (N,) bool: the instances whose matrix can be
+    rendered; skipped: the spheres left out."""
 
     spheres: Spheres
     ellipsoids: Ellipsoids
     sphere_source: np.ndarray
     ellipsoid_source: np.ndarray
+    instance_kept: np.ndarray
+    skipped: SkippedSpheres
 
 
 def place_spheres(
@@ -90,7 +108,10 @@ def place_spheres(
     spheres). matrices (N, 4, 4) world; entries (N,) int entry per instance; colors (N, 3) and
     pass_index (N,) per instance. A sphere of an instance whose matrix is a similarity
     (``similarity_scale``) becomes a sphere, any other an ellipsoid; both carry the instance
-    row as object_id and the instance's colour unless the local sphere has its own."""
+    row as object_id and the instance's colour unless the local sphere has its own. Spheres of
+    instances or local spheres that cannot be rendered (core.renderable) are left out."""
+    instance_codes = renderable.instance_reasons(matrices)
+    sphere_codes = renderable.sphere_reasons(local.centers, local.radii)
     per_instance = local.counts[entries]
     if np.all(per_instance == 1):  # one sphere per instance: no gathers of the matrices
         instance = np.arange(len(entries))
@@ -103,14 +124,19 @@ def place_spheres(
         component = local.starts[entries][instance] + (np.arange(len(instance)) - first)
         linear = matrices[instance, :3, :3]
         translation = matrices[instance, :3, 3]
-    uniform, scale2 = similarity_scale(linear)
-    c0, c1, c2 = linear[:, :, 0], linear[:, :, 1], linear[:, :, 2]
-    center = local.centers[component]
-    centers = c0 * center[:, 0:1] + c1 * center[:, 1:2] + c2 * center[:, 2:3] + translation
-    radii = local.radii[component]
+    codes = instance_codes[instance]
+    codes = np.where(codes == renderable.KEPT, sphere_codes[component], codes)
+    with np.errstate(all="ignore"):  # the skipped rows may hold NaN / inf
+        uniform, scale2 = similarity_scale(linear)
+        c0, c1, c2 = linear[:, :, 0], linear[:, :, 1], linear[:, :, 2]
+        center = local.centers[component]
+        centers = c0 * center[:, 0:1] + c1 * center[:, 1:2] + c2 * center[:, 2:3] + translation
+        radii = local.radii[component]
+        codes = renderable.placed_reasons(codes, centers, radii * np.sqrt(3.0 * scale2))
+    kept = codes == renderable.KEPT
     own = local.colors[component]
     color = np.where(np.isnan(own), colors[instance], own)
-    sph = uniform
+    sph = uniform & kept
     spheres = Spheres(
         centers[sph],
         radii[sph] * np.sqrt(scale2[sph]),
@@ -118,10 +144,14 @@ def place_spheres(
         pass_index[instance[sph]],
         instance[sph],
     )
-    ell = ~uniform
+    ell = ~uniform & kept
     affine = np.zeros((int(ell.sum()), 4, 4))
     affine[:, :3, :3] = linear[ell] * radii[ell, None, None]
     affine[:, :3, 3] = centers[ell]
     affine[:, 3, 3] = 1.0
     ellipsoids = Ellipsoids(affine, color[ell], pass_index[instance[ell]], instance[ell])
-    return PlacedSpheres(spheres, ellipsoids, component[sph], component[ell])
+    skipped = SkippedSpheres(instance[~kept], codes[~kept])
+    instance_kept = instance_codes == renderable.KEPT
+    return PlacedSpheres(
+        spheres, ellipsoids, component[sph], component[ell], instance_kept, skipped
+    )

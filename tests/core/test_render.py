@@ -345,3 +345,19 @@ def test_sample_keys_are_exact_integers_past_float64_precision():
     pixels = [(2**27 + 5 + i // 4) * width + width - 4 + i % 4 for i in range(8)]
     assert keys.tolist() == [p * 8 + 7 for p in pixels]
     assert keys.max() > 2**58  # far past float64's exact integers
+
+
+@pytest.mark.parametrize("shading", ["SHADED", "NORMAL", "DEPTH", "INDEX"])
+def test_a_scene_without_spheres_renders_the_world(shading):
+    """No spheres and no ellipsoids: every pass is background (a scene whose objects were all
+    skipped still renders)."""
+    scene = Scene(camera(), lights=[PointLight(at([0.0, 0.0, 5.0]))], world=World((0.1, 0.2, 0.3)))
+    settings = RenderSettings(shading=shading, passes=("combined", "depth", "normal", "index_ob"))
+    frame = render(scene, settings, workers=2)
+    assert frame.combined.shape == (30, 40, 4)
+    np.testing.assert_array_equal(frame.depth, BACKGROUND_DEPTH)
+    np.testing.assert_array_equal(frame.index_ob, 0.0)
+    if shading == "SHADED":
+        np.testing.assert_allclose(
+            frame.combined[..., :3], np.broadcast_to((0.1, 0.2, 0.3), (30, 40, 3))
+        )
