@@ -93,10 +93,11 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
         summary = f"{extraction.primitive_count} spheres"
         if found.traced:
             summary += f", {found.traced} other mesh objects traced"
-        elif extraction.skipped:
+        elif extraction.skipped and extraction.primitive_count:
             summary += f"; {extraction.skipped_summary()}"
-        if found.left_out:
-            self.report({"WARNING"}, f"{summary}; {found.left_out}")
+        warnings = [text for text in (extraction.warning(), found.left_out) if text]
+        if warnings:
+            self.report({"WARNING"}, "; ".join([summary, *warnings]))
         else:
             self.report({"INFO"}, summary)
 
@@ -108,7 +109,7 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
         region, view3d = context.region, context.region_data
         props = depsgraph.scene.analytic_spheres
         try:
-            extraction = extract(depsgraph, props.tolerance, require_spheres=False)
+            extraction = extract(depsgraph, props.tolerance)
             scene = extraction.scene
             if view3d is not None:
                 camera = viewport_camera(

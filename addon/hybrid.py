@@ -65,11 +65,12 @@ def scene_backend(extraction, kind: str = "ANALYTIC", trace_meshes: bool = True)
     """The backend of a render: kind "ANALYTIC" (exact spheres) or "MESH" (the spheres' own
     triangles), plus the other meshes when ``trace_meshes`` and embreex is importable.
 
-    Raises ValueError for "MESH" without embreex or without mesh spheres."""
+    Raises ValueError for "MESH" without embreex or without mesh spheres (a scene without any
+    spheres renders its other meshes and the world, as with "ANALYTIC")."""
     import time
 
     start = time.perf_counter()
-    primary = mesh_backend(extraction) if kind == "MESH" else None
+    primary = mesh_backend(extraction) if kind == "MESH" and extraction.primitive_count else None
     names = extraction.other_names()
     if not trace_meshes or not names:
         return SceneBackend(primary, 0, "", time.perf_counter() - start)

@@ -104,6 +104,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         found = next(iter(self._backends.values()))
         props.last_meshes_traced = found.traced
         props.last_left_out = "; ".join(t for t in (found.left_out, self._hidden) if t)
+        props.last_warning = extraction.warning()
         summary = f"{extraction.primitive_count} spheres, {seconds:.2f} s"
         if found.traced:
             summary += f", {found.traced} other mesh objects traced"
@@ -111,10 +112,11 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         if len(jobs) == 2:
             summary += "; " + self._compare(props, extraction, jobs)
         show_image(context, image)
-        if extraction.skipped and not found.traced:
+        if extraction.skipped and not found.traced and extraction.primitive_count:
             summary += f"; {extraction.skipped_summary()}"
-        if props.last_left_out:
-            self.report({"WARNING"}, f"{summary}; {props.last_left_out}")
+        warnings = [text for text in (props.last_warning, props.last_left_out) if text]
+        if warnings:
+            self.report({"WARNING"}, "; ".join([summary, *warnings]))
         else:
             self.report({"INFO"}, summary)
         self._job = None

@@ -50,6 +50,8 @@ class VIEW3D_PT_analytic_spheres(bpy.types.Panel):
             box.label(text=f"Rays/s: {props.last_rays_per_second:,.0f}")
             if props.last_meshes_traced:
                 box.label(text=f"Meshes traced (embreex): {props.last_meshes_traced}")
+            if props.last_warning:
+                box.label(text=props.last_warning, icon="ERROR")
             if props.last_left_out:
                 box.label(text=props.last_left_out, icon="ERROR")
         if props.last_compare_spheres >= 0:

@@ -84,6 +84,9 @@ class AnalyticSpheresSettings(bpy.types.PropertyGroup):
     last_rays_per_second: FloatProperty(name="Rays/s", default=0.0)
     last_meshes_traced: IntProperty(name="Meshes Traced", default=0)
     last_left_out: StringProperty(name="Left Out", description="What the last render left out")
+    last_warning: StringProperty(
+        name="Warning", description="The last render's warning: no spheres, spheres skipped"
+    )
     # The last Compare run (last_compare_spheres < 0: none).
     last_compare_spheres: IntProperty(name="Spheres Compared", default=-1)
     last_compare_note: StringProperty(name="Compare Note")

@@ -238,6 +238,12 @@ def say(line: str, *, quiet: bool = False) -> None:
         print(line, flush=True)
 
 
+def warn(prog: str, line: str) -> None:
+    """Print one ``prog: warning: ...`` line on stderr (the job goes on); nothing for ''."""
+    if line:
+        print(f"{prog}: warning: {line}", file=sys.stderr, flush=True)
+
+
 def run_main(main, prog: str) -> None:
     """Run ``main()`` and exit: 0 on success, 1 with one ``prog: error: ...`` line on failure.
 

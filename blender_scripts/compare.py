@@ -84,6 +84,7 @@ def main(argv=None) -> int:
         raise cli.ScriptError(package.core.mesh.INSTALL_HINT)
     cli.say(f"{PROG}: {source}, {width}x{height}, {args.samples} sample(s)", quiet=args.quiet)
     extracted = scene_io.extract(package, scene, stand_ins=True)
+    cli.warn(PROG, extracted.warning)
     settings = render_settings(package, args, scene)
     result = run_comparison(package, extracted, settings, args)
     report = {

@@ -148,6 +148,8 @@ def main(argv=None) -> int:
                 backend=None if stand_ins else args.backend.upper(),
                 stand_ins=stand_ins,
             )
+            if extracted.warning:
+                cli.warn(PROG, f"frame {frame_number}: {extracted.warning}")
             backend = make_backend(package, extracted, args.backend, args.tessellation)
             frame, seconds = render_frame(
                 package, extracted.scene, settings, backend, args, f"render frame {frame_number}"
@@ -170,6 +172,7 @@ def main(argv=None) -> int:
                     "output": str(path),
                     "spheres": extracted.spheres,
                     "skipped": extracted.skipped,
+                    "skipped_spheres": extracted.dropped,
                     "extract_s": extracted.seconds,
                     "render_s": seconds,
                     "save_s": save_seconds,
@@ -188,6 +191,7 @@ def compare_job(package, scene, args, passes, output: Path, report: dict) -> int
         scene.frame_set(args.frame)
     settings = render_settings(package, args, scene)
     extracted = scene_io.extract(package, scene, stand_ins=True)
+    cli.warn(PROG, extracted.warning)
     result = compare_scene.run_comparison(package, extracted, settings, args)
     region = scene_io.border_region(package, scene)
     analytic, mesh = result.frames

@@ -86,7 +86,9 @@ def frames_to_render(scene, args) -> list[int]:
 
 @dataclass
 class Extracted:
-    """What extraction found: the core scene, the primitive count, skipped object names, time.
+    """What extraction found: the core scene, the primitive count, skipped object names, time,
+    the warning line (no spheres, spheres left out: the add-on's ``Extraction.warning``) and the
+    spheres left out (dropped: dicts of reason, object, count, spheres).
 
     details: "extraction" (the add-on's Extraction); with a backend kind, "backend" (what renders
     it: the add-on's ``hybrid.scene_backend``, the exact spheres where that gives none); with
@@ -100,6 +102,8 @@ class Extracted:
     skipped: list = field(default_factory=list)
     seconds: float = 0.0
     details: dict = field(default_factory=dict)
+    warning: str = ""
+    dropped: list = field(default_factory=list)
 
 
 def extract(
@@ -111,7 +115,8 @@ def extract(
     The render depsgraph only exists inside a RenderEngine.render call, so a minimal engine runs
     the extraction (and reads every mesh it needs into arrays) there, through
     ``bpy.ops.render.render``. Uses the scene's detection tolerance. Its ExtractionError (a
-    ValueError: no camera, no spheres) becomes the script's error line.
+    ValueError: no camera) becomes the script's error line; a scene without spheres is none
+    (``Extracted.warning`` says so).
     backend: "ANALYTIC" or "MESH" (the analytic objects' own triangles; a ValueError line
     without embreex / mesh spheres): build the render's backend with the add-on's
     ``hybrid.scene_backend``, the other mesh objects traced too where embreex is installed.
@@ -146,6 +151,8 @@ def extract(
         skipped=list(result.skipped),
         seconds=result.seconds,
         details=details,
+        warning=result.warning(),
+        dropped=[item._asdict() for item in result.dropped],
     )
 
 

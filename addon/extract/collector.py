@@ -8,6 +8,7 @@ import bpy
 import numpy as np
 
 from .. import colors
+from ..core import renderable
 from .catalog import EntryCatalog
 from .records import InstanceTable, OtherMesh, ResolvedInstance
 
@@ -141,11 +142,16 @@ class InstanceCollector:
         )
 
     def other_meshes(self, first_id: int) -> list[OtherMesh]:
-        """One OtherMesh per (mesh, object), object ids numbered on from ``first_id``."""
+        """One OtherMesh per (mesh, object), object ids numbered on from ``first_id``; instances
+        whose matrix cannot be rendered (core.renderable: non-finite, zero scale) are left out,
+        and a (mesh, object) with none left too."""
         found = []
         for parts in self.others.values():
             # Single instances are (4, 4), bulk ones (n, 4, 4).
             matrices = np.concatenate([m.reshape(-1, 4, 4) for m in parts.matrices])
+            matrices = matrices[renderable.instance_reasons(matrices) == renderable.KEPT]
+            if not len(matrices):
+                continue
             ids = np.arange(first_id, first_id + len(matrices), dtype=np.int64)
             first_id += len(matrices)
             found.append(

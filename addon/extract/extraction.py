@@ -7,12 +7,13 @@ import time
 import numpy as np
 
 from ..core import scene as core_scene
-from ..core.instances import place_spheres
+from ..core.instances import SkippedSpheres, place_spheres
+from ..core.renderable import INSTANCE_REASONS, REASONS
 from . import bulk, iterating
 from .camera import camera_from_blender
 from .collector import InstanceCollector
 from .errors import ExtractionError
-from .records import Extraction, SphereMesh
+from .records import DroppedSpheres, Extraction, SphereMesh
 from .visibility import RenderVisibility
 from .world import world_from_blender
 
@@ -29,13 +30,14 @@ def _collect(depsgraph, tolerance: float) -> tuple[InstanceCollector, list]:
     return collector, lights
 
 
-def _sphere_meshes(collector: InstanceCollector, table) -> list[SphereMesh]:
-    """One SphereMesh per catalog entry fitted to a mesh that has instances."""
+def _sphere_meshes(collector: InstanceCollector, table, kept: np.ndarray) -> list[SphereMesh]:
+    """One SphereMesh per catalog entry fitted to a mesh that has instances (of those ``kept``
+    (N,) bool: the instances whose matrix can be rendered)."""
     found = []
     for entry_id, entry in enumerate(collector.catalog.entries):
         if entry.mesh is None:
             continue
-        chosen = np.flatnonzero(table.entries == entry_id)
+        chosen = np.flatnonzero((table.entries == entry_id) & kept)
         if len(chosen):
             found.append(
                 SphereMesh(
@@ -49,16 +51,34 @@ def _sphere_meshes(collector: InstanceCollector, table) -> list[SphereMesh]:
     return found
 
 
+def _dropped(skipped: SkippedSpheres, instance_names: np.ndarray, names: list[str]) -> list:
+    """DroppedSpheres per (reason, object name) of the spheres a placement left out, in reason
+    order then name order of first appearance; instance_names (N,) int index into ``names``."""
+    if not len(skipped):
+        return []
+    name = instance_names[skipped.instance]
+    groups, group_of, spheres = np.unique(
+        np.stack([skipped.reason.astype(np.int64), name]), axis=1, return_inverse=True,
+        return_counts=True,
+    )  # fmt: skip
+    group_of = group_of.reshape(-1)
+    pairs = np.unique(np.stack([group_of, skipped.instance]), axis=1)  # (group, instance)
+    instances = np.bincount(pairs[0], minlength=groups.shape[1])
+    found = []
+    for g, (reason, name_id) in enumerate(groups.T.tolist()):
+        count = instances[g] if reason in INSTANCE_REASONS else spheres[g]
+        found.append(DroppedSpheres(REASONS[reason], names[name_id], int(count), int(spheres[g])))
+    return found
+
+
 def extract(
-    depsgraph,
-    tolerance: float = 1e-4,
-    percentage: int | None = None,
-    camera_object=None,
-    require_spheres: bool = True,
+    depsgraph, tolerance: float = 1e-4, percentage: int | None = None, camera_object=None
 ) -> Extraction:
     """The core scene of an evaluated depsgraph (render or viewport). ``percentage`` overrides
     the scene's resolution percentage; ``camera_object`` the scene camera (e.g. the render
-    engine's camera_override). Raises ExtractionError for a scene without camera or spheres."""
+    engine's camera_override). Raises ExtractionError for a scene without camera (or with an
+    unsupported light); a scene without spheres is no error (``Extraction.warning`` says so),
+    and instances or spheres that cannot be rendered are left out (``Extraction.dropped``)."""
     start = time.perf_counter()
     scene = depsgraph.scene
     camera_object = camera_object or scene.camera
@@ -81,11 +101,12 @@ def extract(
         tessellations = np.concatenate(
             [local[placed.sphere_source], local[placed.ellipsoid_source]]
         )
-        mesh_instances = _sphere_meshes(collector, table)
+        mesh_instances = _sphere_meshes(collector, table, placed.instance_kept)
+        dropped = _dropped(placed.skipped, table.name_ids, collector.names)
     else:
         spheres, ellipsoids = core_scene.Spheres.empty(), core_scene.Ellipsoids.empty()
         tessellations = np.zeros((0, 2), np.int64)
-        mesh_instances = []
+        mesh_instances, dropped = [], []
     other_meshes = collector.other_meshes(len(table.entries))
     world = world_from_blender(scene.world, scene.render.film_transparent)
     result = Extraction(
@@ -100,8 +121,6 @@ def extract(
         other_meshes=other_meshes,
         tessellations=tessellations,
         keep_alive=collector.keep_alive,
+        dropped=dropped,
     )
-    if require_spheres and result.primitive_count == 0:
-        detail = result.skipped_summary()
-        raise ExtractionError("No spheres found in the scene" + (f": {detail}" if detail else ""))
     return result

@@ -9,10 +9,10 @@ from .records import SphereEntry
 DEFAULT_POINT_RADIUS = 0.01  # Cycles' radius for point clouds without a radius attribute
 
 
-def pointcloud_spheres(pointcloud) -> SphereEntry | str:
+def pointcloud_spheres(pointcloud) -> SphereEntry:
     """Every point a sphere: 'position', 'radius' (default DEFAULT_POINT_RADIUS) and the first
-    point colour attribute if any; points without a positive finite radius are dropped. Or why
-    there are none."""
+    point colour attribute if any. Points without a finite position and a finite radius > 0 are
+    kept here: placing them (core.instances) leaves them out and counts them per object."""
     n = len(pointcloud.points)
     position = np.empty(n * 3, np.float32)
     pointcloud.attributes["position"].data.foreach_get("vector", position)
@@ -32,11 +32,6 @@ def pointcloud_spheres(pointcloud) -> SphereEntry | str:
             attribute.data.foreach_get("color", rgba)  # linear, also for byte colours
             point_colors = rgba.reshape(-1, 4)[:, :3].astype(np.float64)
             break
-    keep = np.isfinite(radii) & (radii > 0)
-    if not keep.any():
-        return "no points with a positive radius"
     return SphereEntry(
-        position.reshape(-1, 3)[keep].astype(np.float64),
-        radii[keep].astype(np.float64),
-        None if point_colors is None else point_colors[keep],
+        position.reshape(-1, 3).astype(np.float64), radii.astype(np.float64), point_colors
     )

@@ -8,6 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core import scene as core_scene
+from ..core.renderable import INSTANCE_REASONS, REASONS
 
 
 @dataclass
@@ -77,6 +78,37 @@ class OtherMesh(NamedTuple):
     object_ids: np.ndarray
 
 
+class DroppedSpheres(NamedTuple):
+    """Spheres of one object left out for one reason (core.renderable.REASONS): name (the
+    object's, or its geometry-nodes host's); count: instances for a transform reason ("zero
+    scale", "non-finite transform"), else spheres; spheres: the spheres left out."""
+
+    reason: str
+    name: str
+    count: int
+    spheres: int
+
+    @property
+    def unit(self) -> str:
+        """What ``count`` counts: 'instance(s)' or 'sphere(s)'."""
+        instance = self.reason in {REASONS[code] for code in INSTANCE_REASONS}
+        return ("instance" if instance else "sphere") + ("s" if self.count != 1 else "")
+
+
+def dropped_summary(dropped: list[DroppedSpheres], first: int = 3) -> str:
+    """'3 spheres skipped: zero scale (Atoms: 3 instances)' (reasons in REASONS order, joined
+    by '; ', at most ``first`` objects each) or '' when nothing was dropped."""
+    if not dropped:
+        return ""
+    total = sum(item.spheres for item in dropped)
+    groups = []
+    for reason in dict.fromkeys(item.reason for item in dropped):
+        items = [item for item in dropped if item.reason == reason]
+        shown = ", ".join(f"{item.name}: {item.count} {item.unit}" for item in items[:first])
+        groups.append(f"{reason} ({shown}{', ...' if len(items) > first else ''})")
+    return f"{total} sphere{'s' if total != 1 else ''} skipped: " + "; ".join(groups)
+
+
 @dataclass
 class Extraction:
     """What was found. scene: the core scene; names: object names; instance_names (N,) int index
@@ -87,7 +119,8 @@ class Extraction:
     non-analytic mesh object; tessellations (len(scene.spheres) + len(scene.ellipsoids), 2)
     int64: (segments, rings) of the UV sphere each analytic primitive (the spheres, then the
     ellipsoids) came from, (0, 0) where it came from no UV sphere (ico sphere, point cloud,
-    other closed mesh)."""
+    other closed mesh); dropped: DroppedSpheres per (reason, object) of the spheres left out
+    because they cannot be rendered (zero scale, non-finite, radius not > 0)."""
 
     scene: core_scene.Scene
     names: list[str]
@@ -99,6 +132,7 @@ class Extraction:
     mesh_instances: list[SphereMesh] = field(default_factory=list)
     other_meshes: list[OtherMesh] = field(default_factory=list)
     tessellations: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    dropped: list[DroppedSpheres] = field(default_factory=list)
     # The evaluated geometry sets read in bulk: they own the meshes in mesh_instances and
     # other_meshes, so they live as long as this extraction.
     keep_alive: list = field(default_factory=list, repr=False)
@@ -135,3 +169,19 @@ class Extraction:
         names = ", ".join(self.skipped[:first]) + (", ..." if len(self.skipped) > first else "")
         plural = "s" if len(self.skipped) != 1 else ""
         return f"{len(self.skipped)} object{plural} skipped ({names})"
+
+    def dropped_summary(self) -> str:
+        """'3 spheres skipped: zero scale (Atoms: 3 instances)' or '' (``dropped_summary``)."""
+        return dropped_summary(self.dropped)
+
+    def warning(self) -> str:
+        """The one warning line of this extraction, '' when there is nothing to warn about: that
+        no sphere was found (with the objects skipped as no sphere), and the spheres left out
+        (``dropped_summary``), joined by '; '."""
+        parts = []
+        if self.primitive_count == 0:
+            detail = self.skipped_summary()
+            parts.append("No spheres found in the scene" + (f": {detail}" if detail else ""))
+        if self.dropped:
+            parts.append(self.dropped_summary())
+        return "; ".join(parts)
