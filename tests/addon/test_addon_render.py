@@ -356,14 +356,15 @@ def test_engine_resolution_percentage_and_film_transparent(addon, fresh_scene, t
     assert alpha[covered].min() > 0.0
 
 
-def test_operator_reports_a_scene_without_spheres(addon, fresh_scene):
+def test_operator_warns_of_a_scene_without_spheres_and_renders_it(addon, fresh_scene, capfd):
     add_camera()
     bpy.ops.mesh.primitive_cube_add()
-    with pytest.raises(
-        RuntimeError, match=r"No spheres found in the scene: 1 object skipped \(Cube\)"
-    ):
-        bpy.ops.analytic_spheres.render()
-    assert "Analytic Spheres" not in bpy.data.images
+    assert bpy.ops.analytic_spheres.render() == {"FINISHED"}
+    assert "Analytic Spheres" in bpy.data.images
+    warning = "No spheres found in the scene: 1 object skipped (Cube)"
+    out = capfd.readouterr().out
+    line = next(line for line in out.splitlines() if line.startswith("Warning: 0 spheres, "))
+    assert line.endswith(f"; {warning}"), out
 
 
 def test_image_snapshot_and_restore(addon, fresh_scene):

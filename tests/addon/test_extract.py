@@ -229,9 +229,9 @@ def test_subdivided_sphere_is_rejected(addon, fresh_scene):
     add_camera()
     ball = add_uv_sphere(name="Smooth", segments=12, rings=6)
     ball.modifiers.new("Subdivision", "SUBSURF")
-    extract_module = addon.module("extract")
-    with pytest.raises(extract_module.ExtractionError, match="No spheres.*Smooth"):
-        extract(addon)
+    found = extract(addon)
+    assert found.primitive_count == 0 and found.skipped == ["Smooth"]
+    assert found.warning() == "No spheres found in the scene: 1 object skipped (Smooth)"
 
 
 def test_override_always_and_never(addon, fresh_scene):
@@ -320,15 +320,15 @@ def test_camera_lights_world(addon, fresh_scene):
     assert found.world.strength == 2.0
 
 
-def test_no_camera_and_no_spheres_are_clear_errors(addon, fresh_scene):
+def test_no_camera_is_an_error_and_no_spheres_a_warning(addon, fresh_scene):
     error = addon.module("extract").ExtractionError
     add_uv_sphere()
     with pytest.raises(error, match="no camera"):
         extract(addon)
     add_camera()
     bpy.data.objects.remove(bpy.data.objects["Sphere"])
-    with pytest.raises(error, match="No spheres found"):
-        extract(addon)
+    found = extract(addon)
+    assert found.primitive_count == 0 and found.warning() == "No spheres found in the scene"
 
 
 def test_instances_transform_matches_matrix(addon, fresh_scene):

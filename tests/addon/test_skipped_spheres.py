@@ -110,7 +110,9 @@ def test_a_zero_scale_collection_instance_is_skipped(addon, fresh_scene):
     assert found.warning() == "1 sphere skipped: zero scale (Ball: 1 instance)"
 
 
-def test_the_default_cube_scene_renders_the_world_with_a_warning(addon, fresh_scene, tmp_path):
+def test_the_default_cube_scene_renders_the_world_with_a_warning(
+    addon, fresh_scene, tmp_path, capfd
+):
     add_camera()
     bpy.ops.mesh.primitive_cube_add(location=(0, 0, -30))  # behind the camera: world only
     scene = bpy.context.scene
@@ -123,6 +125,11 @@ def test_the_default_cube_scene_renders_the_world_with_a_warning(addon, fresh_sc
     assert channels[prefix + "Depth.Z"].shape == (8, 12)
     assert (channels[prefix + "Depth.Z"] > 1e9).all()
     assert channels[prefix + "Combined.A"].min() == 1.0
+    out = capfd.readouterr().out  # Blender prints the engine's WARNING report
+    assert (
+        "Warning: 0 spheres" in out
+        and "; No spheres found in the scene: 1 object skipped (Cube)" in out
+    )
 
 
 def test_the_sidebar_render_of_a_scene_without_spheres_warns(addon, fresh_scene):
@@ -155,3 +162,12 @@ def test_engine_renders_geometry_nodes_instances_at_any_scale(addon, fresh_scene
     scene.render.resolution_x, scene.render.resolution_y = 24, 16
     depth = read_exr(render_engine_exr(tmp_path, scene))[scene.view_layers[0].name + ".Depth.Z"]
     assert (depth < 1e9).any() == (scale == 1.0)
+
+
+def test_engine_reports_the_skipped_spheres(addon, fresh_scene, tmp_path, capfd):
+    atoms_scene(20, 5)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 12, 8
+    render_engine_exr(tmp_path, scene)
+    out = capfd.readouterr().out
+    assert "Warning: 15 spheres; 5 spheres skipped: zero scale (Atoms: 5 instances)" in out, out

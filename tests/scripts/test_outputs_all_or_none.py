@@ -30,10 +30,12 @@ def test_staged_outputs_commit_moves_all_and_failure_leaves_nothing(tmp_path):
 def test_frame_range_failing_at_its_last_frame_leaves_no_frames(script, tmp_path):
     blend = make_sphere_blend(tmp_path / "anim.blend", animate=True, resolution=(9, 9))
     bpy.ops.wm.open_mainfile(filepath=str(blend))
-    ball = bpy.data.objects["Ball"]
-    for frame, hidden in ((2, False), (3, True)):  # gone from renders at frame 3
-        ball.hide_render = hidden
-        ball.keyframe_insert("hide_render", frame=frame)
+    scene = bpy.context.scene
+    panorama = bpy.data.cameras.new("Panorama")
+    panorama.type = "PANO"  # not supported: frame 3 fails
+    scene.collection.objects.link(bpy.data.objects.new("Panorama", panorama))
+    scene.timeline_markers.new("F1", frame=1).camera = scene.camera
+    scene.timeline_markers.new("F3", frame=3).camera = bpy.data.objects["Panorama"]
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     bpy.ops.wm.read_homefile(use_empty=True)
     out = tmp_path / "frames" / "f_####.png"
@@ -43,7 +45,7 @@ def test_frame_range_failing_at_its_last_frame_leaves_no_frames(script, tmp_path
     )
     assert result.returncode == 1
     lines = result.stderr.strip().splitlines()
-    assert lines[-1].startswith("render.py: error: No spheres found"), result.stderr
+    assert lines[-1].startswith("render.py: error: Camera 'Panorama' is pano"), result.stderr
     assert list(out.parent.iterdir()) == []  # frames 1 and 2 were rendered, none is left
     assert not (tmp_path / "r.json").exists()
     result = script("render.py", blend, "-o", out, "--frames", "1:2", "--quiet")
