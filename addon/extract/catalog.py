@@ -45,7 +45,8 @@ class EntryCatalog:
         return found
 
     def pointcloud_entry(self, pointcloud) -> int | str:
-        """Entry id for a point cloud datablock (cached) or why it is none."""
+        """Entry id for a point cloud datablock (cached); its points that cannot be rendered are
+        left out when placed."""
         key = ("POINTCLOUD", pointcloud.as_pointer())
         found = self.cache.get(key)
         if found is None:

@@ -85,13 +85,14 @@ def test_three_animated_frames(script, tmp_path):
         np.testing.assert_array_equal(depth < 1e9, expected_mask(float(frame - 1)))
 
 
-def test_scene_without_spheres_is_one_line(script, tmp_path):
+def test_scene_without_spheres_is_one_warning_line(script, tmp_path):
     blend = make_sphere_blend(tmp_path / "cube.blend", sphere=False)
     result = script("render.py", blend, "-o", tmp_path / "out.png")
-    assert result.returncode == 1
+    assert result.returncode == 0, result.stderr
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and "no spheres" in lines[0].lower(), result.stderr
-    assert not (tmp_path / "out.png").exists()
+    assert len(lines) == 1 and lines[0].startswith("render.py: warning: "), result.stderr
+    assert "no spheres" in lines[0].lower()
+    assert (tmp_path / "out.png").exists()
 
 
 def test_demo_png(script, tmp_path):
