@@ -7,6 +7,8 @@ import pytest
 from exr import read_exr
 from helpers import add_camera, add_uv_sphere, geometry_nodes_points_to_instances, render_engine_exr
 
+pytestmark = pytest.mark.bpy
+
 
 def extract(addon):
     return addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())

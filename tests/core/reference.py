@@ -163,3 +163,36 @@ def naive_root(o, d, c, r):
     far = (-b + root) / a
     t = np.where(near > 0, near, np.where(far > 0, far, np.inf))
     return np.where(disc >= 0, t, np.inf)
+
+
+# --- error bounds in units of U = eps(dtype) · scale (see test_intersect_accuracy) -----------
+
+TANGENCY_ULP = 4.0
+T_ULP = 5.0
+COND_ULP = 3.0
+
+
+def eps_of(dtype) -> float:
+    return float(np.finfo(dtype).eps)
+
+
+def ambiguous(ref, radii, dtype):
+    """Rays whose hit/miss (or near/far root) may flip under rounding to U (see module doc)."""
+    u = eps_of(dtype) * ref["scale"]
+    return (np.abs(ref["gap"]) <= TANGENCY_ULP * u) | (
+        np.abs(ref["fnorm"] - radii) <= TANGENCY_ULP * u
+    )
+
+
+def error_in_ulp(t, ref, dtype):
+    """|t - t*|·|d| / U for every ray (NaN where either side misses)."""
+    with np.errstate(invalid="ignore"):
+        err = np.abs(t.astype(np.float64) - ref["t"]) * ref["dlen"]
+    return err / (eps_of(dtype) * ref["scale"])
+
+
+def conditioning(ref, radii, dtype):
+    """1 + min(r/h, sqrt(r/U)): how much a sideways error of U moves the hit point."""
+    u = eps_of(dtype) * ref["scale"]
+    with np.errstate(divide="ignore"):
+        return 1 + np.minimum(radii / ref["half_chord"], np.sqrt(radii / u))

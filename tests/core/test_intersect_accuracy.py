@@ -25,19 +25,22 @@ from __future__ import annotations
 import mpmath
 import numpy as np
 import pytest
-from reference import exact_pairs, float64_pairs, naive_root
+from reference import (
+    COND_ULP,
+    T_ULP,
+    ambiguous,
+    conditioning,
+    eps_of,
+    error_in_ulp,
+    exact_pairs,
+    float64_pairs,
+    naive_root,
+)
 
 from core.intersect import intersect_spheres, occluded_spheres
 
-TANGENCY_ULP = 4.0
-T_ULP = 5.0
-COND_ULP = 3.0
 DTYPES = (np.float64, np.float32)
 RAYS_PER_SPHERE = 20
-
-
-def eps_of(dtype) -> float:
-    return float(np.finfo(dtype).eps)
 
 
 def log_uniform(rng, lo, hi, size):
@@ -109,28 +112,6 @@ def trace_per_sphere(o, d, centers, radii, per, **kw):
         blocked = occluded_spheres(o[rows], d[rows], centers[s : s + 1], radii[s : s + 1], **kw)
         assert np.array_equal(blocked, index >= 0)
     return t
-
-
-def ambiguous(ref, radii, dtype):
-    """Rays whose hit/miss (or near/far root) may flip under rounding to U (see module doc)."""
-    u = eps_of(dtype) * ref["scale"]
-    return (np.abs(ref["gap"]) <= TANGENCY_ULP * u) | (
-        np.abs(ref["fnorm"] - radii) <= TANGENCY_ULP * u
-    )
-
-
-def error_in_ulp(t, ref, dtype):
-    """|t - t*|·|d| / U for every ray (NaN where either side misses)."""
-    with np.errstate(invalid="ignore"):
-        err = np.abs(t.astype(np.float64) - ref["t"]) * ref["dlen"]
-    return err / (eps_of(dtype) * ref["scale"])
-
-
-def conditioning(ref, radii, dtype):
-    """1 + min(r/h, sqrt(r/U)): how much a sideways error of U moves the hit point."""
-    u = eps_of(dtype) * ref["scale"]
-    with np.errstate(divide="ignore"):
-        return 1 + np.minimum(radii / ref["half_chord"], np.sqrt(radii / u))
 
 
 POPULATIONS = {}

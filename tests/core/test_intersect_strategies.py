@@ -468,8 +468,7 @@ def test_camera_grid_matches_brute_force_and_the_exact_roots(dtype, camera, per_
     within test_intersect_accuracy's tangency margin of one of the two spheres, or one of their
     roots within the error bound of t_min / t_max; t within that file's bounds (COND_ULP ·
     conditioning, T_ULP when not grazing) of the exact root. Scalar or per-pixel intervals."""
-    from reference import exact_pairs
-    from test_intersect_accuracy import COND_ULP, T_ULP, ambiguous, conditioning, error_in_ulp
+    from reference import COND_ULP, T_ULP, ambiguous, conditioning, error_in_ulp, exact_pairs
 
     from core.intersect import trace_grid
     from core.raygrid import RayGrid

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,31 @@ def expected_mask(center_x: float, size: int = SIZE) -> np.ndarray:
     along = d @ c
     miss2 = c @ c - along**2
     return (miss2 < 1.0) & (along > 0)
+
+
+#: A Python program for a fresh bpy process: open {blend!r} and render its animation through
+#: our engine into multilayer EXRs at {pattern!r} (the way a farm runs ``blender -b f.blend -a``).
+ANIMATE = textwrap.dedent(
+    """
+    import sys
+    sys.path.insert(0, {repo!r})
+    import bpy
+    from blender_scripts import project
+
+    package = project.load_project()  # registers the add-on
+    bpy.ops.wm.open_mainfile(filepath={blend!r})
+    scene = bpy.context.scene
+    scene.render.engine = "ANALYTIC_SPHERES"
+    bpy.context.view_layer.use_pass_z = True
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    scene.render.filepath = {pattern!r}
+    bpy.ops.render.render(animation=True)
+    project.unregister_package(package)  # Blender 4.2 crashes at exit with an engine registered
+    """
+)
 
 
 def make_sphere_blend(path, *, animate=False, sphere=True, resolution=(33, 33), pass_index=5):

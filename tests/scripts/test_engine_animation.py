@@ -5,38 +5,15 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import textwrap
 
 import numpy as np
 import pytest
 from exr import read_exr
-from script_helpers import REPO, expected_mask, make_sphere_blend
+from script_helpers import ANIMATE, REPO, expected_mask, make_sphere_blend
 
 pytestmark = pytest.mark.bpy
 
 pytest.importorskip("bpy")
-
-ANIMATE = textwrap.dedent(
-    """
-    import sys
-    sys.path.insert(0, {repo!r})
-    import bpy
-    from blender_scripts import project
-
-    package = project.load_project()  # registers the add-on
-    bpy.ops.wm.open_mainfile(filepath={blend!r})
-    scene = bpy.context.scene
-    scene.render.engine = "ANALYTIC_SPHERES"
-    bpy.context.view_layer.use_pass_z = True
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):
-        settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format = "OPEN_EXR_MULTILAYER"
-    scene.render.filepath = {pattern!r}
-    bpy.ops.render.render(animation=True)
-    project.unregister_package(package)  # Blender 4.2 crashes at exit with an engine registered
-    """
-)
 
 
 def test_engine_renders_three_frames(tmp_path):

@@ -10,11 +10,10 @@ import sys
 import numpy as np
 import pytest
 from exr import read_exr
-from script_helpers import REPO, add_front_camera, make_sphere_blend, needs_extract
-from test_engine_animation import ANIMATE, needs_engine
+from script_helpers import ANIMATE, REPO, add_front_camera, make_sphere_blend
 
 bpy = pytest.importorskip("bpy")
-pytestmark = needs_extract
+pytestmark = pytest.mark.bpy
 
 
 def make_growing_atoms_blend(path):
@@ -94,7 +93,6 @@ def test_render_py_frames_of_instances_growing_from_scale_zero(script, tmp_path)
     assert covered(tmp_path / "frame_2.exr").any()
 
 
-@needs_engine
 def test_engine_animation_of_instances_growing_from_scale_zero(tmp_path):
     blend = make_growing_atoms_blend(tmp_path / "atoms.blend")
     code = ANIMATE.format(repo=str(REPO), blend=str(blend), pattern=str(tmp_path / "frame_###"))
