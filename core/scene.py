@@ -201,6 +201,11 @@ class Camera:
     view dimension (as Blender); clip_start / clip_end: distances along the view axis.
     matrix_world (4, 4): the camera looks down its local -Z with +Y up (scale is ignored).
     resolution_x / _y in px, resolution_percentage (%), pixel_aspect_x / _y.
+    Depth of field (Blender's camera.dof; off by default: a pinhole): use_dof; focus_distance
+    along the view axis (units; a focus object resolved to its distance); aperture_fstop (the
+    aperture radius is lens·1e-3 / (2·fstop) units for perspective, 1 / (2·fstop) for ortho, as
+    Cycles); aperture_blades: 0 a disk, >= 3 a regular polygon (1 and 2 are a disk, as Cycles);
+    aperture_rotation (radians); aperture_ratio: anamorphic squeeze (x divided by it).
     """
 
     matrix_world: Any = field(default_factory=lambda: np.eye(4))
@@ -219,9 +224,21 @@ class Camera:
     resolution_percentage: int = 100
     pixel_aspect_x: float = 1.0
     pixel_aspect_y: float = 1.0
+    use_dof: bool = False
+    focus_distance: float = 10.0
+    aperture_fstop: float = 2.8
+    aperture_blades: int = 0
+    aperture_rotation: float = 0.0
+    aperture_ratio: float = 1.0
 
     def __post_init__(self):
         self.matrix_world = _matrix("camera.matrix_world", self.matrix_world)
+        self.use_dof = bool(self.use_dof)
+        self.focus_distance = _scalar("camera.focus_distance", self.focus_distance, 0, strict=True)
+        self.aperture_fstop = _scalar("camera.aperture_fstop", self.aperture_fstop, 0)
+        self.aperture_blades = _integer("camera.aperture_blades", self.aperture_blades, 0)
+        self.aperture_rotation = _scalar("camera.aperture_rotation", self.aperture_rotation)
+        self.aperture_ratio = _scalar("camera.aperture_ratio", self.aperture_ratio, 0, strict=True)
         _choice("camera.type", self.type, ("PERSP", "ORTHO"))
         _choice("camera.sensor_fit", self.sensor_fit, ("AUTO", "HORIZONTAL", "VERTICAL"))
         for name in ("lens", "sensor_width", "sensor_height", "ortho_scale"):
