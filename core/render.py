@@ -45,6 +45,7 @@ import numpy as np
 from .analytic import AnalyticBackend
 from .camera import View, ray_grid, screen_bounds, view
 from .frame import Frame
+from .lens import blur_margin, camera_lens
 from .lights import sample_ball
 from .parallel import default_workers
 from .sampling import filter_support
@@ -281,7 +282,8 @@ def prepare_backend(backend, scene: Scene, settings: RenderSettings, v: View, wo
             if light.cast_shadow and (ball := sample_ball(light)) is not None
         ]
     eye = ray_grid(v, 0, 0, 1, 1).origin
-    backend.prepare_frame(eye, not v.ortho, lights, workers)
+    pinhole = not v.ortho and camera_lens(scene.camera) is None  # lens rays share no origin
+    backend.prepare_frame(eye, pinhole, lights, workers)
 
 
 def place(frame: Frame, r: TileResult) -> None:
@@ -297,7 +299,8 @@ def place(frame: Frame, r: TileResult) -> None:
 def tile_spheres(scene: Scene, settings: RenderSettings, tile_list: list[Tile]):
     """Per tile (as listed by ``tiles``), the sorted indices of the spheres whose silhouette may
     reach the tile's camera rays (conservative screen rectangles, core.camera.screen_bounds,
-    widened by the pixel filter); None when that would not pay (pathologically many pairs)."""
+    widened by the pixel filter and, with depth of field, by each sphere's circle of confusion:
+    core.lens.blur_margin); None when that would not pay (pathologically many pairs)."""
     v = view(scene.camera)
     size = settings.tile_size
     s = scene.spheres
@@ -305,6 +308,12 @@ def tile_spheres(scene: Scene, settings: RenderSettings, tile_list: list[Tile]):
     if len(s) == 0:
         return [np.zeros(0, np.int64)] * len(tile_list)
     x0, x1, y0, y1, everywhere, hidden = screen_bounds(v, s.centers, s.radii)
+    lens = camera_lens(scene.camera)
+    if lens is not None:  # a defocused sphere's image spreads beyond its silhouette
+        blur = blur_margin(v, lens, s.centers, s.radii)
+        everywhere = everywhere | (~np.isfinite(blur) & ~hidden)
+        blur = np.where(np.isfinite(blur), blur, 0.0)
+        x0, x1, y0, y1 = x0 - blur, x1 + blur, y0 - blur, y1 + blur
     # the farthest sub-pixel sample offset of the pixel filter, and then some
     margin = filter_support(settings.filter_type, settings.filter_width) + 1.0
     with np.errstate(invalid="ignore"):

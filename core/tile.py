@@ -4,7 +4,10 @@
 function (picklable, so process pools and Dask executors can run it); ``core.render`` schedules
 tiles over a frame. Every sample is seeded by its global pixel index and the settings' seed,
 never by the tile or thread, so a frame's pixels do not depend on how it was cut or scheduled.
-Only the passes ``settings.passes`` asks for are computed (core.passes lists them).
+Only the passes ``settings.passes`` asks for are computed (core.passes lists them). A camera
+with depth of field (core.lens) traces each sample's rays from its own lens points, through the
+backend's general ``nearest``; the lens sample and the pixel-filter sample of a sample are
+independent, as Cycles draws them.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from . import passes as registry
 from .analytic import AnalyticBackend
 from .backend import Surface
 from .camera import View, ray_grid, view
+from .lens import camera_lens, lens_rays, lens_sample_set, lens_samples
 from .lights import is_delta
 from .products import dot
 from .sampling import filter_offsets
@@ -91,15 +95,27 @@ def render_tile(
         if key in settings.passes
     }
     depth_range = scene_depth_range(scene, v) if settings.shading == "DEPTH" else None
+    lens = camera_lens(scene.camera)
+    if lens is not None:
+        lens_set = lens_sample_set(k, settings.seed)
+        pixels = sample_keys(np.arange(n), tile, v.width, 1, 0)  # global pixel indices
     for s, offset in enumerate(offsets):
-        grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
-        hits = camera_hits(camera_backend, grid, v, workers)
+        if lens is None:
+            grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
+            hits = camera_hits(camera_backend, grid, v, workers)
+        else:
+            u = lens_samples(lens_set, s, pixels, settings.seed)
+            o, d, t_min, t_max = lens_rays(v, lens, tile.x0, tile.y0, w, h, offset, u)
+            hits = camera_backend.nearest(o, d, t_min, t_max, workers=workers)
         hit, position, nrm = hits.at_hits()
         if len(hit) == 0:
             continue
         receivers = np.take(hits.primitive, hit)  # the primitive under each hit
         surf = hit_surface(backend, hits, hit, receivers)
-        nrm = facing_normals(nrm, position, grid)
+        if lens is None:
+            nrm = facing_normals(nrm, position, grid)
+        else:
+            nrm = facing_directions(nrm, np.take(d, hit, axis=0))
         if settings.shading == "SHADED":
             keys = None  # seeds of the samples of lights with extent and of AO, if any
             if settings.ambient_occlusion or not all(is_delta(li) for li in scene.lights):
@@ -191,6 +207,15 @@ def facing_normals(normals, positions, grid) -> np.ndarray:
         back = sum(normals[:, k] * (positions[:, k] - o[k]) for k in range(3)) > 0
     else:  # orthographic: one direction
         back = dot(normals, grid.direction) > 0
+    if back.any():
+        normals = normals.copy()
+        normals[back] *= -1
+    return normals
+
+
+def facing_directions(normals, directions) -> np.ndarray:
+    """Normals (K, 3) flipped to face rays of directions (K, 3) that see them from behind."""
+    back = sum(normals[:, k] * directions[:, k] for k in range(3)) > 0
     if back.any():
         normals = normals.copy()
         normals[back] *= -1
