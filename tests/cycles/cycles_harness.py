@@ -117,6 +117,10 @@ def render_cycles(
     )
     cd.ortho_scale, cd.shift_x, cd.shift_y = cam.ortho_scale, cam.shift_x, cam.shift_y
     cd.clip_start, cd.clip_end = cam.clip_start, cam.clip_end
+    dof = cd.dof
+    dof.use_dof, dof.focus_distance = cam.use_dof, cam.focus_distance
+    dof.aperture_fstop, dof.aperture_blades = cam.aperture_fstop, cam.aperture_blades
+    dof.aperture_rotation, dof.aperture_ratio = cam.aperture_rotation, cam.aperture_ratio
     cam_obj = bpy.data.objects.new("camera", cd)
     cam_obj.matrix_world = Matrix(cam.matrix_world.tolist())
     bs.collection.objects.link(cam_obj)
