@@ -95,8 +95,10 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
             summary += f", {found.traced} other mesh objects traced"
         elif extraction.skipped:
             summary += f"; {extraction.skipped_summary()}"
-        if found.left_out:
-            self.report({"WARNING"}, f"{summary}; {found.left_out}")
+        warnings = [found.left_out] if found.left_out else []
+        warnings += extraction.notes
+        if warnings:
+            self.report({"WARNING"}, "; ".join([summary, *warnings]))
         else:
             self.report({"INFO"}, summary)
 

@@ -103,7 +103,8 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         props.last_rays_per_second = rays / max(sum(j.seconds for j in jobs.values()), 1e-9)
         found = next(iter(self._backends.values()))
         props.last_meshes_traced = found.traced
-        props.last_left_out = "; ".join(t for t in (found.left_out, self._hidden) if t)
+        left_out = (found.left_out, self._hidden, *extraction.notes)
+        props.last_left_out = "; ".join(t for t in left_out if t)
         summary = f"{extraction.primitive_count} spheres, {seconds:.2f} s"
         if found.traced:
             summary += f", {found.traced} other mesh objects traced"

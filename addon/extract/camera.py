@@ -19,6 +19,7 @@ def camera_from_blender(camera_object, render, percentage: int | None = None):
     matrix = np.array(camera_object.matrix_world, dtype=np.float64)
     axes = matrix[:3, :3]
     matrix[:3, :3] = axes / np.linalg.norm(axes, axis=0)  # Blender ignores the camera's scale
+    dof = cam.dof
     return core_scene.Camera(
         matrix_world=matrix,
         type=cam.type,
@@ -36,7 +37,29 @@ def camera_from_blender(camera_object, render, percentage: int | None = None):
         resolution_percentage=percentage or render.resolution_percentage,
         pixel_aspect_x=render.pixel_aspect_x,
         pixel_aspect_y=render.pixel_aspect_y,
+        use_dof=dof.use_dof,
+        focus_distance=focal_distance(camera_object) if dof.use_dof else dof.focus_distance,
+        aperture_fstop=dof.aperture_fstop,
+        aperture_blades=dof.aperture_blades,
+        aperture_rotation=dof.aperture_rotation,
+        aperture_ratio=dof.aperture_ratio,
     )
+
+
+def focal_distance(camera_object) -> float:
+    """The distance in focus, as Cycles' ``blender_camera_focal_distance``: the focus object's
+    origin (or its focus bone's) measured along the camera's view axis, else focus_distance."""
+    dof = camera_object.data.dof
+    target = dof.focus_object
+    if target is None:
+        return dof.focus_distance
+    matrix = np.array(target.matrix_world, dtype=np.float64)
+    bone_name = getattr(dof, "focus_subtarget", "")
+    if target.pose is not None and bone_name and bone_name in target.pose.bones:
+        matrix = matrix @ np.array(target.pose.bones[bone_name].matrix, dtype=np.float64)
+    camera = np.array(camera_object.matrix_world, dtype=np.float64)
+    axis = camera[:3, 2] / np.linalg.norm(camera[:3, 2])
+    return abs(float(axis @ (camera[:3, 3] - matrix[:3, 3])))
 
 
 def camera_from_projection(view_matrix, window_matrix, width: int, height: int):

@@ -49,6 +49,14 @@ def _sphere_meshes(collector: InstanceCollector, table) -> list[SphereMesh]:
     return found
 
 
+def left_out_effects(scene) -> list[str]:
+    """One note per effect the scene's render settings ask for that is not rendered."""
+    notes = []
+    if scene.render.use_motion_blur:
+        notes.append("motion blur is not rendered")
+    return notes
+
+
 def extract(
     depsgraph,
     tolerance: float = 1e-4,
@@ -94,6 +102,7 @@ def extract(
         instance_names=table.name_ids,
         skipped=list(collector.skipped),
         reasons=dict(collector.skipped),
+        notes=left_out_effects(scene),
         seconds=time.perf_counter() - start,
         bulk_instances=collector.bulk_instances,
         mesh_instances=mesh_instances,

@@ -87,13 +87,15 @@ class Extraction:
     non-analytic mesh object; tessellations (len(scene.spheres) + len(scene.ellipsoids), 2)
     int64: (segments, rings) of the UV sphere each analytic primitive (the spheres, then the
     ellipsoids) came from, (0, 0) where it came from no UV sphere (ico sphere, point cloud,
-    other closed mesh)."""
+    other closed mesh); notes: what the scene asks for that the render leaves out (one line
+    each, e.g. motion blur), for the render's report."""
 
     scene: core_scene.Scene
     names: list[str]
     instance_names: np.ndarray
     skipped: list[str] = field(default_factory=list)
     reasons: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
     seconds: float = 0.0
     bulk_instances: int = 0
     mesh_instances: list[SphereMesh] = field(default_factory=list)

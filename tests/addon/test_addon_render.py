@@ -575,3 +575,32 @@ def test_render_job_steps_give_core_render_pixels_for_threads_and_regions(
         expected = getattr(reference, name)[y0 : y0 + height, x0 : x0 + width]
         np.testing.assert_array_equal(job.region_pass(name), expected)
     assert (reference.sphere_id >= 0).mean() > 0.05  # the spheres are in view
+
+
+def test_engine_depth_of_field_matches_core(addon, fresh_scene, tmp_path, capfd):
+    """F12 with a DOF camera (focus object, polygonal aperture) gives core.render's pixels of the
+    extracted scene, blurred where the pinhole render is sharp; motion blur is reported."""
+    scene = small_scene()
+    focus = bpy.data.objects.new("Focus", None)
+    scene.collection.objects.link(focus)
+    focus.location = (0.7, -5.0, 0.2)  # 3 in front of the camera: both spheres are blurred
+    dof = scene.camera.data.dof
+    dof.use_dof, dof.focus_object, dof.aperture_fstop = True, focus, 0.05
+    dof.aperture_blades, dof.aperture_rotation, dof.aperture_ratio = 5, 0.4, 1.2
+    scene.analytic_spheres.samples = 4
+    scene.render.use_motion_blur = True
+    path = render_engine_exr(tmp_path, scene)
+    reference, extracted = core_reference(addon, scene, passes=("combined", "depth"))
+    assert extracted.scene.camera.focus_distance == pytest.approx(3.0, abs=1e-5)
+    channels = read_exr(path)
+    prefix = scene.view_layers[0].name + "."
+    combined = np.stack([channels[prefix + "Combined." + c] for c in "RGBA"], axis=-1)
+    np.testing.assert_allclose(combined, reference.combined, atol=1e-6)
+    np.testing.assert_allclose(channels[prefix + "Depth.Z"], reference.depth, rtol=1e-6)
+    pinhole = dataclasses.replace(extracted.scene.camera, use_dof=False)
+    settings = addon.module("core.scene").RenderSettings(samples=4)
+    render = addon.module("core.render").render
+    sharp = render(dataclasses.replace(extracted.scene, camera=pinhole), settings, workers=1)
+    blurred = np.abs(reference.combined - sharp.combined).max(axis=2) > 0.05
+    assert blurred.sum() > 20
+    assert "motion blur is not rendered" in capfd.readouterr().out

@@ -562,3 +562,33 @@ def test_tessellations_of_collection_instances_and_array_copies(addon, fresh_sce
     assert _tessellation_by_radius(found) == {0.3: {(24, 12)}, 0.4: {(8, 4)}}
     assert len(found.tessellations) == 2 + 3 + 1
     assert found.tessellations[-1].tolist() == [16, 8]
+
+
+def test_camera_depth_of_field_and_focus_object(addon, fresh_scene):
+    """The camera's DOF settings reach core; a focus object is its distance along the view axis
+    (Cycles' blender_camera_focal_distance), not its straight-line distance."""
+    cam = add_camera(location=(0.0, -10.0, 0.0))
+    add_uv_sphere(location=(0, 0, 0))
+    dof = cam.data.dof
+    dof.use_dof, dof.focus_distance, dof.aperture_fstop = True, 4.0, 1.4
+    dof.aperture_blades, dof.aperture_rotation, dof.aperture_ratio = 6, 0.3, 1.5
+    camera = extract(addon).scene.camera
+    assert camera.use_dof and camera.focus_distance == pytest.approx(4.0)
+    assert camera.aperture_fstop == pytest.approx(1.4) and camera.aperture_blades == 6
+    assert camera.aperture_rotation == pytest.approx(0.3)
+    assert camera.aperture_ratio == pytest.approx(1.5)
+    target = bpy.data.objects.new("Focus", None)
+    bpy.context.scene.collection.objects.link(target)
+    target.location = (2.5, -3.0, 1.0)  # 7 in front of the camera, off its axis
+    dof.focus_object = target
+    assert extract(addon).scene.camera.focus_distance == pytest.approx(7.0)
+    dof.use_dof = False
+    assert not extract(addon).scene.camera.use_dof
+
+
+def test_motion_blur_is_noted_as_not_rendered(addon, fresh_scene):
+    add_camera()
+    add_uv_sphere()
+    assert extract(addon).notes == []
+    bpy.context.scene.render.use_motion_blur = True
+    assert extract(addon).notes == ["motion blur is not rendered"]
