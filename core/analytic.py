@@ -53,6 +53,7 @@ class AnalyticBackend:
         prepares_frame=True,
     )
     cone_queries = True  # shadow rays towards a sun with an angle carry a ``cone`` hint
+    near_queries = True  # camera rays from a lens carry a ``near`` hint
 
     def __init__(self, spheres: Spheres, ellipsoids: Ellipsoids | None = None):
         self.spheres = spheres
@@ -141,16 +142,22 @@ class AnalyticBackend:
 
     # -- the Backend protocol ---------------------------------------------------------------
 
-    def nearest(self, origins, directions, t_min, t_max, workers=None) -> Hits:
-        """Nearest hits of rays (N, 3) with t in (t_min, t_max) ((N,) or scalars)."""
+    def nearest(self, origins, directions, t_min, t_max, workers=None, near=None) -> Hits:
+        """Nearest hits of rays (N, 3) with t in (t_min, t_max) ((N,) or scalars). Hint, which
+        never changes an answer: near (point (3,), reach): every ray starts within reach of
+        point (camera rays from a lens): with point maps on, they go through its kept cube
+        map."""
         o = np.asarray(origins, dtype=np.float64)
         d = np.asarray(directions, dtype=np.float64)
         n = len(o)
         t = np.full(n, np.inf)
         prim = np.full(n, -1, dtype=np.int64)
         centers, radii, ids = self._spheres()
-        eye = self._shared_origin(o)
-        if eye is not None:
+        eye = None if near is not None else self._shared_origin(o)
+        if near is not None and self.point_maps and n:
+            t, prim = from_point(self.point_map(*near), o, d, t_min, t_max, occlusion=False)
+            t = t.astype(np.float64)
+        elif eye is not None:
             t, prim = from_point(
                 self.point_map(eye), o, d, t_min, t_max, occlusion=False, workers=workers, same=True
             )

@@ -60,6 +60,11 @@ def camera_lens(camera: Camera) -> Lens | None:
     )
 
 
+def lens_reach(lens: Lens) -> float:
+    """How far (units) from the camera's position a perspective lens ray may start."""
+    return lens.radius * max(1.0, 1.0 / lens.ratio)
+
+
 def concentric_disk(u: np.ndarray) -> np.ndarray:
     """(N, 2) in [0, 1)² → (N, 2) points of the unit disk, Shirley-Chiu's concentric map."""
     a = 2.0 * u[:, 0] - 1.0
@@ -161,7 +166,7 @@ def blur_margin(v: View, lens: Lens, centers, radii) -> np.ndarray:
     depth = rel @ v.forward
     r = np.asarray(radii, np.float64)
     near, far = depth - r, depth + r
-    reach = lens.radius * max(1.0, 1.0 / lens.ratio)
+    reach = lens_reach(lens)
     f = lens.focus_distance
     with np.errstate(divide="ignore", invalid="ignore"):
         if v.ortho:

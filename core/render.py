@@ -45,7 +45,7 @@ import numpy as np
 from .analytic import AnalyticBackend
 from .camera import View, ray_grid, screen_bounds, view
 from .frame import Frame
-from .lens import blur_margin, camera_lens
+from .lens import blur_margin, camera_lens, lens_reach
 from .lights import sample_ball
 from .parallel import default_workers
 from .sampling import filter_support
@@ -271,7 +271,8 @@ def render(
 def prepare_backend(backend, scene: Scene, settings: RenderSettings, v: View, workers) -> None:
     """Let a backend that declares ``prepares_frame`` build what every tile will share (the
     analytic backend's kept cube maps: the camera's, and those of the point, spot and area
-    lights, whose shadow rays are traced from the light: core.lights.sample_ball)."""
+    lights, whose shadow rays are traced from the light: core.lights.sample_ball; with a
+    perspective depth of field, the lens's ball around the camera, where its rays start)."""
     if not backend.capabilities.prepares_frame:
         return
     lights = []
@@ -282,8 +283,10 @@ def prepare_backend(backend, scene: Scene, settings: RenderSettings, v: View, wo
             if light.cast_shadow and (ball := sample_ball(light)) is not None
         ]
     eye = ray_grid(v, 0, 0, 1, 1).origin
-    pinhole = not v.ortho and camera_lens(scene.camera) is None  # lens rays share no origin
-    backend.prepare_frame(eye, pinhole, lights, workers)
+    lens = camera_lens(scene.camera)
+    if lens is not None and not v.ortho:  # perspective lens rays start within the aperture
+        lights.append((v.position, lens_reach(lens)))
+    backend.prepare_frame(eye, not v.ortho and lens is None, lights, workers)
 
 
 def place(frame: Frame, r: TileResult) -> None:

@@ -20,7 +20,7 @@ from . import passes as registry
 from .analytic import AnalyticBackend
 from .backend import Surface
 from .camera import View, ray_grid, view
-from .lens import camera_lens, lens_rays, lens_sample_set, lens_samples
+from .lens import camera_lens, lens_rays, lens_reach, lens_sample_set, lens_samples
 from .lights import is_delta
 from .products import dot
 from .sampling import filter_offsets
@@ -106,7 +106,7 @@ def render_tile(
         else:
             u = lens_samples(lens_set, s, pixels, settings.seed)
             o, d, t_min, t_max = lens_rays(v, lens, tile.x0, tile.y0, w, h, offset, u)
-            hits = camera_backend.nearest(o, d, t_min, t_max, workers=workers)
+            hits = lens_hits(camera_backend, v, lens, o, d, t_min, t_max, workers)
         hit, position, nrm = hits.at_hits()
         if len(hit) == 0:
             continue
@@ -220,6 +220,15 @@ def facing_directions(normals, directions) -> np.ndarray:
         normals = normals.copy()
         normals[back] *= -1
     return normals
+
+
+def lens_hits(backend, v: View, lens, origins, directions, t_min, t_max, workers):
+    """Nearest hits of lens rays (N, 3): ``nearest``, told (where the backend takes the hint)
+    that perspective rays all start within the aperture around the camera's position."""
+    if getattr(backend, "near_queries", False) and not v.ortho:
+        near = (v.position, lens_reach(lens))
+        return backend.nearest(origins, directions, t_min, t_max, workers=workers, near=near)
+    return backend.nearest(origins, directions, t_min, t_max, workers=workers)
 
 
 def camera_hits(backend, grid, v: View, workers):

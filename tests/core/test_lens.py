@@ -141,9 +141,9 @@ def test_lens_rays_meet_at_the_plane_of_focus(kind):
 
 def scene_with_spheres(**camera):
     rng = np.random.default_rng(4)
-    centers = rng.uniform(-3, 3, (60, 3))
-    centers[:, 1] = rng.uniform(-4, 6, 60)
-    spheres = Spheres(centers, rng.uniform(0.1, 0.6, 60), rng.random((60, 3)))
+    centers = rng.uniform(-3, 3, (80, 3))  # >= 64: point maps on
+    centers[:, 1] = rng.uniform(-4, 6, 80)
+    spheres = Spheres(centers, rng.uniform(0.1, 0.6, 80), rng.random((80, 3)))
     cam = Camera(look_at((0.3, -9, 1), (0, 0, 0)), resolution_x=41, resolution_y=29, **camera)
     lights = [SunLight(look_at((0, 0, 0), (-1, 1.5, -2)), energy=3.0), PointLight(energy=50.0)]
     return Scene(cam, spheres, lights=lights, world=World((0.1, 0.1, 0.1)))
@@ -191,3 +191,24 @@ def test_depth_pass_is_the_first_samples_depth_along_the_view_axis():
     hits = backend.nearest(o, d, lo, hi)
     depth = np.where(hits.primitive >= 0, hits.t, frame.depth.reshape(-1))
     np.testing.assert_allclose(frame.depth.reshape(-1), depth, rtol=1e-6)
+
+
+def test_the_lens_hint_changes_no_hit():
+    """Perspective lens rays through the kept cube map of the lens's ball give the hits of the
+    general path."""
+    rng = np.random.default_rng(9)
+    centers = rng.uniform(-4, 4, (300, 3))
+    centers[:, 1] = rng.uniform(-5, 8, 300)
+    radii = rng.uniform(0.05, 0.5, 300)
+    backend = AnalyticBackend(Spheres(centers, radii))
+    assert backend.point_maps
+    cam = Camera(look_at((0.3, -9, 1), (0, 0, 0)), resolution_x=41, resolution_y=29)
+    cam = replace(cam, use_dof=True, focus_distance=6.0, aperture_fstop=0.02, aperture_ratio=0.7)
+    v, lens = view(cam), camera_lens(cam)
+    o, d, lo, hi = lens_rays(v, lens, 0, 0, 41, 29, (0.3, 0.6), uniform(41 * 29, seed=2))
+    plain = backend.nearest(o, d, lo, hi)
+    hinted = backend.nearest(o, d, lo, hi, near=(v.position, lens.radius / 0.7))
+    hit = plain.primitive >= 0
+    assert 0.2 < hit.mean() < 0.95 and len(np.unique(plain.primitive[hit])) > 20
+    assert np.array_equal(plain.primitive, hinted.primitive)
+    assert np.array_equal(plain.t, hinted.t)
