@@ -234,7 +234,9 @@ class Camera:
     def __post_init__(self):
         self.matrix_world = _matrix("camera.matrix_world", self.matrix_world)
         self.use_dof = bool(self.use_dof)
-        self.focus_distance = _scalar("camera.focus_distance", self.focus_distance, 0, strict=True)
+        self.focus_distance = _scalar("camera.focus_distance", self.focus_distance, 0)
+        if self.use_dof and self.focus_distance == 0:  # every lens ray would miss the plane
+            raise ValueError("camera.focus_distance = 0 with depth of field on: must be > 0")
         self.aperture_fstop = _scalar("camera.aperture_fstop", self.aperture_fstop, 0)
         self.aperture_blades = _integer("camera.aperture_blades", self.aperture_blades, 0)
         self.aperture_rotation = _scalar("camera.aperture_rotation", self.aperture_rotation)

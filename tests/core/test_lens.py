@@ -37,6 +37,7 @@ def uniform(n, seed=0):
 
 def test_lens_from_the_camera_as_cycles():
     assert camera_lens(Camera()) is None  # DOF off: a pinhole
+    assert camera_lens(Camera(focus_distance=0)) is None  # Blender allows 0 with DOF off
     lens = camera_lens(Camera(use_dof=True, lens=50, aperture_fstop=2.0, aperture_blades=2))
     assert lens.radius == pytest.approx(0.05 / 4) and lens.blades == 0  # < 3 blades: a disk
     ortho = camera_lens(Camera(type="ORTHO", use_dof=True, aperture_fstop=0.25, aperture_blades=5))
