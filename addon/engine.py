@@ -95,7 +95,7 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
             summary += f", {found.traced} other mesh objects traced"
         elif extraction.skipped and extraction.primitive_count:
             summary += f"; {extraction.skipped_summary()}"
-        warnings = [text for text in (extraction.warning(), found.left_out) if text]
+        warnings = [t for t in (extraction.warning(), found.left_out, *extraction.notes) if t]
         if warnings:
             self.report({"WARNING"}, "; ".join([summary, *warnings]))
         else:

@@ -46,6 +46,7 @@ from .analytic import AnalyticBackend
 from .binning import bin_boxes, cell_range
 from .camera import View, ray_grid, screen_bounds, view
 from .frame import Frame
+from .lens import blur_margin, camera_lens, lens_reach
 from .lights import sample_ball
 from .parallel import default_workers
 from .sampling import filter_support
@@ -271,7 +272,8 @@ def render(
 def prepare_backend(backend, scene: Scene, settings: RenderSettings, v: View, workers) -> None:
     """Let a backend that declares ``prepares_frame`` build what every tile will share (the
     analytic backend's kept cube maps: the camera's, and those of the point, spot and area
-    lights, whose shadow rays are traced from the light: core.lights.sample_ball)."""
+    lights, whose shadow rays are traced from the light: core.lights.sample_ball; with a
+    perspective depth of field, the lens's ball around the camera, where its rays start)."""
     if not backend.capabilities.prepares_frame:
         return
     lights = []
@@ -282,7 +284,10 @@ def prepare_backend(backend, scene: Scene, settings: RenderSettings, v: View, wo
             if light.cast_shadow and (ball := sample_ball(light)) is not None
         ]
     eye = ray_grid(v, 0, 0, 1, 1).origin
-    backend.prepare_frame(eye, not v.ortho, lights, workers)
+    lens = camera_lens(scene.camera)
+    if lens is not None and not v.ortho:  # perspective lens rays start within the aperture
+        lights.append((v.position, lens_reach(lens)))
+    backend.prepare_frame(eye, not v.ortho and lens is None, lights, workers)
 
 
 def place(frame: Frame, r: TileResult) -> None:
@@ -298,8 +303,8 @@ def place(frame: Frame, r: TileResult) -> None:
 def tile_spheres(scene: Scene, settings: RenderSettings, tile_list: list[Tile]):
     """Per tile (as listed by ``tiles``), the sorted indices of the spheres whose silhouette may
     reach the tile's camera rays (conservative screen rectangles, core.camera.screen_bounds,
-    widened by the pixel filter); None when that would not pay (pathologically many pairs)."""
-
+    widened by the pixel filter and, with depth of field, by each sphere's circle of confusion:
+    core.lens.blur_margin); None when that would not pay (pathologically many pairs)."""
     v = view(scene.camera)
     size = settings.tile_size
     s = scene.spheres
@@ -307,6 +312,12 @@ def tile_spheres(scene: Scene, settings: RenderSettings, tile_list: list[Tile]):
     if len(s) == 0:
         return [np.zeros(0, np.int64)] * len(tile_list)
     x0, x1, y0, y1, everywhere, hidden = screen_bounds(v, s.centers, s.radii)
+    lens = camera_lens(scene.camera)
+    if lens is not None:  # a defocused sphere's image spreads beyond its silhouette
+        blur = blur_margin(v, lens, s.centers, s.radii)
+        everywhere = everywhere | (~np.isfinite(blur) & ~hidden)
+        blur = np.where(np.isfinite(blur), blur, 0.0)
+        x0, x1, y0, y1 = x0 - blur, x1 + blur, y0 - blur, y1 + blur
     # the farthest sub-pixel sample offset of the pixel filter, and then some
     margin = filter_support(settings.filter_type, settings.filter_width) + 1.0
     with np.errstate(invalid="ignore"):

@@ -71,6 +71,14 @@ def _dropped(skipped: SkippedSpheres, instance_names: np.ndarray, names: list[st
     return found
 
 
+def left_out_effects(scene) -> list[str]:
+    """One note per effect the scene's render settings ask for that is not rendered."""
+    notes = []
+    if scene.render.use_motion_blur:
+        notes.append("motion blur is not rendered")
+    return notes
+
+
 def extract(
     depsgraph, tolerance: float = 1e-4, percentage: int | None = None, camera_object=None
 ) -> Extraction:
@@ -115,6 +123,7 @@ def extract(
         instance_names=table.name_ids,
         skipped=list(collector.skipped),
         reasons=dict(collector.skipped),
+        notes=left_out_effects(scene),
         seconds=time.perf_counter() - start,
         bulk_instances=collector.bulk_instances,
         mesh_instances=mesh_instances,

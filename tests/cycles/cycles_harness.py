@@ -117,6 +117,10 @@ def render_cycles(
     )
     cd.ortho_scale, cd.shift_x, cd.shift_y = cam.ortho_scale, cam.shift_x, cam.shift_y
     cd.clip_start, cd.clip_end = cam.clip_start, cam.clip_end
+    dof = cd.dof
+    dof.use_dof, dof.focus_distance = cam.use_dof, cam.focus_distance
+    dof.aperture_fstop, dof.aperture_blades = cam.aperture_fstop, cam.aperture_blades
+    dof.aperture_rotation, dof.aperture_ratio = cam.aperture_rotation, cam.aperture_ratio
     cam_obj = bpy.data.objects.new("camera", cd)
     cam_obj.matrix_world = Matrix(cam.matrix_world.tolist())
     bs.collection.objects.link(cam_obj)
@@ -164,3 +168,15 @@ def rendered_rgba(bs) -> np.ndarray:
         image.pixels.foreach_get(pixels)
         bpy.data.images.remove(image)
     return from_blender(pixels, w, h, 4)
+
+
+def look_at(eye, target, up=(0.0, 0.0, 1.0)):
+    """A camera matrix_world at ``eye`` looking at ``target`` (Blender cameras look along
+    their local -Z, +Y up)."""
+    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+    f = (target - eye) / np.linalg.norm(target - eye)
+    x = np.cross(f, up)
+    x /= np.linalg.norm(x)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, np.cross(x, f), -f, eye
+    return m

@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("bpy")
 
-from cycles_harness import render_cycles  # noqa: E402
+from cycles_harness import look_at, render_cycles  # noqa: E402
 
 from core.camera import ray_grid  # noqa: E402
 from core.render import render  # noqa: E402
@@ -25,16 +25,6 @@ from core.scene import (  # noqa: E402
 )
 
 pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
-
-
-def look_at(eye, target, up=(0.0, 0.0, 1.0)):
-    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
-    f = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(f, up)
-    x /= np.linalg.norm(x)
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, np.cross(x, f), -f, eye
-    return m
 
 
 def at(position):
