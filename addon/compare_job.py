@@ -1,5 +1,5 @@
 """The panel's Compare: the analytic spheres against their own UV-sphere meshes through the scene
-camera's pixel centres (core.comparison), with the three heatmaps.
+camera's pixel centres (core.compare.comparison), with the three heatmaps.
 
 Only spheres whose mesh is a Blender UV sphere (segments x rings inferred by extraction) are
 compared: the report's bounds need the tessellation. Ellipsoids, ico spheres and point clouds
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core import comparison
+from .core.compare import comparison
 from .core.scene import Spheres
 from .mesh_backend import sphere_mesh_parts, world_triangles
 
@@ -25,7 +25,7 @@ IMAGE_NAMES = {
 
 @dataclass
 class Comparison:
-    """report: core.compare's JSON-serialisable report; heatmaps: name -> (H + legend, W, 4)
+    """report: core.compare.report's JSON-serialisable report; heatmaps: name -> (H + legend, W, 4)
     RGBA top-first; spheres: how many spheres were compared (of ``total``)."""
 
     report: dict

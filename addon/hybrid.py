@@ -1,7 +1,7 @@
 """Hybrid scenes: the mesh objects that are not spheres (a ground plane, a cube, Suzanne) traced
-through embreex together with the analytic spheres in one image (core.combined.CombinedBackend:
-nearest hit wins, shadows cast between both ways). Without embreex: spheres only, and a message
-saying what was left out and what to install."""
+through embreex together with the analytic spheres in one image
+(core.backends.combined.CombinedBackend: nearest hit wins, shadows cast between both ways). Without
+embreex: spheres only, and a message saying what was left out and what to install."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core.analytic import AnalyticBackend
-from .core.combined import CombinedBackend
-from .core.mesh import INSTALL_HINT, MeshBackend, embreex_available
+from .core.backends.analytic import AnalyticBackend
+from .core.backends.combined import CombinedBackend
+from .core.backends.mesh import INSTALL_HINT, MeshBackend, embreex_available
 from .mesh_backend import mesh_backend, read_triangles, world_triangles
 
 
@@ -29,7 +29,7 @@ class SceneBackend:
 def other_mesh_backend(extraction) -> MeshBackend | None:
     """One MeshBackend of every non-analytic mesh object instance of ``extraction`` (world-space
     loop triangles, corner normals, material colours, pass indices); None when there are no
-    triangles. Needs embreex (core.mesh.EmbreexMissingError otherwise)."""
+    triangles. Needs embreex (core.backends.mesh.EmbreexMissingError otherwise)."""
     parts = []
     for mesh, matrices, color, passes, _, ids in extraction.others():
         v, t, n = read_triangles(mesh)

@@ -1,12 +1,12 @@
 """The Mesh (embreex) backend for the panel: the analytic objects' real triangles, traced by
-core.mesh.MeshBackend, with the same colours, pass indices and instance ids as the spheres.
+core.backends.mesh.MeshBackend, with the same colours, pass indices and instance ids as the spheres.
 ``read_triangles`` / ``world_triangles`` are shared with the hybrid meshes (hybrid.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .core.mesh import INSTALL_HINT, MeshBackend, embreex_available, instance_mesh
+from .core.backends.mesh import INSTALL_HINT, MeshBackend, embreex_available, instance_mesh
 
 
 def read_triangles(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

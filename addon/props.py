@@ -19,7 +19,7 @@ from .extract import OVERRIDE_ITEMS, OVERRIDE_PROPERTY
 def embreex_available() -> bool:
     """Whether the mesh backend can run (embreex importable: bundled wheel or installed).
     Tried once and cached (the panel asks on every redraw); register() tries again."""
-    from .core.mesh import embreex_available as available
+    from .core.backends.mesh import embreex_available as available
 
     return available()
 

@@ -3,7 +3,7 @@ a Blender scene (the panel, F12, the viewport, the scripts) builds its settings 
 
 from __future__ import annotations
 
-from .core.sampling import cycles_seed
+from .core.render.sampling import cycles_seed
 from .core.scene import RenderSettings
 
 #: What a scene without Cycles' settings (``scene.cycles``) renders with: Cycles' defaults.

@@ -6,11 +6,11 @@ The scene of benchmarks/bench_intersect.py: 1000 random spheres (radius 0.2-1, s
 box, a pinhole camera outside the box, one point light with hard shadows, 1 sample per pixel. Both
 backends run in this process, back to back, so the ratios compare like with like:
 
-* setup: analytic backend (nothing to build) vs UV-sphere meshing (numpy, core.uvsphere) and the
-  embree BVH build (core.mesh);
+* setup: analytic backend (nothing to build) vs UV-sphere meshing (numpy, core.compare.uvsphere)
+  and the embree BVH build (core.backends.mesh);
 * camera trace: closest hit of every pixel's ray, 1 and 2 threads;
 * render: core.render.render end to end (camera rays, Lambert shading, shadow rays, passes);
-* compare: the cost of core.compare's report itself.
+* compare: the cost of core.compare.report's report itself.
 
 Prints a table with seconds and the ratio mesh / analytic (> 1: the analytic path is faster). Each
 figure is the best of ``--repeat`` runs. Needs embreex (pip install embreex==4.4.0.post1).
@@ -27,13 +27,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from core.analytic import AnalyticBackend  # noqa: E402
-from core.camera import ray_grid  # noqa: E402
-from core.compare import ViewHits, compare_views  # noqa: E402
-from core.mesh import INSTALL_HINT, MeshBackend, embreex_available  # noqa: E402
+from core.backends.analytic import AnalyticBackend  # noqa: E402
+from core.backends.mesh import INSTALL_HINT, MeshBackend, embreex_available  # noqa: E402
+from core.compare.report import ViewHits, compare_views  # noqa: E402
+from core.compare.uvsphere import uv_spheres  # noqa: E402
 from core.render import render  # noqa: E402
+from core.render.camera import ray_grid  # noqa: E402
 from core.scene import Camera, PointLight, RenderSettings, Scene, Spheres  # noqa: E402
-from core.uvsphere import uv_spheres  # noqa: E402
 
 
 def look_at(eye, target) -> np.ndarray:
@@ -153,7 +153,7 @@ def main(argv=None) -> int:
         ratio = f"{m / a:13.1f}x" if a and a >= 1e-3 else ""  # no ratio to ~nothing
         a_txt = f"{a:11.3f}" if a is not None else f"{'':11s}"
         print(f"{name:34s} {a_txt} {m:9.3f} {ratio}")
-    print(f"{'comparison report (core.compare)':34s} {t_cmp:11.3f}")
+    print(f"{'comparison report (core.compare.report)':34s} {t_cmp:11.3f}")
     sil, depth = report["silhouette"], report["depth_error"]
     print(
         f"mesh vs exact: IoU {sil['iou']:.4f}, depth error max {depth['rel_radius']['max']:.2e} r, "

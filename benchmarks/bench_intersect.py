@@ -7,8 +7,8 @@ Scene: ``--spheres`` random spheres (radius 0.2-1, seed 0) in [-10, 10]^3 and a 
 at (8, -38, 14) looking at the origin (the scene of benchmarks/bench_compare.py). Timed, each as the
 median of ``--repeat`` runs, all closest hit of every pixel's ray:
 
-* core bundle: core.intersect.trace_grid on the pixel grid (float32 and float64 pixel work), 1 and
-  2 threads; its set-up (binning) is part of every call;
+* core bundle: core.trace.intersect.trace_grid on the pixel grid (float32 and float64 pixel work),
+  1 and 2 threads; its set-up (binning) is part of every call;
 * core auto: intersect_spheres on the materialised camera rays, shuffled - it detects the shared
   origin and takes the cube-map bundle path;
 * core general: intersect_spheres(method="grid") on the same rays (uniform grid traversal);
@@ -37,9 +37,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from benchmarks.bench_compare import benchmark_scene  # noqa: E402
-from core.camera import ray_grid  # noqa: E402
-from core.intersect import intersect_spheres, trace_grid  # noqa: E402
-from core.uvsphere import uv_spheres  # noqa: E402
+from core.compare.uvsphere import uv_spheres  # noqa: E402
+from core.render.camera import ray_grid  # noqa: E402
+from core.trace.intersect import intersect_spheres, trace_grid  # noqa: E402
 
 
 def median_time(fn, repeat: int):

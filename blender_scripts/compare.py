@@ -5,14 +5,14 @@
 
 Steps: build / open the scene, extract it with the add-on's ``extract``, mesh every primitive as
 a UV sphere (``--tessellation 32x16`` meshes every sphere as that UV sphere, the default uses each
-object's own segments × rings; point clouds and ico spheres: 32×16), then core.comparison:
+object's own segments × rings; point clouds and ico spheres: 32×16), then core.compare.comparison:
 render the scene with ``core.render`` through the analytic backend and again through the
 embreex mesh backend, and compare what both see of the spheres through the camera. Writes into
 the output folder, each file atomically, through Blender's image saving:
 
     analytic.png  mesh.png                      the two renders (scene view transform)
     depth_error.png  normal_error.png  silhouette.png   heatmaps with their colour scale
-    report.json                                 core.compare's report + timings + counts
+    report.json                                 core.compare.report's report + timings + counts
 
 The report's per-pixel figures trace the spheres alone (no ellipsoids, no ground), so every
 pixel compares one sphere with its own mesh; the two images show the whole scene. Mesh objects
@@ -80,8 +80,8 @@ def main(argv=None) -> int:
     package = project.load_project(args.extension)
     every_pass = [spec for spec in package.core.passes.PASSES if spec.option is not None]
     cli.check_memory(width, height, every_pass, copies=3)
-    if not package.core.mesh.embreex_available():
-        raise cli.ScriptError(package.core.mesh.INSTALL_HINT)
+    if not package.core.backends.mesh.embreex_available():
+        raise cli.ScriptError(package.core.backends.mesh.INSTALL_HINT)
     cli.say(f"{PROG}: {source}, {width}x{height}, {args.samples} sample(s)", quiet=args.quiet)
     extracted = scene_io.extract(package, scene, stand_ins=True)
     cli.warn(PROG, extracted.warning)

@@ -1,5 +1,5 @@
 """The comparison of an extracted Blender scene: its primitives as UV-sphere stand-ins, and
-core.comparison run on them with both full-scene renders (compare.py, render.py --backend
+core.compare.comparison run on them with both full-scene renders (compare.py, render.py --backend
 compare), or the stand-ins alone as a render's mesh backend (render.py --tessellation).
 
 Each primitive is meshed as the UV sphere of its own object (the add-on's extraction knows its
@@ -36,15 +36,15 @@ def primitive_tessellations(extracted, override=None) -> tuple[np.ndarray, np.nd
 
 
 def uv_stand_ins(project, extracted, tessellation=None, smooth: bool = False):
-    """(core.comparison.StandIns, seconds): UV spheres of the extracted primitives, smooth:
+    """(core.compare.comparison.StandIns, seconds): UV spheres of the extracted primitives, smooth:
     with the surfaces' exact normals at their vertices. One clear line without embreex."""
     core = project.core
-    if not core.mesh.embreex_available():
-        raise cli.ScriptError(core.mesh.INSTALL_HINT)
+    if not core.backends.mesh.embreex_available():
+        raise cli.ScriptError(core.backends.mesh.INSTALL_HINT)
     scene = extracted.scene
     start = time.perf_counter()
     segments, rings = primitive_tessellations(extracted, tessellation)
-    stand_ins = core.comparison.StandIns.uv_spheres(
+    stand_ins = core.compare.comparison.StandIns.uv_spheres(
         scene.spheres, scene.ellipsoids, segments, rings, "exact" if smooth else None
     )
     return stand_ins, time.perf_counter() - start
@@ -54,7 +54,7 @@ def stand_in_backend(project, extracted, tessellation):
     """The full-scene mesh backend of UV-sphere stand-ins (and the other meshes, when read)."""
     stand_ins, _ = uv_stand_ins(project, extracted, tessellation)
     scene = extracted.scene
-    _, mesh = project.core.comparison.scene_backends(
+    _, mesh = project.core.compare.comparison.scene_backends(
         scene.spheres, scene.ellipsoids, stand_ins, extracted.details.get("others")
     )
     return mesh
@@ -62,7 +62,7 @@ def stand_in_backend(project, extracted, tessellation):
 
 def run_comparison(project, extracted, settings, args):
     """Both full-scene renders and the comparison of the extracted scene's spheres with their
-    stand-ins: a core.comparison.Comparison (its frames: analytic, mesh)."""
+    stand-ins: a core.compare.comparison.Comparison (its frames: analytic, mesh)."""
     scene = extracted.scene
     stand_ins, mesh_seconds = uv_stand_ins(
         project, extracted, getattr(args, "tessellation", None), getattr(args, "smooth", False)
@@ -75,7 +75,7 @@ def run_comparison(project, extracted, settings, args):
     def render(backend, label):
         return render_frame(project, scene, settings, backend, args, label)
 
-    return project.core.comparison.compare_spheres(
+    return project.core.compare.comparison.compare_spheres(
         scene.spheres,
         stand_ins,
         scene.camera,

@@ -46,12 +46,12 @@ SUBMODULES = (
     "core.frame",
     "core.passes",
     "core.render",
-    "core.analytic",
-    "core.mesh",
-    "core.uvsphere",
-    "core.compare",
-    "core.comparison",
-    "core.heatmap",
+    "core.backends.analytic",
+    "core.backends.mesh",
+    "core.compare.uvsphere",
+    "core.compare.report",
+    "core.compare.comparison",
+    "core.compare.heatmap",
 )
 
 

@@ -40,7 +40,7 @@ def render_frame(project, scene, settings, backend, args, label: str):
             scene, settings, progress=progress, workers=args.workers, backend=backend
         )
         return frame, time.perf_counter() - start
-    if not isinstance(backend, project.core.analytic.AnalyticBackend):
+    if not isinstance(backend, project.core.backends.analytic.AnalyticBackend):
         raise cli.ScriptError(
             "--dask renders the analytic backend only (embreex cannot be pickled)"
         )

@@ -93,7 +93,7 @@ class Extracted:
     details: "extraction" (the add-on's Extraction); with a backend kind, "backend" (what renders
     it: the add-on's ``hybrid.scene_backend``, the exact spheres where that gives none); with
     stand-ins, "tessellations" ((M + K, 2) (segments, rings) per primitive, 0 where unknown)
-    and "others" (a core.mesh.MeshBackend of the mesh objects that are not analytic; absent
+    and "others" (a core.backends.mesh.MeshBackend of the mesh objects that are not analytic; absent
     without them or without embreex).
     """
 
@@ -135,12 +135,12 @@ def extract(
         details = {"extraction": result}
         if backend is not None:
             found = hybrid.scene_backend(result, backend, trace_meshes=True).backend
-            details["backend"] = found or project.core.analytic.AnalyticBackend.from_scene(
+            details["backend"] = found or project.core.backends.analytic.AnalyticBackend.from_scene(
                 result.scene
             )
         if stand_ins:
             details["tessellations"] = result.tessellations
-            if result.others() and project.core.mesh.embreex_available():
+            if result.others() and project.core.backends.mesh.embreex_available():
                 details["others"] = hybrid.other_mesh_backend(result)
         return result, details
 

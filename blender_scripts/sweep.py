@@ -4,8 +4,8 @@
     blender -b -P blender_scripts/sweep.py -- -o sweep/ [options]
 
 For segments x rings from 8x4 to 256x128 (rings = segments / 2, doubling), the same view of the
-same spheres is traced twice: analytically (core.analytic) and as Blender UV-sphere meshes through
-embreex (core.mesh); core.comparison measures the difference. Writes
+same spheres is traced twice: analytically (core.backends.analytic) and as Blender UV-sphere meshes
+through embreex (core.backends.mesh); core.compare.comparison measures the difference. Writes
 
 * ``sweep.csv``: one row per tessellation: the bound and the measured radial, depth and normal
   errors, the silhouette IoU, and the time of every stage of both paths;
@@ -105,12 +105,12 @@ def row_of(segments: int, rings: int, report: dict, core) -> dict:
     """One CSV row from a comparison report."""
     depth, normal, radial = report["depth_error"], report["normal_error_deg"], report["radial"]
     t = report["timings"]
-    h = float(core.uvsphere.inscribed_ratio(segments, rings))
+    h = float(core.compare.uvsphere.inscribed_ratio(segments, rings))
     return {
         "segments": segments,
         "rings": rings,
-        "triangles": core.uvsphere.uv_sphere_counts(segments, rings)[1],
-        "radial_bound_rel": float(core.uvsphere.radial_gap_bound(segments, rings)),
+        "triangles": core.compare.uvsphere.uv_sphere_counts(segments, rings)[1],
+        "radial_bound_rel": float(core.compare.uvsphere.radial_gap_bound(segments, rings)),
         "radial_max_rel": radial["max_rel"],
         "depth_max_rel": depth["rel_radius"]["max"],
         "depth_p95_rel": depth["rel_radius"]["p95"],
@@ -246,18 +246,18 @@ def main(argv=None) -> int:
         raise cli.ScriptError(f"--output {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     package = project.load_project()
-    for name in ("scene", "comparison", "uvsphere", "mesh"):
+    for name in ("scene", "compare.comparison", "compare.uvsphere", "backends.mesh"):
         importlib.import_module(f"{package.__name__}.core.{name}")
     core = importlib.import_module(f"{package.__name__}.core")
-    if not core.mesh.embreex_available():
-        raise cli.ScriptError(core.mesh.INSTALL_HINT)
+    if not core.backends.mesh.embreex_available():
+        raise cli.ScriptError(core.backends.mesh.INSTALL_HINT)
     spheres, camera = sweep_scene(core, args.spheres, width, height, args.seed)
     normals = "blender" if args.smooth else None
     rows, reports = [], []
     warm = sweep_scene(core, 2, 16, 9, args.seed)  # first calls pay one-off costs: not timed
-    core.comparison.compare_uv_spheres(*warm, *pairs[0], workers=args.workers)
+    core.compare.comparison.compare_uv_spheres(*warm, *pairs[0], workers=args.workers)
     for segments, rings in pairs:
-        report = core.comparison.compare_uv_spheres(
+        report = core.compare.comparison.compare_uv_spheres(
             spheres, camera, segments, rings, normals, workers=args.workers
         ).report
         rows.append(row_of(segments, rings, report, core))

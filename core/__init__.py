@@ -3,11 +3,10 @@
 The public API; everything else is importable from its module (``core.render.render_tile``, ...).
 """
 
-from .analytic import AnalyticBackend
+from .backends.analytic import AnalyticBackend
+from .backends.hits import Hits
 from .frame import Frame
-from .hits import Hits
-from .intersect import intersect_spheres, occluded_spheres
-from .render import RenderCancelled, render
+from .render.schedule import RenderCancelled, render
 from .scene import (
     AreaLight,
     Camera,
@@ -20,6 +19,7 @@ from .scene import (
     SunLight,
     World,
 )
+from .trace.intersect import intersect_spheres, occluded_spheres
 
 __all__ = [
     "AnalyticBackend",

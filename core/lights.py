@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .products import cross, dot, transform
 from .scene import AreaLight, PointLight, SpotLight, SunLight
+from .trace.products import cross, dot, transform
 
 
 @dataclass

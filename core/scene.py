@@ -410,8 +410,8 @@ class World:
 class Scene:
     """Everything the renderer needs. lights: a sequence of PointLight / SunLight / SpotLight /
     AreaLight (kept as a tuple). Triangle geometry is not part of the scene: a mesh backend
-    (core.mesh, core.combined) passed to ``core.render.render`` traces it. Frozen once
-    validated: derive a changed scene with ``dataclasses.replace``."""
+    (core.backends.mesh, core.backends.combined) passed to ``core.render.render`` traces it. Frozen
+    once validated: derive a changed scene with ``dataclasses.replace``."""
 
     camera: Camera
     spheres: Spheres = field(default_factory=Spheres.empty)
@@ -445,7 +445,7 @@ PASSES = passes.KEYS  # every pass a Frame can carry (core.passes)
 class RenderSettings:
     """How to render. samples per pixel (1: pixel centres); filter_type 'BLACKMAN_HARRIS' |
     'GAUSSIAN' | 'BOX' and filter_width in px, meant as Cycles' pixel_filter_type / filter_width
-    (core.sampling); shading 'SHADED' | 'NORMAL' | 'DEPTH' | 'INDEX' (what Combined shows);
+    (core.render.sampling); shading 'SHADED' | 'NORMAL' | 'DEPTH' | 'INDEX' (what Combined shows);
     shadows on/off; light_samples: shadow samples per shading point for lights with a size
     (stratified, seeded); ambient_occlusion with ao_samples and ao_distance (world lighting, off
     by default); seed (Cycles' seed); tile_size in px;

@@ -2,10 +2,10 @@
 
 Every object instance the depsgraph evaluates (plain objects, linked duplicates, array modifiers,
 collection instances, particles, geometry-nodes instances, point clouds) is matched against a
-catalog of each datablock's spheres (``catalog.py``, fitted by core.spherefit), then placed in
-world space by core.instances. Geometry-nodes instances are read in bulk from the evaluated
-geometry (``bulk.py``, Blender 4.5+) when the scene has no other instancer; otherwise, and on
-older Blender, ``depsgraph.object_instances`` is iterated (``iterating.py``).
+catalog of each datablock's spheres (``catalog.py``, fitted by core.detect.spherefit), then placed
+in world space by core.detect.instances. Geometry-nodes instances are read in bulk from the
+evaluated geometry (``bulk.py``, Blender 4.5+) when the scene has no other instancer; otherwise,
+and on older Blender, ``depsgraph.object_instances`` is iterated (``iterating.py``).
 
 Visibility follows Cycles' render visibility (``visibility.py``), also for a viewport depsgraph.
 Mesh objects that are not analytic are kept per instance in ``Extraction.others()`` for hybrid

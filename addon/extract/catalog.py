@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core import spherefit
-from ..core.instances import LocalSpheres
+from ..core.detect import spherefit
+from ..core.detect.instances import LocalSpheres
 from .mesh_source import mesh_spheres, read_mesh
 from .pointcloud_source import pointcloud_spheres
 from .records import SphereEntry

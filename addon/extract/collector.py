@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 
 from .. import colors
-from ..core import renderable
+from ..core.detect import renderable
 from .catalog import EntryCatalog
 from .records import InstanceTable, OtherMesh, ResolvedInstance
 
@@ -143,8 +143,8 @@ class InstanceCollector:
 
     def other_meshes(self, first_id: int) -> list[OtherMesh]:
         """One OtherMesh per (mesh, object), object ids numbered on from ``first_id``; instances
-        whose matrix cannot be rendered (core.renderable: non-finite, zero scale) are left out,
-        and a (mesh, object) with none left too."""
+        whose matrix cannot be rendered (core.detect.renderable: non-finite, zero scale) are left
+        out, and a (mesh, object) with none left too."""
         found = []
         for parts in self.others.values():
             # Single instances are (4, 4), bulk ones (n, 4, 4).

@@ -7,8 +7,8 @@ import time
 import numpy as np
 
 from ..core import scene as core_scene
-from ..core.instances import SkippedSpheres, place_spheres
-from ..core.renderable import INSTANCE_REASONS, REASONS
+from ..core.detect.instances import SkippedSpheres, place_spheres
+from ..core.detect.renderable import INSTANCE_REASONS, REASONS
 from . import bulk, iterating
 from .camera import camera_from_blender
 from .collector import InstanceCollector

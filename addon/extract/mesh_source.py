@@ -1,12 +1,12 @@
-"""Mesh datablocks as a sphere source: read in bulk, fitted with core.spherefit, and their UV
-sphere tessellation recognised with core.uvtopology."""
+"""Mesh datablocks as a sphere source: read in bulk, fitted with core.detect.spherefit, and their UV
+sphere tessellation recognised with core.detect.uvtopology."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..core import spherefit, uvtopology
-from ..core.spherefit import MeshArrays
+from ..core.detect import spherefit, uvtopology
+from ..core.detect.spherefit import MeshArrays
 from .records import SphereEntry
 
 

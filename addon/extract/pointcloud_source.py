@@ -12,7 +12,7 @@ DEFAULT_POINT_RADIUS = 0.01  # Cycles' radius for point clouds without a radius 
 def pointcloud_spheres(pointcloud) -> SphereEntry:
     """Every point a sphere: 'position', 'radius' (default DEFAULT_POINT_RADIUS) and the first
     point colour attribute if any. Points without a finite position and a finite radius > 0 are
-    kept here: placing them (core.instances) leaves them out and counts them per object."""
+    kept here: placing them (core.detect.instances) leaves them out and counts them per object."""
     n = len(pointcloud.points)
     position = np.empty(n * 3, np.float32)
     pointcloud.attributes["position"].data.foreach_get("vector", position)

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core import scene as core_scene
-from ..core.renderable import INSTANCE_REASONS, REASONS
+from ..core.detect.renderable import INSTANCE_REASONS, REASONS
 
 
 @dataclass
@@ -79,7 +79,7 @@ class OtherMesh(NamedTuple):
 
 
 class DroppedSpheres(NamedTuple):
-    """Spheres of one object left out for one reason (core.renderable.REASONS): name (the
+    """Spheres of one object left out for one reason (core.detect.renderable.REASONS): name (the
     object's, or its geometry-nodes host's); count: instances for a transform reason ("zero
     scale", "non-finite transform"), else spheres; spheres: the spheres left out."""
 

@@ -239,7 +239,7 @@ def test_mesh_and_compare_backends(addon, fresh_scene):
     """The Mesh backend traces the objects' own triangles (Big 32 x 16, Small 16 x 8): the
     panel's image is that render; on interior pixels (the ray passes within h_min of the
     centre, so the inscribed mesh is always hit) the depth is never nearer than the sphere's
-    and at most core.uvsphere.depth_error_bound farther (per pixel, converted to depth along
+    and at most core.compare.uvsphere.depth_error_bound farther (per pixel, converted to depth along
     the view axis), and the normal within ray_normal_angle_bound."""
     pytest.importorskip("embreex")
     scene = small_scene()
@@ -267,8 +267,8 @@ def test_mesh_and_compare_backends(addon, fresh_scene):
     np.testing.assert_allclose(got, mesh.combined, atol=1e-6)
     # Per pixel: the analytic hit's sphere, the ray's distance b to its centre, |d| (t along
     # these rays is depth along the view axis, so a unit-t gap g is a depth gap g / |d|).
-    uvsphere = addon.module("core.uvsphere")
-    grid = addon.module("core.camera").ray_grid(extracted.scene.camera)
+    uvsphere = addon.module("core.compare.uvsphere")
+    grid = addon.module("core.render.camera").ray_grid(extracted.scene.camera)
     ys, xs = np.mgrid[0:30, 0:40]
     d = grid.direction + xs[..., None] * grid.direction_dx + ys[..., None] * grid.direction_dy
     length = np.linalg.norm(d, axis=-1)

@@ -83,7 +83,7 @@ def test_linked_duplicates_share_one_fit(addon, fresh_scene):
         dup = ball.copy()  # linked duplicate: same mesh datablock
         dup.location = (i, 0, 0)
         bpy.context.scene.collection.objects.link(dup)
-    spherefit = addon.module("core.spherefit")
+    spherefit = addon.module("core.detect.spherefit")
     calls = []
     original = spherefit.detect_spheres
     spherefit.detect_spheres = lambda *a: calls.append(1) or original(*a)
@@ -462,7 +462,7 @@ def test_bulk_geometry_nodes_instances_of_a_cube_go_to_the_hybrid_meshes(addon, 
         return m[np.lexsort(m[:, :3, 3].T[::-1])]
 
     np.testing.assert_allclose(by_position(matrices), by_position(loop_matrices), atol=1e-6)
-    if addon.module("core.mesh").embreex_available():
+    if addon.module("core.backends.mesh").embreex_available():
         backend = addon.module("hybrid").other_mesh_backend(bulk)
         assert len(backend) == 7 * 12
 

@@ -100,7 +100,7 @@ def blocked_upwards(points, grow):
 
 def camera_rays(addon, scene):
     extracted = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
-    grid = addon.module("core.camera").ray_grid(extracted.scene.camera)
+    grid = addon.module("core.render.camera").ray_grid(extracted.scene.camera)
     o, d = grid.rays()
     return o, d / np.linalg.norm(d, axis=1)[:, None], extracted
 
@@ -254,7 +254,7 @@ def test_compare_shows_three_heatmaps_and_the_figures(addon, fresh_scene):
     b = np.einsum("ij,ij->i", f, d)
     covered = (b * b - np.einsum("ij,ij->i", f, f) + radius**2 > 0).reshape(height, width)
     silhouette = images["silhouette"][:height, :, :3]
-    colors = addon.module("core.heatmap").SILHOUETTE_COLORS
+    colors = addon.module("core.compare.heatmap").SILHOUETTE_COLORS
     both = np.all(np.abs(silhouette - colors["both"][:3]) < 1e-3, axis=-1)
     sphere_only = np.all(np.abs(silhouette - colors["analytic only"][:3]) < 1e-3, axis=-1)
     mesh_only = np.all(np.abs(silhouette - colors["mesh only"][:3]) < 1e-3, axis=-1)
@@ -265,7 +265,7 @@ def test_compare_shows_three_heatmaps_and_the_figures(addon, fresh_scene):
     rows, cols = np.nonzero(covered)
     assert rows.mean() < height / 2 and cols.mean() < width / 2  # upper left, as placed
     # Error heatmaps: colours vary over the sphere, background is "no data".
-    no_data = addon.module("core.heatmap").NO_DATA
+    no_data = addon.module("core.compare.heatmap").NO_DATA
     for key in ("depth_error", "normal_error"):
         rgb = images[key][:height, :, :3]
         assert np.allclose(rgb[~covered], no_data[:3], atol=1e-3), key
@@ -405,7 +405,7 @@ def test_other_meshes_keep_every_instance_and_never_override(addon, fresh_scene)
     cubes = [m for item in extracted.others() if item[4] == "Cube" for m in item[1]]
     offsets = sorted(tuple(np.round(m[:3, 3], 6)) for m in cubes)
     assert offsets == [(3.0, 0.0, 0.0), (3.0, 5.0, 0.0)]
-    if addon.module("core.mesh").embreex_available():
+    if addon.module("core.backends.mesh").embreex_available():
         backend = addon.module("hybrid").other_mesh_backend(extracted)
         # 3 cubes x 12 triangles + the 32 x 16 sphere's 2*32 + 2*32*14 triangles.
         assert len(backend) == 3 * 12 + 2 * 32 + 2 * 32 * 14

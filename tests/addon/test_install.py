@@ -14,7 +14,11 @@ pytestmark = pytest.mark.bpy
 def test_zip_vendors_core_relatively(addon):
     names = zipfile.ZipFile(addon.zip_path).namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
-    assert "core/render.py" in names and "core/scene.py" in names
+    assert (
+        "core/render/schedule.py" in names
+        and "core/trace/intersect.py" in names
+        and "core/scene.py" in names
+    )
     assert not any(n.startswith("analytic_spheres/") for n in names)
     core = addon.module("core")
     assert core.__name__ == f"{addon.package}.core"
@@ -86,7 +90,7 @@ def test_panel_tries_the_embreex_import_once(addon, monkeypatch):
     """The panel asks on every redraw whether embreex is there: the import is tried once (here
     made to fail) and cached; registering again tries again."""
     addon.ensure()
-    props, mesh = addon.module("props"), addon.module("core.mesh")
+    props, mesh = addon.module("props"), addon.module("core.backends.mesh")
     assert addon.module("panel").embreex_available is props.embreex_available
     tries = []
 

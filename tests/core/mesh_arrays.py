@@ -1,9 +1,9 @@
-"""Small meshes as core.spherefit.MeshArrays, built with numpy (no Blender): UV spheres with
+"""Small meshes as core.detect.spherefit.MeshArrays, built with numpy (no Blender): UV spheres with
 Blender's face layout, platonic solids, a hemisphere."""
 
 import numpy as np
 
-from core.spherefit import MeshArrays
+from core.detect.spherefit import MeshArrays
 
 
 def polygon_mesh(vertices, face_groups) -> MeshArrays:

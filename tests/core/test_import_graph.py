@@ -102,14 +102,20 @@ def package_is_initialised_first(graph: dict[str, set[str]]) -> dict[str, set[st
 def test_core_modules_import_each_other_without_a_cycle():
     graph = package_is_initialised_first(import_graph(core_modules()))
     assert len(graph) > 20
-    assert graph["core.intersect"] >= {"core.accel", "core.bundle", "core.cubemap"}
+    assert graph["core.trace.intersect"] >= {
+        "core.trace.grid",
+        "core.trace.bundle",
+        "core.trace.cubemap",
+    }
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle in core: " + " -> ".join(cycle)
 
 
-@pytest.mark.parametrize("strategy", ["core.accel", "core.brute", "core.bundle", "core.cubemap"])
+@pytest.mark.parametrize(
+    "strategy", ["core.trace.grid", "core.trace.brute", "core.trace.bundle", "core.trace.cubemap"]
+)
 def test_strategies_do_not_import_the_query_module(strategy):
-    assert "core.intersect" not in import_graph(core_modules())[strategy]
+    assert "core.trace.intersect" not in import_graph(core_modules())[strategy]
 
 
 def test_no_core_module_imports_blender():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from core import lights as lt
-from core.sampling import stratified
+from core.render.sampling import stratified
 from core.scene import AreaLight, PointLight, SpotLight, SunLight
 
 P0 = np.array([[0.0, 0, 0]])

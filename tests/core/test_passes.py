@@ -6,7 +6,7 @@ import pytest
 from core import passes
 from core.frame import Frame
 from core.render import place
-from core.tile import Tile, TileResult
+from core.render.tile import Tile, TileResult
 
 
 def test_every_pass_has_one_spec_and_blender_names_per_version():

@@ -1,4 +1,5 @@
-"""core.camera against Blender's own projection (bpy_extras.object_utils.world_to_camera_view)."""
+"""core.render.camera against Blender's own projection
+(bpy_extras.object_utils.world_to_camera_view)."""
 
 import math
 
@@ -9,7 +10,7 @@ bpy = pytest.importorskip("bpy")
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
-from core.camera import normalized_view  # noqa: E402
+from core.render.camera import normalized_view  # noqa: E402
 from core.scene import Camera  # noqa: E402
 
 pytestmark = pytest.mark.bpy

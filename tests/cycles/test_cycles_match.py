@@ -10,8 +10,8 @@ pytest.importorskip("bpy")
 
 from cycles_harness import look_at, render_cycles  # noqa: E402
 
-from core.camera import ray_grid  # noqa: E402
 from core.render import render  # noqa: E402
+from core.render.camera import ray_grid  # noqa: E402
 from core.scene import (  # noqa: E402
     AreaLight,
     Camera,

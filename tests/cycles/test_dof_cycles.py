@@ -14,8 +14,8 @@ pytest.importorskip("bpy")
 
 from cycles_harness import look_at, render_cycles  # noqa: E402
 
-from core.camera import project  # noqa: E402
 from core.render import render  # noqa: E402
+from core.render.camera import project  # noqa: E402
 from core.scene import Camera, RenderSettings, Scene, Spheres, SunLight, World  # noqa: E402
 
 SAMPLES = 256  # both renderers: the per-pixel noise of either is about 2 % here

@@ -1,6 +1,6 @@
 """Our pixel filters against what Cycles renders (PyPI bpy): the coverage of the pixels along a
-straight edge is the filter's CDF there, so the sample offsets of core.sampling must spread as
-Cycles' do for each pixel_filter_type and filter_width."""
+straight edge is the filter's CDF there, so the sample offsets of core.render.sampling must spread
+as Cycles' do for each pixel_filter_type and filter_width."""
 
 import numpy as np
 import pytest
@@ -9,7 +9,7 @@ bpy = pytest.importorskip("bpy")
 
 from cycles_harness import cycles_scene, rendered_rgba  # noqa: E402
 
-from core.sampling import filter_inverse_cdf  # noqa: E402
+from core.render.sampling import filter_inverse_cdf  # noqa: E402
 
 pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
 

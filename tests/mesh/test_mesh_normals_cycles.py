@@ -13,10 +13,10 @@ import pytest
 bpy = pytest.importorskip("bpy")
 pytest.importorskip("embreex")
 
-from core.camera import ray_grid  # noqa: E402
-from core.mesh import MeshBackend, instance_mesh  # noqa: E402
+from core.backends.mesh import MeshBackend, instance_mesh  # noqa: E402
+from core.compare.uvsphere import normal_angle_bound  # noqa: E402
+from core.render.camera import ray_grid  # noqa: E402
 from core.scene import Camera  # noqa: E402
-from core.uvsphere import normal_angle_bound  # noqa: E402
 
 pytestmark = [pytest.mark.bpy, pytest.mark.embreex, pytest.mark.cycles]
 

@@ -11,8 +11,8 @@ bpy = pytest.importorskip("bpy")
 pytest.importorskip("embreex")
 image = pytest.importorskip("matplotlib.image")
 
-from core.camera import ray_grid  # noqa: E402
-from core.mesh import MeshBackend  # noqa: E402
+from core.backends.mesh import MeshBackend  # noqa: E402
+from core.render.camera import ray_grid  # noqa: E402
 from core.scene import Camera  # noqa: E402
 
 

@@ -1,9 +1,14 @@
-"""core.uvsphere makes exactly the mesh Blender's UV sphere primitive makes (real bpy)."""
+"""core.compare.uvsphere makes exactly the mesh Blender's UV sphere primitive makes (real bpy)."""
 
 import numpy as np
 import pytest
 
-from core.uvsphere import unit_uv_sphere, uv_sphere_counts, uv_sphere_vertex_normals, uv_spheres
+from core.compare.uvsphere import (
+    unit_uv_sphere,
+    uv_sphere_counts,
+    uv_sphere_vertex_normals,
+    uv_spheres,
+)
 
 pytestmark = pytest.mark.bpy
 

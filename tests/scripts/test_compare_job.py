@@ -22,7 +22,7 @@ def test_demo_comparison_writes_images_report_and_summary(script, tmp_path):
 
     assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)
     report = json.loads((out / "report.json").read_text())
-    from core.compare import REPORT_FIELDS
+    from core.compare.report import REPORT_FIELDS
 
     for section, fields in REPORT_FIELDS.items():
         for name in fields:

@@ -1,6 +1,7 @@
-"""compare.py's building blocks: UV-sphere stand-ins of the primitives (core.comparison, checked
-against core's own references) and the UV tessellation read from an object's mesh (the rule of
-core.uvtopology; the hybrid backend is core.combined.CombinedBackend, tested in core)."""
+"""compare.py's building blocks: UV-sphere stand-ins of the primitives (core.compare.comparison,
+checked against core's own references) and the UV tessellation read from an object's mesh (the rule
+of core.detect.uvtopology; the hybrid backend is core.backends.combined.CombinedBackend, tested in
+core)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ import importlib
 import numpy as np
 import pytest
 
-import core.uvsphere
-from core.comparison import StandIns
+import core.compare.uvsphere
+from core.compare.comparison import StandIns
 from core.scene import Ellipsoids, Spheres
 
 pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
@@ -24,7 +25,7 @@ def test_uv_meshes_of_spheres_equal_core_uv_spheres():
     rng = np.random.default_rng(0)
     centers, radii = rng.normal(size=(5, 3)), rng.uniform(0.5, 2, 5)
     meshes = uv_meshes(Spheres(centers, radii), Ellipsoids.empty(), [12] * 5, [6] * 5, False)
-    v, t, sphere = core.uvsphere.uv_spheres(centers, radii, 12, 6)
+    v, t, sphere = core.compare.uvsphere.uv_spheres(centers, radii, 12, 6)
     np.testing.assert_array_equal(meshes.vertices, v)
     np.testing.assert_array_equal(meshes.triangles, t)
     np.testing.assert_array_equal(meshes.primitive, sphere)
@@ -56,8 +57,8 @@ def test_uv_meshes_mixed_tessellations_and_ellipsoids_lie_on_their_surfaces():
 def test_smooth_blender_normals_of_spheres_are_blenders_vertex_normals():
     spheres = Spheres([[0, 0, 0], [3, 0, 0]], [1.0, 0.5])
     meshes = StandIns.uv_spheres(spheres, Ellipsoids.empty(), 12, 6, "blender")
-    _, unit_t = core.uvsphere.unit_uv_sphere(12, 6)
-    expected = core.uvsphere.uv_sphere_vertex_normals(12, 6)[unit_t]
+    _, unit_t = core.compare.uvsphere.unit_uv_sphere(12, 6)
+    expected = core.compare.uvsphere.uv_sphere_vertex_normals(12, 6)[unit_t]
     np.testing.assert_array_equal(meshes.corner_normals, np.tile(expected, (2, 1, 1)))
 
 
@@ -71,7 +72,7 @@ def test_tessellation_is_read_from_blender_uv_and_not_ico_spheres():
     read_mesh = importlib.import_module(f"{package.__name__}.extract.mesh_source").read_mesh
 
     def uv_tessellation(mesh):
-        return package.core.uvtopology.uv_tessellation(read_mesh(mesh))
+        return package.core.detect.uvtopology.uv_tessellation(read_mesh(mesh))
 
     def mesh(make):
         m = bpy.data.meshes.new("probe")

@@ -1,0 +1,263 @@
+"""One tile of a render: camera rays through its pixels, their hits, shading and passes.
+
+``render_tile(scene, settings, tile, backend, workers, spheres) -> TileResult`` is a top-level
+function (picklable, so process pools and Dask executors can run it); ``core.render`` schedules
+tiles over a frame. Every sample is seeded by its global pixel index and the settings' seed,
+never by the tile or thread, so a frame's pixels do not depend on how it was cut or scheduled.
+Only the passes ``settings.passes`` asks for are computed (core.passes lists them). A camera
+with depth of field (core.render.lens) traces each sample's rays from its own lens points, through
+the backend's general ``nearest``; the lens sample and the pixel-filter sample of a sample are
+independent, as Cycles draws them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import passes as registry
+from ..backends.analytic import AnalyticBackend
+from ..backends.protocol import Surface
+from ..lights import is_delta
+from ..scene import RenderSettings, Scene
+from ..trace.products import dot
+from .camera import View, ray_grid, view
+from .lens import camera_lens, lens_rays, lens_reach, lens_sample_set, lens_samples
+from .sampling import filter_offsets
+from .shading import direct_lighting, false_color
+
+#: The data passes taken from a pixel's first sample (not anti-aliased), as Cycles takes them:
+#: key → f(hits, hit, surface) → the values at the rays ``hit`` (K,) that hit something.
+FIRST_SAMPLE_PASSES = {
+    "depth": lambda hits, hit, surf: np.take(hits.t, hit),
+    "index_ob": lambda hits, hit, surf: surf.pass_index,
+    "sphere_id": lambda hits, hit, surf: surf.object_id,
+}
+
+
+@dataclass(frozen=True)
+class Tile:
+    """The pixel block [x0, x0 + width) × [y0, y0 + height), y from the top."""
+
+    x0: int
+    y0: int
+    width: int
+    height: int
+
+
+@dataclass
+class TileResult:
+    """A rendered tile: ``passes`` maps each key of settings.passes (core.passes) to an array
+    shaped like the Frame's pass, cropped to the tile (height, width[, channels])."""
+
+    tile: Tile
+    passes: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __getattr__(self, key: str):
+        if key not in registry.KEYS:
+            raise AttributeError(f"TileResult has no pass or attribute {key!r}")
+        return self.__dict__.get("passes", {}).get(key)
+
+
+def render_tile(
+    scene: Scene, settings: RenderSettings, tile: Tile, backend=None, workers=1, spheres=None
+):
+    """Render one tile (a top-level function, so executors can pickle it) → TileResult.
+    spheres: the tile's candidate sphere indices (``tile_spheres``) for camera-ray culling with an
+    analytic backend; None traces all."""
+    backend = AnalyticBackend.from_scene(scene) if backend is None else backend
+    camera_backend = backend
+    if spheres is not None and backend.capabilities.restrictable:
+        camera_backend = backend.restricted(spheres)
+    v = view(scene.camera)
+    w, h = tile.width, tile.height
+    n = w * h
+    offsets = filter_offsets(
+        settings.samples, settings.filter_type, settings.filter_width, settings.seed
+    )
+    k = len(offsets)
+    world = scene.world.color * scene.world.strength
+    transparent = scene.world.film_transparent
+    combined = np.empty((n, 4), dtype=np.float32)
+    want_normal = "normal" in settings.passes
+    if k == 1:  # one sample: colours and normals go straight into the float32 passes
+        for c, value in enumerate((0.0,) * 4 if transparent else (*world, 1.0)):
+            combined[:, c] = value  # column fills: numpy broadcasts rows of 3 slowly
+        normal = np.zeros((n, 3), np.float32) if want_normal else None
+    else:  # sums over the samples, averaged at the end
+        rgb = np.zeros((n, 3))
+        covered = np.zeros(n)  # samples that hit something
+        normal = np.zeros((n, 3)) if want_normal else None
+    data = {  # only the passes asked for are computed (F12 renders Combined alone by default)
+        key: np.full(n, registry.by_key(key).background, registry.by_key(key).dtype)
+        for key in FIRST_SAMPLE_PASSES
+        if key in settings.passes
+    }
+    depth_range = scene_depth_range(scene, v) if settings.shading == "DEPTH" else None
+    lens = camera_lens(scene.camera)
+    if lens is not None:
+        lens_set = lens_sample_set(k, settings.seed)
+        pixels = sample_keys(np.arange(n), tile, v.width, 1, 0)  # global pixel indices
+    for s, offset in enumerate(offsets):
+        if lens is None:
+            grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
+            hits = camera_hits(camera_backend, grid, v, workers)
+        else:
+            u = lens_samples(lens_set, s, pixels, settings.seed)
+            o, d, t_min, t_max = lens_rays(v, lens, tile.x0, tile.y0, w, h, offset, u)
+            hits = lens_hits(camera_backend, v, lens, o, d, t_min, t_max, workers)
+        hit, position, nrm = hits.at_hits()
+        if len(hit) == 0:
+            continue
+        receivers = np.take(hits.primitive, hit)  # the primitive under each hit
+        surf = hit_surface(backend, hits, hit, receivers)
+        if lens is None:
+            nrm = facing_normals(nrm, position, grid)
+        else:
+            nrm = facing_directions(nrm, np.take(d, hit, axis=0))
+        if settings.shading == "SHADED":
+            keys = None  # seeds of the samples of lights with extent and of AO, if any
+            if settings.ambient_occlusion or not all(is_delta(li) for li in scene.lights):
+                keys = sample_keys(hit, tile, v.width, k, s)
+            if surf.scale is not None:
+                scale = surf.scale
+            else:
+                scale = np.linalg.norm(position, axis=1)
+            color = direct_lighting(
+                backend, scene, settings, position, nrm, surf.color, scale, keys, workers, receivers
+            )
+        else:
+            color = false_color(settings.shading, nrm, hits.t[hit], surf.object_id, depth_range)
+        if s == 0:  # data passes from the first sample, as Cycles
+            for key, image in data.items():
+                image[hit] = FIRST_SAMPLE_PASSES[key](hits, hit, surf)
+        if k == 1:
+            scatter_columns(combined, hit, color)
+            if transparent:
+                combined[hit, 3] = 1.0
+            if normal is not None:
+                scatter_columns(normal, hit, nrm)
+        elif s == 0:  # the accumulators are still zero
+            scatter_columns(rgb, hit, color)
+            covered[hit] = 1.0
+            if normal is not None:
+                scatter_columns(normal, hit, nrm)
+        else:
+            rgb[hit] += color
+            covered[hit] += 1.0
+            if normal is not None:
+                normal[hit] += nrm
+    if k > 1:
+        if transparent:
+            combined[:, :3] = rgb / k
+            combined[:, 3] = covered / k
+        else:
+            combined[:, :3] = (rgb + (k - covered)[:, None] * world) / k
+            combined[:, 3] = 1.0
+        if normal is not None:
+            normal = (normal / k).astype(np.float32)
+    images = {"combined": combined, **data}
+    if normal is not None:
+        images["normal"] = normal
+    return TileResult(
+        tile, {key: images[key].reshape(registry.by_key(key).shape(h, w)) for key in images}
+    )
+
+
+def sample_keys(hit, tile: Tile, frame_width: int, samples: int, sample: int) -> np.ndarray:
+    """(K,) uint64 identities of sample ``sample`` of ``samples`` at the tile's pixels ``hit``
+    (K,) (row-major indices within the tile): (global pixel index) × samples + sample, so light
+    and AO samples never depend on the tile. uint64 throughout: numpy turns uint64 + int64 into
+    float64, exact only below 2**53."""
+    y, x = np.divmod(np.asarray(hit), tile.width)
+    row, col = (y + tile.y0).astype(np.uint64), (x + tile.x0).astype(np.uint64)
+    pixel = row * np.uint64(frame_width) + col
+    return pixel * np.uint64(samples) + np.uint64(sample)
+
+
+def scatter_columns(target, rows, values) -> None:
+    """target[rows, :C] = values (K, C), one column at a time: numpy scatters (K, 3) rows,
+    with a dtype cast, several times slower than three (K,) columns."""
+    for c in range(values.shape[1]):
+        target[rows, c] = values[:, c]
+
+
+def hit_surface(backend, hits, hit, primitive):
+    """The Surface (core.backends.protocol) of the hits ``hit`` (K,) (indices of rays that hit) on
+    ``primitive`` (K,): the backend's ``surface_at`` of those primitives where it declares
+    ``surface_by_primitive``, else its ``surface`` taken at them."""
+    if backend.capabilities.surface_by_primitive:
+        return backend.surface_at(primitive)
+    surf = backend.surface(hits)
+    return Surface(
+        color=np.take(surf.color, hit, axis=0),
+        pass_index=np.take(surf.pass_index, hit),
+        object_id=np.take(surf.object_id, hit),
+        scale=None if surf.scale is None else np.take(surf.scale, hit),
+    )
+
+
+def facing_normals(normals, positions, grid) -> np.ndarray:
+    """Normals (K, 3) at hit points (K, 3) of ``grid``'s rays, flipped to face the camera where a
+    ray sees a surface from inside (camera in a sphere, or a sphere cut open by clip_start), as
+    Cycles shades back faces."""
+    if not (np.any(grid.origin_dx) or np.any(grid.origin_dy)):  # pinhole: d ∝ p - origin
+        o = grid.origin  # column by column: (K, 3) x (3,) broadcasts are numpy's slow case
+        back = sum(normals[:, k] * (positions[:, k] - o[k]) for k in range(3)) > 0
+    else:  # orthographic: one direction
+        back = dot(normals, grid.direction) > 0
+    if back.any():
+        normals = normals.copy()
+        normals[back] *= -1
+    return normals
+
+
+def facing_directions(normals, directions) -> np.ndarray:
+    """Normals (K, 3) flipped to face rays of directions (K, 3) that see them from behind."""
+    back = sum(normals[:, k] * directions[:, k] for k in range(3)) > 0
+    if back.any():
+        normals = normals.copy()
+        normals[back] *= -1
+    return normals
+
+
+def lens_hits(backend, v: View, lens, origins, directions, t_min, t_max, workers):
+    """Nearest hits of lens rays (N, 3): ``nearest``, told (where the backend takes the hint)
+    that perspective rays all start within the aperture around the camera's position."""
+    if getattr(backend, "near_queries", False) and not v.ortho:
+        near = (v.position, lens_reach(lens))
+        return backend.nearest(origins, directions, t_min, t_max, workers=workers, near=near)
+    return backend.nearest(origins, directions, t_min, t_max, workers=workers)
+
+
+def camera_hits(backend, grid, v: View, workers):
+    """Nearest hits of a camera grid (flattened row-major), clipped to the camera's range: the
+    backend's ``nearest_grid`` where it declares ``camera_grid``, else ``nearest`` of its rays."""
+    if backend.capabilities.camera_grid:
+        return backend.nearest_grid(grid, v.clip_start, v.clip_end, workers=workers)
+    o, d = grid.rays()
+    n = len(o)
+    return backend.nearest(o, d, np.full(n, v.clip_start), np.full(n, v.clip_end), workers=workers)
+
+
+def scene_depth_range(scene: Scene, v: View) -> tuple[float, float]:
+    """(near, far) depth of the scene's spheres and ellipsoids, within the clip range."""
+    fwd = v.forward
+    near, far = [], []
+    s = scene.spheres
+    if len(s):
+        z = dot(s.centers - v.position, fwd)
+        near.append(np.min(z - s.radii))
+        far.append(np.max(z + s.radii))
+    e = scene.ellipsoids
+    if len(e):
+        z = dot(e.matrices[:, :3, 3] - v.position, fwd)
+        ext = np.linalg.norm(e.matrices[:, :3, :3], axis=(1, 2))
+        near.append(np.min(z - ext))
+        far.append(np.max(z + ext))
+    if not near:
+        return v.clip_start, min(v.clip_end, 1.0 + v.clip_start)
+    lo = max(min(near), v.clip_start)
+    hi = min(max(far), v.clip_end)
+    return lo, max(hi, lo + 1e-9)
