@@ -8,7 +8,8 @@ view layer's switch that asks for it, and the value where nothing is hit. Adding
 entry here plus the code in ``core.render`` that computes it.
 
 Blender's pass names are spelled here and nowhere else: Blender 4.x calls the object index
-pass "IndexOB", 5.0 "Object Index" (its multilayer EXR channel ``Object Index.X``).
+pass "IndexOB", 5.0 "Object Index" (its multilayer EXR channel ``Object Index.X``), and the
+ambient occlusion pass "AO" in 4.x, "Ambient Occlusion" in 5.0 (``Ambient Occlusion.R``).
 """
 
 from __future__ import annotations
@@ -24,7 +25,9 @@ class PassSpec:
     not offered there); channels per pixel; channel_ids and kind: Blender's ``register_pass``
     chan_id and type; blender_names: ((first Blender version, name), ...) in version order
     (empty: no Blender pass); view_layer_switch: the ViewLayer property that enables it (None:
-    always rendered); background: the value where nothing is hit; dtype of the Frame array."""
+    always rendered); background: the value where nothing is hit; dtype of the Frame array;
+    traced: the pass traces rays of its own (costly), so only renders that ask for it carry it
+    (not in DEFAULT_KEYS)."""
 
     key: str
     option: str | None
@@ -35,6 +38,7 @@ class PassSpec:
     view_layer_switch: str | None
     background: float
     dtype: type = np.float32
+    traced: bool = False
 
     @property
     def in_blender(self) -> bool:
@@ -66,11 +70,26 @@ PASSES: tuple[PassSpec, ...] = (
         "use_pass_object_index",
         0.0,
     ),
+    # the unoccluded fraction of the cosine-weighted hemisphere within the World's AO distance,
+    # averaged over the pixel's samples (so times its coverage; 0 where nothing is hit), grey RGB
+    PassSpec(
+        "ao",
+        "ao",
+        3,
+        "RGB",
+        "COLOR",
+        ((_ANY, "AO"), ((5, 0, 0), "Ambient Occlusion")),
+        "use_pass_ambient_occlusion",
+        0.0,
+        traced=True,
+    ),
     # our instance / sphere id (no Blender pass)
     PassSpec("sphere_id", None, 1, "X", "VALUE", (), None, -1.0, np.int32),
 )
 
 KEYS: tuple[str, ...] = tuple(spec.key for spec in PASSES)
+#: What a render carries unless told otherwise: every pass that traces no rays of its own.
+DEFAULT_KEYS: tuple[str, ...] = tuple(spec.key for spec in PASSES if not spec.traced)
 _BY_KEY = {spec.key: spec for spec in PASSES}
 _BY_OPTION = {spec.option: spec for spec in PASSES if spec.option is not None}
 OPTIONS: tuple[str, ...] = tuple(_BY_OPTION)

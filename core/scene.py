@@ -420,6 +420,7 @@ class Scene:
 SHADING_MODES = ("SHADED", "NORMAL", "DEPTH", "INDEX")
 FILTERS = ("BLACKMAN_HARRIS", "GAUSSIAN", "BOX")
 PASSES = passes.KEYS  # every pass a Frame can carry (core.passes)
+DEFAULT_PASSES = passes.DEFAULT_KEYS  # what a Frame carries unless told otherwise
 
 
 @dataclass(frozen=True)
@@ -428,9 +429,12 @@ class RenderSettings:
     'GAUSSIAN' | 'BOX' and filter_width in px, meant as Cycles' pixel_filter_type / filter_width
     (core.sampling); shading 'SHADED' | 'NORMAL' | 'DEPTH' | 'INDEX' (what Combined shows);
     shadows on/off; light_samples: shadow samples per shading point for lights with a size
-    (stratified, seeded); ambient_occlusion with ao_samples and ao_distance (world lighting, off
-    by default); seed (Cycles' seed); tile_size in px;
-    passes: which of PASSES the Frame carries ('combined' always; fewer passes, less memory).
+    (stratified, seeded); world_samples: cosine-weighted rays per shading point gathering the
+    world's light (core.world_light; 0: the world lights nothing; a black world never does);
+    ao_samples and ao_distance: rays per shading point and their length for the AO pass
+    (Blender's World AO distance); seed (Cycles' seed); tile_size in px;
+    passes: which of PASSES the Frame carries ('combined' always; fewer passes, less memory;
+    by default all but those tracing rays of their own, core.passes.DEFAULT_KEYS).
     Frozen once validated: derive changed settings with ``dataclasses.replace``."""
 
     samples: int = 1
@@ -439,16 +443,17 @@ class RenderSettings:
     shading: str = "SHADED"
     shadows: bool = True
     light_samples: int = 16
-    ambient_occlusion: bool = False
+    world_samples: int = 16
     ao_samples: int = 16
     ao_distance: float = 10.0
     seed: int = 0
     tile_size: int = 384  # measured best at 1920x1080 on 2 threads (1000 and 1 M spheres)
-    passes: tuple = PASSES
+    passes: tuple = DEFAULT_PASSES
 
     def __post_init__(self):
         for name in ("samples", "light_samples", "ao_samples", "tile_size"):
             _set(self, name, _integer(f"settings.{name}", getattr(self, name), 1))
+        _set(self, "world_samples", _integer("settings.world_samples", self.world_samples, 0))
         _choice("settings.filter_type", self.filter_type, FILTERS)
         _choice("settings.shading", self.shading, SHADING_MODES)
         _set(
@@ -459,7 +464,6 @@ class RenderSettings:
         _set(self, "ao_distance", _scalar("settings.ao_distance", self.ao_distance, 0, strict=True))
         _set(self, "seed", _integer("settings.seed", self.seed))
         _set(self, "shadows", bool(self.shadows))
-        _set(self, "ambient_occlusion", bool(self.ambient_occlusion))
         if isinstance(self.passes, str):
             raise ValueError(f"settings.passes = {self.passes!r}: must be a sequence of names")
         _set(self, "passes", tuple(self.passes))

@@ -1,8 +1,9 @@
 """Lights × BSDF: direct lighting of Lambert surfaces, with shadows, and the false-colour modes.
 
 Radiance towards the camera of a hit with albedo ρ (linear RGB base colour):
-    L = ρ/π · Σ_lights color·power · mean_s(w_s · V_s)  (+ ρ · world · AO, when enabled)
-with the light sample weights w of core.lights and V the visibility of the sample (shadow ray).
+    L = ρ/π · Σ_lights color·power · mean_s(w_s · V_s)  + ρ · world · F
+with the light sample weights w of core.lights, V the visibility of the sample (shadow ray) and
+F the unoccluded fraction of the hemisphere under a uniform world (core.world_light).
 This is what Cycles computes with max bounces 0 (direct light only) and converges to.
 
 Shadows, without acne or leaks (DESIGN.md): spheres and ellipsoids are convex, so a point whose
@@ -19,10 +20,6 @@ them is the backend's business (core.backend.occluders: culling, cube maps, poin
 can shade). Lights with extent use ``settings.light_samples`` stratified samples per shading
 point, Cranley-Patterson rotated per point by a hash of its key (deterministic, and independent
 of tiling and threads).
-
-Ambient occlusion (settings.ambient_occlusion, off by default) approximates world lighting: the
-world colour × strength as uniform radiance, times the fraction of cosine-weighted rays that are
-not blocked within ``ao_distance``. Without it surfaces get no world light.
 """
 
 from __future__ import annotations
@@ -33,6 +30,7 @@ from . import lights as lt
 from .backend import occluders
 from .sampling import hash_uniform, rotated, splitmix64, stratified
 from .scene import RenderSettings, Scene
+from .world_light import lights_surfaces, world_lighting
 
 
 def shadow_offset(scale, light_position, epsilon) -> np.ndarray:
@@ -57,7 +55,7 @@ def direct_lighting(
 ) -> np.ndarray:
     """Outgoing radiance (N, 3) of Lambert points (N, 3) with unit normals (N, 3), albedo (N, 3),
     error scale (N,) (see module docstring) and integer keys (N,) seeding their samples (None
-    will do when no light has extent and ambient occlusion is off: nothing is sampled), traced
+    will do when no light has extent and the world lights nothing: nothing is sampled), traced
     against ``backend`` (a core.backend.Backend). receivers: the backend's primitive (N,) under
     each point (camera hits), if known: shadow rays to points that nothing can shade are then
     skipped."""
@@ -83,11 +81,11 @@ def direct_lighting(
         for k, power in enumerate(lt.radiant_scale(light)):  # columns: no (K, 1) broadcasts
             radiance[:, k] += irr * power
     radiance *= np.asarray(albedo, dtype=np.float64) / np.pi
-    if settings.ambient_occlusion:
-        world = scene.world.color * scene.world.strength
-        if np.any(world > 0):
-            ao = ambient_occlusion(backend, settings, p, n, scale, keys, workers)
-            radiance += np.asarray(albedo) * world[None, :] * ao[:, None]
+    if lights_surfaces(scene.world, settings):
+        lift = shadow_offset(scale, None, epsilon)
+        radiance += world_lighting(
+            backend, scene.world, settings, p, n, albedo, lift, keys, workers
+        )
     return radiance
 
 
@@ -159,26 +157,6 @@ def soft_irradiance(blockers, light, index, settings, p, n, scale, epsilon, keys
                 w[lit[blocked]] = 0.0
         total += w
     return total / count
-
-
-def ambient_occlusion(backend, settings, p, n, scale, keys, workers) -> np.ndarray:
-    """(N,) fraction of cosine-weighted directions from points p (N, 3) with normals n (N, 3)
-    not blocked within settings.ao_distance in ``backend`` (a core.backend.Backend)."""
-    count = settings.ao_samples
-    base = stratified(count, settings.seed * 1000003 + 999)
-    shift = hash_uniform(keys, stream=settings.seed * 7 + 999)
-    blockers = occluders(backend, p, None, settings.ao_distance)
-    basis = lt.orthonormal_basis(n)
-    lift = p + n * shadow_offset(scale, None, backend.capabilities.shadow_epsilon)[:, None]
-    free = np.zeros(len(p))
-    for k in range(count):
-        u = rotated(base[k : k + 1], shift)[:, 0]  # (N, 2): one stratum per point
-        d = lt.cosine_hemisphere(n, u, basis)
-        blocked = blockers.occluded(
-            lift, d, np.zeros(len(p)), np.full(len(p), settings.ao_distance), workers=workers
-        )
-        free += ~blocked
-    return free / count
 
 
 def false_color(mode: str, normals, depth, object_id, depth_range) -> np.ndarray:

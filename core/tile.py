@@ -21,7 +21,8 @@ from .lights import is_delta
 from .products import dot
 from .sampling import filter_offsets
 from .scene import RenderSettings, Scene
-from .shading import direct_lighting, false_color
+from .shading import direct_lighting, false_color, shadow_offset
+from .world_light import ambient_occlusion, lights_surfaces
 
 #: The data passes taken from a pixel's first sample (not anti-aliased), as Cycles takes them:
 #: key → f(hits, hit, surface) → the values at the rays ``hit`` (K,) that hit something.
@@ -91,6 +92,8 @@ def render_tile(
         if key in settings.passes
     }
     depth_range = scene_depth_range(scene, v) if settings.shading == "DEPTH" else None
+    ao = np.zeros(n) if "ao" in settings.passes else None  # sums over the samples
+    sampled = lights_surfaces(scene.world, settings) or not all(is_delta(li) for li in scene.lights)
     for s, offset in enumerate(offsets):
         grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
         hits = camera_hits(camera_backend, grid, v, workers)
@@ -100,14 +103,14 @@ def render_tile(
         receivers = np.take(hits.primitive, hit)  # the primitive under each hit
         surf = hit_surface(backend, hits, hit, receivers)
         nrm = facing_normals(nrm, position, grid)
+        keys = None  # seeds of the samples of lights with extent, the world and AO, if any
+        if ao is not None or (settings.shading == "SHADED" and sampled):
+            keys = sample_keys(hit, tile, v.width, k, s)
+        scale = surf.scale if surf.scale is not None else np.linalg.norm(position, axis=1)
+        if ao is not None:
+            lift = shadow_offset(scale, None, backend.capabilities.shadow_epsilon)
+            ao[hit] += ambient_occlusion(backend, settings, position, nrm, lift, keys, workers)
         if settings.shading == "SHADED":
-            keys = None  # seeds of the samples of lights with extent and of AO, if any
-            if settings.ambient_occlusion or not all(is_delta(li) for li in scene.lights):
-                keys = sample_keys(hit, tile, v.width, k, s)
-            if surf.scale is not None:
-                scale = surf.scale
-            else:
-                scale = np.linalg.norm(position, axis=1)
             color = direct_lighting(
                 backend, scene, settings, position, nrm, surf.color, scale, keys, workers, receivers
             )
@@ -142,6 +145,8 @@ def render_tile(
         if normal is not None:
             normal = (normal / k).astype(np.float32)
     images = {"combined": combined, **data}
+    if ao is not None:  # the unoccluded fraction times the pixel's coverage, as Cycles
+        images["ao"] = np.repeat((ao / k).astype(np.float32)[:, None], 3, axis=1)
     if normal is not None:
         images["normal"] = normal
     return TileResult(

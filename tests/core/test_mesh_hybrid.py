@@ -97,7 +97,7 @@ def test_combined_nearest_and_occluded_are_the_min_and_the_any():
 
 
 def test_spheres_shadow_the_mesh_and_the_mesh_shadows_a_sphere():
-    sc, settings = scene(), RenderSettings(samples=1)
+    sc, settings = scene(), RenderSettings(samples=1, world_samples=0)  # the lamp's shadows
     spheres_on_plane = render(sc, settings, backend=CombinedBackend(AnalyticBackend(SPHERES),
                                                                     meshes(False)))  # fmt: skip
     with_cube = render(

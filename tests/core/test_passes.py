@@ -10,7 +10,8 @@ from core.tile import Tile, TileResult
 
 
 def test_every_pass_has_one_spec_and_blender_names_per_version():
-    assert passes.KEYS == ("combined", "depth", "normal", "index_ob", "sphere_id")
+    assert passes.KEYS == ("combined", "depth", "normal", "index_ob", "ao", "sphere_id")
+    assert passes.DEFAULT_KEYS == ("combined", "depth", "normal", "index_ob", "sphere_id")
     assert len(set(passes.KEYS)) == len(passes.PASSES)
     index = passes.by_key("index_ob")
     assert passes.blender_name(index, (4, 2, 23)) == "IndexOB"
@@ -19,15 +20,20 @@ def test_every_pass_has_one_spec_and_blender_names_per_version():
     assert passes.by_blender_name("Object Index") is index
     assert passes.by_blender_name("Mist") is None
     assert passes.blender_name(passes.by_key("sphere_id"), (5, 0, 1)) is None
+    ao = passes.by_key("ao")
+    assert passes.blender_name(ao, (4, 2, 23)) == "AO"
+    assert passes.blender_name(ao, (5, 0, 1)) == "Ambient Occlusion"
+    assert passes.by_blender_name("Ambient Occlusion") is ao and ao.traced
     assert passes.by_option("index") is index and passes.OPTIONS == (
         "combined",
         "depth",
         "normal",
         "index",
+        "ao",
     )
     with pytest.raises(ValueError, match="unknown pass 'mist'; known: combined"):
         passes.by_key("mist")
-    with pytest.raises(ValueError, match="choose from combined, depth, normal, index"):
+    with pytest.raises(ValueError, match="choose from combined, depth, normal, index, ao"):
         passes.by_option("index_ob")
 
 
@@ -36,8 +42,10 @@ def test_a_view_layer_enables_combined_and_its_switched_passes():
         use_pass_z = True
         use_pass_normal = False
         use_pass_object_index = True
+        use_pass_ambient_occlusion = True
 
-    assert [s.key for s in passes.enabled(Layer())] == ["combined", "depth", "index_ob"]
+    keys = ["combined", "depth", "index_ob", "ao"]
+    assert [s.key for s in passes.enabled(Layer())] == keys
 
 
 def test_frame_and_tiles_follow_the_table():

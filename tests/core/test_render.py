@@ -12,6 +12,7 @@ from core.camera import ray_grid
 from core.frame import BACKGROUND_DEPTH
 from core.render import RenderCancelled, render
 from core.scene import (
+    DEFAULT_PASSES,
     Camera,
     Ellipsoids,
     PointLight,
@@ -61,6 +62,7 @@ def test_pixels_match_the_closed_form():
     d2 = np.einsum("ij,ij->i", to_light, to_light)
     cos = np.maximum(np.einsum("ij,ij->i", n, to_light) / np.sqrt(d2), 0)
     expected = albedo / np.pi * light.color * 300 * (cos / (4 * np.pi * d2))[:, None]
+    expected += albedo * world.color * world.strength  # the world: nothing occludes the sphere
     expected = expected.reshape(30, 40, 3)
     assert np.allclose(frame.combined[..., :3][hit], expected[hit], rtol=1e-5, atol=1e-7)
     assert np.allclose(frame.combined[..., :3][~hit], [0.05, 0.1, 0.15])
@@ -302,12 +304,17 @@ def test_culling_changes_no_pixel(kind):
     cam = camera(type=kind, ortho_scale=9.0, shift_x=0.1, resolution_x=47, resolution_y=31)
     scene = Scene(cam, spheres, lights=lights, world=world)
     settings = RenderSettings(
-        samples=4, light_samples=4, tile_size=16, ambient_occlusion=True, ao_samples=4
+        samples=4,
+        light_samples=4,
+        tile_size=16,
+        world_samples=4,
+        ao_samples=4,
+        passes=(*DEFAULT_PASSES, "ao"),
     )
     culled = render(scene, settings, workers=1)
     reference = render(scene, settings, workers=1, backend=Unculled(spheres))
     assert (culled.sphere_id >= 0).mean() > 0.3
-    for name in ("combined", "depth", "normal", "index_ob", "sphere_id"):
+    for name in ("combined", "depth", "normal", "index_ob", "sphere_id", "ao"):
         assert np.array_equal(getattr(culled, name), getattr(reference, name)), name
 
 

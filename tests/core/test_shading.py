@@ -5,7 +5,8 @@ import pytest
 
 from core.analytic import AnalyticBackend
 from core.scene import Camera, PointLight, RenderSettings, Scene, Spheres, SunLight, World
-from core.shading import ambient_occlusion, direct_lighting
+from core.shading import direct_lighting
+from core.world_light import ambient_occlusion
 
 
 def at(position):
@@ -110,8 +111,8 @@ def test_ambient_occlusion_open_sky_and_contact():
     h = np.sqrt(0.5)
     p = np.array([[0.0, 0, -1.0], [0.0, 0.0, 1.0], [h, 0, h]])
     n = p.copy()
-    settings = RenderSettings(ambient_occlusion=True, ao_samples=256)
-    ao = ambient_occlusion(backend, settings, p, n, np.full(3, 2.0), np.arange(3), 1)
+    settings = RenderSettings(ao_samples=256)
+    ao = ambient_occlusion(backend, settings, p, n, np.full(3, 2e-12), np.arange(3), 1)
     assert ao[0] == 1.0  # nothing below
     assert ao[1] == 0.0  # the contact point sees only the other sphere
     # at 45° the other sphere covers part of the sky: 0 < AO < 1
