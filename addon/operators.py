@@ -11,7 +11,7 @@ import bpy
 from bpy.props import IntProperty
 
 from .compare_job import IMAGE_NAMES, compare_spheres
-from .core.passes import KEYS as ALL_PASSES
+from .core.passes import DEFAULT_KEYS
 from .core.render import RenderJob
 from .extract import ExtractionError, extract, viewport_hidden_names, viewport_hidden_summary
 from .hybrid import scene_backend
@@ -51,7 +51,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         self._hidden = viewport_hidden_summary(viewport_hidden_names(depsgraph))
         try:
             self._extraction = extract(depsgraph, props.tolerance, percentage)
-            settings = settings_from_scene(context.scene, passes=ALL_PASSES)
+            settings = settings_from_scene(context.scene, passes=DEFAULT_KEYS)
             scene = self._extraction.scene
             self._jobs = []
             self._backends = {}

@@ -23,6 +23,7 @@ class VIEW3D_PT_analytic_spheres(bpy.types.Panel):
         layout.prop(props, "samples")
         layout.prop(props, "shading")
         layout.prop(props, "shadows")
+        layout.prop(props, "world_samples")
         row = layout.row()
         has_embreex = embreex_available()
         row.enabled = has_embreex
@@ -92,7 +93,8 @@ class RENDER_PT_analytic_spheres(_EnginePanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         props = context.scene.analytic_spheres
-        for name in ("samples", "shading", "shadows", "backend", "trace_meshes", "tolerance"):
+        names = ("samples", "shading", "shadows", "world_samples", "backend", "trace_meshes")
+        for name in (*names, "tolerance"):
             layout.prop(props, name)
 
 
@@ -107,6 +109,9 @@ class VIEWLAYER_PT_analytic_spheres_passes(_EnginePanel, bpy.types.Panel):
         layout.prop(view_layer, "use_pass_z")
         layout.prop(view_layer, "use_pass_normal")
         layout.prop(view_layer, "use_pass_object_index")
+        layout.prop(view_layer, "use_pass_ambient_occlusion")
+        if context.scene.world is not None:  # the AO pass's reach, as Cycles reads it
+            layout.prop(context.scene.world.light_settings, "distance", text="AO Distance")
 
 
 CLASSES = (

@@ -53,6 +53,15 @@ class AnalyticSpheresSettings(bpy.types.PropertyGroup):
         default="SHADED",
     )
     shadows: bpy.props.BoolProperty(name="Shadows", default=True)
+    world_samples: IntProperty(
+        name="World Samples",
+        description="Rays per sample gathering the World's light on surfaces, with its "
+        "occlusion (0: the World lights nothing; a black World never does)",
+        default=16,
+        min=0,
+        max=1024,
+        soft_max=64,
+    )
     backend: EnumProperty(
         name="Backend",
         items=(

@@ -14,8 +14,9 @@ DEFAULT_SEED = 0
 
 def settings_from_scene(scene, tile_size=None, passes=None, props=None) -> RenderSettings:
     """core RenderSettings for a Blender scene: the add-on's settings (``props``, by default
-    ``scene.analytic_spheres``; without them the core defaults) for samples, shading and
-    shadows, and Cycles' anti-aliasing from ``scene.cycles`` when Cycles is there: the pixel
+    ``scene.analytic_spheres``; without them the core defaults) for samples, shading, shadows
+    and world samples, the World's AO distance (``world.light_settings.distance``) for the AO
+    pass, and Cycles' anti-aliasing from ``scene.cycles`` when Cycles is there: the pixel
     filter (pixel_filter_type, filter_width) and the seed of the scene's current frame
     (seed, use_animated_seed); without ``scene.cycles``, Cycles' defaults. Every place that
     renders a Blender scene (operators, the engine, the scripts) builds its settings here.
@@ -26,7 +27,15 @@ def settings_from_scene(scene, tile_size=None, passes=None, props=None) -> Rende
     if passes is not None:
         values["passes"] = tuple(passes)
     if props is not None:
-        values.update(samples=props.samples, shading=props.shading, shadows=props.shadows)
+        values.update(
+            samples=props.samples,
+            shading=props.shading,
+            shadows=props.shadows,
+            world_samples=props.world_samples,
+        )
+    world = getattr(scene, "world", None) if scene is not None else None
+    if world is not None:
+        values["ao_distance"] = float(world.light_settings.distance)
     cycles = getattr(scene, "cycles", None) if scene is not None else None
     if cycles is None:
         values.update(

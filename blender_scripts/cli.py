@@ -80,6 +80,17 @@ def positive_int(text: str) -> int:
     return value
 
 
+def natural_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number; got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be at least 0; got {value}")
+    return value
+
+
 def percentage(text: str) -> int:
     """argparse type: a resolution percentage in 1..1000 (Blender's range up to 32767)."""
     value = positive_int(text)
@@ -159,6 +170,13 @@ def make_parser(prog: str, description: str) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--samples", type=positive_int, default=1, help="anti-aliasing samples per pixel"
+    )
+    parser.add_argument(
+        "--world-samples",
+        type=natural_int,
+        metavar="N",
+        help="rays per sample gathering the World's light (0: none; default: the scene's "
+        "Analytic Spheres setting, 16 without one)",
     )
     parser.add_argument(
         "--workers", type=positive_int, help="threads for the render (default: all cores)"

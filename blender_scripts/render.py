@@ -11,8 +11,8 @@ not spheres, a ground plane, are traced too). ``--backend mesh --tessellation Sx
 sphere as that UV sphere instead; ``--backend compare`` renders both and writes the comparison
 files of compare.py next to the output. Then save through Blender's own image output
 (image_output.py): ``.png`` / ``.jpg`` get the scene's view transform like an F12 render,
-``.exr`` stays linear; with ``--passes depth,normal,index`` a ``.exr`` becomes a multilayer EXR
-holding Combined, Depth, Normal and the object index under Blender's pass names.
+``.exr`` stays linear; with ``--passes depth,normal,index,ao`` a ``.exr`` becomes a multilayer EXR
+holding Combined, Depth, Normal, the object index and AO under Blender's pass names.
 ``--frames 1:3`` renders each frame of the range (output name: ``#`` runs become the frame
 number, as in Blender; without ``#`` the number is appended), the way a farm splits an animation.
 """
@@ -53,7 +53,8 @@ def make_parser():
         "--passes",
         type=cli.pass_list,
         default=["combined"],
-        help="extra passes for a multilayer .exr: depth, normal, index (Combined is always there)",
+        help="extra passes for a multilayer .exr: depth, normal, index, ao (Combined is always "
+        "there)",
     )
     parser.add_argument(
         "--backend",

@@ -14,7 +14,8 @@ def render_settings(project, args, bpy_scene):
     """core.scene.RenderSettings as the add-on's engine makes them: the add-on's one settings
     function (``render_settings.settings_from_scene``: the scene's Analytic Spheres settings
     saved in the .blend when the add-on registered them, Cycles' pixel filter and the seed of the
-    scene's current frame) with the script's --samples and --passes. Call it after
+    scene's current frame) with the script's --samples, --world-samples (when given) and
+    --passes. Call it after
     ``frame_set``: an animated seed changes with the frame."""
     import dataclasses
 
@@ -22,7 +23,10 @@ def render_settings(project, args, bpy_scene):
     passes = tuple(project.core.passes.by_option(option).key for option in options)
     settings_module = importlib.import_module(f"{project.__name__}.render_settings")
     settings = settings_module.settings_from_scene(bpy_scene, passes=passes)
-    return dataclasses.replace(settings, samples=args.samples)
+    settings = dataclasses.replace(settings, samples=args.samples)
+    if getattr(args, "world_samples", None) is not None:
+        settings = dataclasses.replace(settings, world_samples=args.world_samples)
+    return settings
 
 
 def render_frame(project, scene, settings, backend, args, label: str):
