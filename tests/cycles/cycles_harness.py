@@ -4,7 +4,9 @@ Spheres become exact Cycles spheres (a mesh of centre vertices with a ``radius``
 a geometry-nodes Mesh to Points node, DESIGN.md), coloured by a point attribute read by an
 Attribute node into a Diffuse BSDF (pure Lambert). Camera, lights and world are set from the same
 parameters our renderer reads. Direct light only (max bounces 0), no denoising, no adaptive
-sampling, CPU.
+sampling, CPU. ``render_cycles_passes`` also returns Cycles' AO pass (the World's AO distance
+set), read back from a multilayer EXR under Blender's pass name ("AO" in 4.x, "Ambient
+Occlusion" in 5.0).
 """
 
 from __future__ import annotations
@@ -92,6 +94,20 @@ def render_cycles(
     scene: Scene, samples=16, filter_type="BLACKMAN_HARRIS", filter_width=1.5, seed=0
 ) -> np.ndarray:
     """Cycles' Combined pass of ``scene`` as an (H, W, 4) float32 image, top row first."""
+    return rendered_rgba(blender_scene(scene, samples, filter_type, filter_width, seed))
+
+
+def render_cycles_passes(scene: Scene, samples=16, ao_distance=10.0, seed=0) -> dict:
+    """Cycles' {"combined": (H, W, 4), "ao": (H, W, 3)} float32 images of ``scene``, top row
+    first, with the World's AO distance ``ao_distance`` (``world.light_settings.distance``)."""
+    bs = blender_scene(scene, samples, seed=seed)
+    bs.world.light_settings.distance = ao_distance
+    bs.view_layers[0].use_pass_ambient_occlusion = True
+    return rendered_passes(bs)
+
+
+def blender_scene(scene: Scene, samples, filter_type="BLACKMAN_HARRIS", filter_width=1.5, seed=0):
+    """A fresh Blender scene holding ``scene`` for Cycles (see cycles_scene)."""
     bs = cycles_scene(samples, filter_type, filter_width, seed)
     cam = scene.camera
     r = bs.render
@@ -125,7 +141,7 @@ def render_cycles(
         bs.collection.objects.link(_spheres_object(scene.spheres))
     for i, light in enumerate(scene.lights):
         bs.collection.objects.link(_light_object(light, i))
-    return rendered_rgba(bs)
+    return bs
 
 
 def cycles_scene(samples, filter_type="BLACKMAN_HARRIS", filter_width=1.5, seed=0):
@@ -164,3 +180,27 @@ def rendered_rgba(bs) -> np.ndarray:
         image.pixels.foreach_get(pixels)
         bpy.data.images.remove(image)
     return from_blender(pixels, w, h, 4)
+
+
+def rendered_passes(bs) -> dict:
+    """Render Blender scene ``bs`` into a multilayer EXR → {"combined": (H, W, 4), "ao":
+    (H, W, 3)} (the AO pass where the view layer enables it), top row first."""
+    from exr import read_exr
+
+    r = bs.render
+    settings = r.image_settings
+    if hasattr(settings, "media_type"):  # Blender 5.0 picks multilayer by media type
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "cycles.exr")
+        r.filepath = path
+        bpy.ops.render.render(write_still=True)
+        channels = read_exr(path)
+    layer = bs.view_layers[0].name
+    out = {"combined": np.stack([channels[f"{layer}.Combined.{c}"] for c in "RGBA"], axis=-1)}
+    for name in ("AO", "Ambient Occlusion"):
+        if f"{layer}.{name}.R" in channels:
+            out["ao"] = np.stack([channels[f"{layer}.{name}.{c}"] for c in "RGB"], axis=-1)
+    return out

@@ -165,11 +165,11 @@ def test_direct_light_matches_cycles_within_two_percent(name):
     assert dark.sum() > 500 and np.all(cycles[dark][:, :3] < 1e-6)
 
 
-def test_world_light_with_ambient_occlusion_matches_cycles():
+def test_world_light_matches_cycles():
     world = World((0.3, 0.4, 0.5), strength=1.5)
     scene = Scene(CAMERA, SPHERES, world=world)
     cycles = render_cycles(scene, samples=64)
-    settings = RenderSettings(samples=16, ambient_occlusion=True, ao_samples=64, ao_distance=1e4)
+    settings = RenderSettings(samples=16, world_samples=64)
     ours = render(scene, settings, workers=1)
     sky = background(ours, world.color * world.strength)
     assert sky.sum() > 500
