@@ -25,7 +25,8 @@ from ..trace.products import dot
 from .camera import View, ray_grid, view
 from .lens import camera_lens, lens_rays, lens_reach, lens_sample_set, lens_samples
 from .sampling import filter_offsets
-from .shading import direct_lighting, false_color
+from .shading import direct_lighting, false_color, shadow_offset
+from .world_light import ambient_occlusion, lights_surfaces
 
 #: The data passes taken from a pixel's first sample (not anti-aliased), as Cycles takes them:
 #: key → f(hits, hit, surface) → the values at the rays ``hit`` (K,) that hit something.
@@ -99,6 +100,8 @@ def render_tile(
     if lens is not None:
         lens_set = lens_sample_set(k, settings.seed)
         pixels = sample_keys(np.arange(n), tile, v.width, 1, 0)  # global pixel indices
+    ao = np.zeros(n) if "ao" in settings.passes else None  # sums over the samples
+    sampled = lights_surfaces(scene.world, settings) or not all(is_delta(li) for li in scene.lights)
     for s, offset in enumerate(offsets):
         if lens is None:
             grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
@@ -116,14 +119,14 @@ def render_tile(
             nrm = facing_normals(nrm, position, grid)
         else:
             nrm = facing_directions(nrm, np.take(d, hit, axis=0))
+        keys = None  # seeds of the samples of lights with extent, the world and AO, if any
+        if ao is not None or (settings.shading == "SHADED" and sampled):
+            keys = sample_keys(hit, tile, v.width, k, s)
+        scale = surf.scale if surf.scale is not None else np.linalg.norm(position, axis=1)
+        if ao is not None:
+            lift = shadow_offset(scale, None, backend.capabilities.shadow_epsilon)
+            ao[hit] += ambient_occlusion(backend, settings, position, nrm, lift, keys, workers)
         if settings.shading == "SHADED":
-            keys = None  # seeds of the samples of lights with extent and of AO, if any
-            if settings.ambient_occlusion or not all(is_delta(li) for li in scene.lights):
-                keys = sample_keys(hit, tile, v.width, k, s)
-            if surf.scale is not None:
-                scale = surf.scale
-            else:
-                scale = np.linalg.norm(position, axis=1)
             color = direct_lighting(
                 backend, scene, settings, position, nrm, surf.color, scale, keys, workers, receivers
             )
@@ -158,6 +161,8 @@ def render_tile(
         if normal is not None:
             normal = (normal / k).astype(np.float32)
     images = {"combined": combined, **data}
+    if ao is not None:  # the unoccluded fraction times the pixel's coverage, as Cycles
+        images["ao"] = np.repeat((ao / k).astype(np.float32)[:, None], 3, axis=1)
     if normal is not None:
         images["normal"] = normal
     return TileResult(

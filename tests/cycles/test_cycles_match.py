@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("bpy")
 
-from cycles_harness import look_at, render_cycles  # noqa: E402
+from cycles_harness import at, interior, look_at, render_cycles  # noqa: E402
 
 from core.render import render  # noqa: E402
 from core.render.camera import ray_grid  # noqa: E402
@@ -25,12 +25,6 @@ from core.scene import (  # noqa: E402
 )
 
 pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
-
-
-def at(position):
-    m = np.eye(4)
-    m[:3, 3] = position
-    return m
 
 
 SPHERES = Spheres(
@@ -112,15 +106,6 @@ SOFT = {
 }
 
 
-def interior(ids):
-    """Pixels whose 3×3 neighbourhood shows one and the same sphere (ids >= 0)."""
-    inner = ids >= 0
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            inner &= np.roll(np.roll(ids, dy, 0), dx, 1) == ids
-    return inner
-
-
 def background(ours, color):
     """Pixels whose 3×3 neighbourhood is pure background in our render (every sample missed)."""
     pure = np.all(np.abs(ours.combined[..., :3] - color) < 1e-7, axis=2)
@@ -157,11 +142,11 @@ def test_direct_light_matches_cycles_within_two_percent(name):
     assert dark.sum() > 500 and np.all(cycles[dark][:, :3] < 1e-6)
 
 
-def test_world_light_with_ambient_occlusion_matches_cycles():
+def test_world_light_matches_cycles():
     world = World((0.3, 0.4, 0.5), strength=1.5)
     scene = Scene(CAMERA, SPHERES, world=world)
     cycles = render_cycles(scene, samples=64)
-    settings = RenderSettings(samples=16, ambient_occlusion=True, ao_samples=64, ao_distance=1e4)
+    settings = RenderSettings(samples=16, world_samples=64)
     ours = render(scene, settings, workers=1)
     sky = background(ours, world.color * world.strength)
     assert sky.sum() > 500
