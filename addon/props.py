@@ -56,8 +56,9 @@ class AnalyticSpheresSettings(bpy.types.PropertyGroup):
     world_samples: IntProperty(
         name="World Samples",
         description="Rays per sample gathering the World's light on surfaces, with its "
-        "occlusion (0: the World lights nothing; a black World never does)",
-        default=16,
+        "occlusion (0: the World lights nothing; a black World never does). One per sample is "
+        "what Cycles takes; more cost a general-path ray each",
+        default=1,
         min=0,
         max=1024,
         soft_max=64,

@@ -4,9 +4,10 @@
     python benchmarks/bench_render.py --no-cycles  # ours only
     python benchmarks/bench_render.py --case million
     python benchmarks/bench_render.py --case thousand --light-radius 0.25  # soft shadows
+    python benchmarks/bench_render.py --case thousand --world 1  # a grey world lights the spheres
 
-1920×1080, one point light with hard shadows, 1 sample per pixel. Cycles renders the same
-spheres as 32×16 UV-sphere meshes (linked duplicates of one mesh), 1 sample, direct light only;
+1920×1080, one point light with hard shadows, a black world, 1 sample per pixel. Cycles renders the
+same spheres as 32×16 UV-sphere meshes (linked duplicates of one mesh), 1 sample, direct light only;
 its time is the render call only (scene sync + BVH build + rendering; Blender start-up and scene
 construction excluded). Each case runs in its own process, so peak memory (max RSS) is its own.
 
@@ -31,6 +32,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)  # run from a checkout
 
 WIDTH, HEIGHT = 1920, 1080
+WORLD_COLOR = (0.05, 0.05, 0.05)  # Blender's default world grey, near enough
 
 
 def scene_arrays(count: int, seed: int = 0):
@@ -45,7 +47,7 @@ def scene_arrays(count: int, seed: int = 0):
     return centers, radii, colors, extent
 
 
-def core_scene(count: int, light_radius: float = 0.0):
+def core_scene(count: int, light_radius: float = 0.0, world: float = 0.0):
     from core.scene import Camera, PointLight, Scene, Spheres, World
 
     centers, radii, colors, extent = scene_arrays(count)
@@ -57,18 +59,23 @@ def core_scene(count: int, light_radius: float = 0.0):
         Camera(cam, lens=35, resolution_x=WIDTH, resolution_y=HEIGHT, clip_end=1e5),
         Spheres(centers, radii, colors),
         lights=[PointLight(light, energy=2000.0 * extent**2, radius=light_radius)],
-        world=World((0.05, 0.05, 0.05)),
+        world=World(WORLD_COLOR, strength=world),  # strength 0: black, no world light
     )
 
 
 def run_ours(
-    count: int, repeat: int, workers, light_radius: float = 0.0, data_passes: bool = True
+    count: int,
+    repeat: int,
+    workers,
+    light_radius: float = 0.0,
+    data_passes: bool = True,
+    world: float = 0.0,
 ) -> dict:
     from core.render import render
-    from core.scene import PASSES, RenderSettings
+    from core.scene import DEFAULT_PASSES, RenderSettings
 
-    scene = core_scene(count, light_radius)
-    passes = PASSES if data_passes else ("combined",)
+    scene = core_scene(count, light_radius, world)
+    passes = DEFAULT_PASSES if data_passes else ("combined",)  # no AO pass: Cycles renders none
     settings = RenderSettings(samples=1, shadows=True, passes=passes)
     times = []
     for _ in range(repeat):
@@ -84,13 +91,22 @@ def run_ours(
     }
 
 
-def run_cycles(count: int, light_radius: float = 0.0, data_passes: bool = False) -> dict:
+def run_cycles(
+    count: int, light_radius: float = 0.0, data_passes: bool = False, world: float = 0.0
+) -> dict:
     import bpy
     from mathutils import Matrix
 
-    scene = core_scene(count, light_radius)
+    scene = core_scene(count, light_radius, world)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bs = bpy.context.scene
+    bs.world = bpy.data.worlds.new("world")
+    bs.world.color = WORLD_COLOR
+    if world > 0:  # the same uniform world, lighting the spheres as ours does
+        bs.world.use_nodes = True
+        background = bs.world.node_tree.nodes["Background"]
+        background.inputs["Color"].default_value = (*WORLD_COLOR, 1.0)
+        background.inputs["Strength"].default_value = world
     layer = bs.view_layers[0]
     layer.use_pass_z = layer.use_pass_normal = layer.use_pass_object_index = data_passes
     bs.render.engine = "CYCLES"
@@ -128,7 +144,13 @@ def run_cycles(count: int, light_radius: float = 0.0, data_passes: bool = False)
 
 
 def child(
-    case: str, count: int, repeat: int, workers, light_radius: float = 0.0, data_passes=True
+    case: str,
+    count: int,
+    repeat: int,
+    workers,
+    light_radius: float = 0.0,
+    data_passes=True,
+    world: float = 0.0,
 ) -> dict:
     """Run one case in a fresh process; returns its result plus peak RSS in MB."""
     cmd = [
@@ -142,6 +164,8 @@ def child(
         str(repeat),
         "--light-radius",
         str(light_radius),
+        "--world",
+        str(world),
     ]
     if workers is not None:
         cmd += ["--workers", str(workers)]
@@ -179,21 +203,30 @@ def main() -> None:
         help="the point light's radius (Blender's shadow_soft_size): > 0 renders soft shadows, "
         "ours with the default light samples per pixel, Cycles with its 1 sample",
     )
+    ap.add_argument(
+        "--world",
+        type=float,
+        default=0.0,
+        help="strength of a uniform grey world lighting the spheres (0: black, no world light); "
+        "ours with its default world samples per pixel, Cycles with its 1 sample",
+    )
     ap.add_argument("--child", choices=["ours", "cycles"], help=argparse.SUPPRESS)
     ap.add_argument("--combined-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
         data = not args.combined_only
         res = (
-            run_ours(args.spheres, args.repeat, args.workers, args.light_radius, data)
+            run_ours(args.spheres, args.repeat, args.workers, args.light_radius, data, args.world)
             if args.child == "ours"
-            else (run_cycles(args.spheres, args.light_radius, data))
+            else (run_cycles(args.spheres, args.light_radius, data, args.world))
         )
         res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(json.dumps(res))
         return
     if args.light_radius < 0:
         raise SystemExit(f"bench_render: --light-radius must be >= 0; got {args.light_radius}")
+    if args.world < 0:
+        raise SystemExit(f"bench_render: --world must be >= 0; got {args.world}")
     from core.scene import RenderSettings
 
     radius = args.light_radius
@@ -205,20 +238,28 @@ def main() -> None:
             "per pixel, Cycles 1)"
         )
     )
-    print(f"{WIDTH}x{HEIGHT}, 1 sample, one point light, {shadows}; cores: {os.cpu_count()}")
+    world = (
+        "black world"
+        if args.world == 0
+        else f"world {WORLD_COLOR[0]:g} x {args.world:g} (ours {RenderSettings().world_samples} "
+        "world samples per pixel, Cycles 1)"
+    )
+    print(
+        f"{WIDTH}x{HEIGHT}, 1 sample, one point light, {shadows}, {world}; cores: {os.cpu_count()}"
+    )
     if args.case in ("all", "thousand"):
-        target = " (target >= 20x)" if radius == 0 else " (Cycles: 1 noisy sample)"
+        target = " (target >= 20x)" if radius == 0 and args.world == 0 else " (Cycles: 1 sample)"
         for data, passes in ((False, "Combined"), (True, "Combined, Depth, Normal, IndexOB")):
-            ours = child("ours", 1000, args.repeat, args.workers, radius, data)
+            ours = child("ours", 1000, args.repeat, args.workers, radius, data, args.world)
             print(summary(f"1000 spheres, {passes}", ours, args.repeat, ""))
             if not args.no_cycles:
-                cyc = child("cycles", 1000, 1, None, radius, data)
+                cyc = child("cycles", 1000, 1, None, radius, data, args.world)
                 print(f"Cycles 1000 UV spheres 32x16, {passes}: {cyc['seconds']:.3f} s")
                 print(
                     f"ratio Cycles/ours, {passes}: {cyc['seconds'] / ours['seconds']:.1f}x{target}"
                 )
     if args.case in ("all", "million"):
-        big = child("ours", 1_000_000, args.repeat, args.workers, radius)
+        big = child("ours", 1_000_000, args.repeat, args.workers, radius, True, args.world)
         print(summary("1 M spheres", big, args.repeat, "; target < 5 s and < 4096 MB"))
 
 

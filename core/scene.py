@@ -462,7 +462,7 @@ class RenderSettings:
     shading: str = "SHADED"
     shadows: bool = True
     light_samples: int = 16
-    world_samples: int = 16
+    world_samples: int = 1  # as Cycles' one per sample: each is a general-path occlusion ray
     ao_samples: int = 16
     ao_distance: float = 10.0
     seed: int = 0
