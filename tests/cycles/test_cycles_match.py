@@ -8,7 +8,8 @@ import pytest
 
 pytest.importorskip("bpy")
 
-from cycles_harness import at, interior, look_at, render_cycles  # noqa: E402
+from camera_matrices import look_at  # noqa: E402
+from cycles_harness import at, interior, render_cycles  # noqa: E402
 
 from core.render import render  # noqa: E402
 from core.render.camera import ray_grid  # noqa: E402

@@ -12,7 +12,8 @@ pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
 
 pytest.importorskip("bpy")
 
-from cycles_harness import look_at, render_cycles  # noqa: E402
+from camera_matrices import look_at  # noqa: E402
+from cycles_harness import render_cycles  # noqa: E402
 
 from core.render import render  # noqa: E402
 from core.render.camera import project  # noqa: E402

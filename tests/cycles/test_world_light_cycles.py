@@ -12,7 +12,8 @@ pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
 
 pytest.importorskip("bpy")
 
-from cycles_harness import at, interior, look_at, render_cycles_passes  # noqa: E402
+from camera_matrices import look_at  # noqa: E402
+from cycles_harness import at, interior, render_cycles_passes  # noqa: E402
 
 from core.render import render  # noqa: E402
 from core.scene import (  # noqa: E402

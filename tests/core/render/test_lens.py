@@ -5,6 +5,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from camera_matrices import look_at
 
 from core.backends.analytic import AnalyticBackend
 from core.render import render
@@ -20,16 +21,6 @@ from core.render.lens import (
 from core.render.sampling import filter_offsets
 from core.render.tile import Tile, render_tile
 from core.scene import Camera, PointLight, RenderSettings, Scene, Spheres, SunLight, World
-
-
-def look_at(eye, target, up=(0.0, 0.0, 1.0)):
-    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
-    f = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(f, up)
-    x /= np.linalg.norm(x)
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, np.cross(x, f), -f, eye
-    return m
 
 
 def uniform(n, seed=0):
