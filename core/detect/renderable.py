@@ -64,25 +64,3 @@ def placed_reasons(codes: np.ndarray, centers: np.ndarray, reach: np.ndarray) ->
     with np.errstate(invalid="ignore"):
         usable = np.isfinite(centers).all(axis=1) & np.isfinite(reach) & (reach > 0)
     return np.where((codes == KEPT) & ~usable, np.int8(OUT_OF_RANGE), codes).astype(np.int8)
-
-
-def keep_mask(matrices: np.ndarray, radii: np.ndarray, centers=None) -> tuple[np.ndarray, dict]:
-    """(keep (N,) bool, counts {reason: n}) for N spheres each placed by its own world matrix
-    (matrices (N, 4, 4), local radii (N,), local centers (N, 3), default the origin): the
-    instance's reason first, then the sphere's, then whether the world sphere is in range."""
-    radii = np.asarray(radii, np.float64).reshape(-1)
-    centers = np.zeros((len(radii), 3)) if centers is None else centers
-    codes = instance_reasons(matrices)
-    codes = np.where(codes == KEPT, sphere_reasons(centers, radii), codes)
-    matrices = np.asarray(matrices, np.float64).reshape(-1, 4, 4)
-    with np.errstate(all="ignore"):
-        world = np.einsum("nij,nj->ni", matrices[:, :3, :3], centers) + matrices[:, :3, 3]
-        scale = np.sqrt((matrices[:, :3, :3] ** 2).sum(axis=(1, 2)))
-        codes = placed_reasons(codes, world, np.abs(radii) * scale)
-    return codes == KEPT, reason_counts(codes)
-
-
-def reason_counts(codes: np.ndarray) -> dict[str, int]:
-    """{reason: how many} of the skipped codes (KEPT left out), in REASONS order."""
-    counts = np.bincount(codes[codes != KEPT].astype(np.int64), minlength=len(REASONS))
-    return {REASONS[i]: int(n) for i, n in enumerate(counts) if n}

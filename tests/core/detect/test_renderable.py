@@ -1,11 +1,13 @@
-"""core.detect.renderable: the keep mask of instances and spheres, and core.detect.instances
-leaving the skipped ones out of a placement."""
+"""core.detect.renderable: the reasons instances and spheres are skipped for, and
+core.detect.instances leaving the skipped ones out of a placement."""
+
+from collections import Counter
 
 import numpy as np
 
 from core.detect import renderable
 from core.detect.instances import LocalSpheres, place_spheres
-from core.detect.renderable import REASONS, instance_reasons, keep_mask, sphere_reasons
+from core.detect.renderable import REASONS, instance_reasons, sphere_reasons
 
 
 def matrices(n, scale=1.0):
@@ -13,6 +15,17 @@ def matrices(n, scale=1.0):
     m[:, :3, :3] *= scale
     m[:, 0, 3] = np.arange(n)
     return m
+
+
+def keep_mask(m, radii):
+    """(keep (N,) bool, {reason: count}) of N unit-centred spheres, each placed by its own
+    matrix (N, 4, 4) with its own radius (N,), through place_spheres."""
+    radii = np.asarray(radii, np.float64)
+    n = len(radii)
+    local = LocalSpheres.concatenate([np.zeros((1, 3))] * n, [r[None] for r in radii], [None] * n)
+    placed = place_spheres(m, np.arange(n), local, np.zeros((n, 3)), np.zeros(n, np.int64))
+    keep = ~np.isin(np.arange(n), placed.skipped.instance)
+    return keep, dict(Counter(REASONS[c] for c in placed.skipped.reason))
 
 
 def test_keep_mask_names_each_reason():
