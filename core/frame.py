@@ -28,19 +28,25 @@ from . import passes as registry
 BACKGROUND_DEPTH = registry.by_key("depth").background  # Cycles' Z where nothing is hit
 
 
+class PassImages:
+    """Reads a pass of ``self.passes`` (key → image) as an attribute: ``frame.depth`` is
+    ``frame.passes.get("depth")``, None for a pass not rendered; other names raise
+    AttributeError."""
+
+    def __getattr__(self, key: str):
+        if key not in registry.KEYS:
+            raise AttributeError(f"{type(self).__name__} has no pass or attribute {key!r}")
+        return self.__dict__.get("passes", {}).get(key)
+
+
 @dataclass
-class Frame:
+class Frame(PassImages):
     """A rendered image: ``passes`` maps a pass key (core.passes) to its (H, W[, C]) array, rows
     from the top. ``frame.depth`` and the like read a pass by key: None for a pass not rendered."""
 
     width: int
     height: int
     passes: dict[str, np.ndarray] = field(default_factory=dict)
-
-    def __getattr__(self, key: str):
-        if key not in registry.KEYS:
-            raise AttributeError(f"Frame has no pass or attribute {key!r}")
-        return self.__dict__.get("passes", {}).get(key)
 
     @classmethod
     def allocate(cls, width: int, height: int, keys, filled: bool = True) -> Frame:

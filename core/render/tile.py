@@ -19,6 +19,7 @@ import numpy as np
 from .. import passes as registry
 from ..backends.analytic import AnalyticBackend
 from ..backends.protocol import Surface
+from ..frame import PassImages
 from ..lights import is_delta
 from ..scene import RenderSettings, Scene
 from ..trace.products import dot
@@ -48,17 +49,12 @@ class Tile:
 
 
 @dataclass
-class TileResult:
+class TileResult(PassImages):
     """A rendered tile: ``passes`` maps each key of settings.passes (core.passes) to an array
     shaped like the Frame's pass, cropped to the tile (height, width[, channels])."""
 
     tile: Tile
     passes: dict[str, np.ndarray] = field(default_factory=dict)
-
-    def __getattr__(self, key: str):
-        if key not in registry.KEYS:
-            raise AttributeError(f"TileResult has no pass or attribute {key!r}")
-        return self.__dict__.get("passes", {}).get(key)
 
 
 def render_tile(
