@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from . import passes
+from .materials import Materials
 
 DEFAULT_COLOR = (0.8, 0.8, 0.8)  # Blender's default Principled BSDF base colour
 
@@ -114,6 +115,14 @@ def _colors(name: str, value, n: int) -> np.ndarray:
     return c
 
 
+def _material(name: str, value, n: int) -> np.ndarray:
+    if value is None:
+        return np.zeros(n, np.int64)
+    a = _ints(name, value, n)
+    _positive(name, a, allow_zero=True)
+    return a
+
+
 # --- geometry -------------------------------------------------------------------------------
 
 
@@ -121,13 +130,16 @@ def _colors(name: str, value, n: int) -> np.ndarray:
 class Spheres:
     """M spheres. centers (M, 3); radii (M,) > 0; colors (M, 3) linear RGB base colour (default
     Blender's 0.8 grey); pass_index (M,) int: the object's pass index (IndexOB, default 0);
-    object_id (M,) int: instance/sphere id for our id pass (default 0..M-1)."""
+    object_id (M,) int: instance/sphere id for our id pass (default 0..M-1); material (M,) int:
+    row of Scene.materials (core.materials) for everything but the base colour (default 0, the
+    plain diffuse)."""
 
     centers: Any
     radii: Any
     colors: Any = None
     pass_index: Any = None
     object_id: Any = None
+    material: Any = None
 
     def __post_init__(self):
         self.centers = _floats("spheres.centers", self.centers, (-1, 3))
@@ -139,6 +151,7 @@ class Spheres:
         self.pass_index = _ints("spheres.pass_index", pi, m)
         oid = np.arange(m) if self.object_id is None else self.object_id
         self.object_id = _ints("spheres.object_id", oid, m)
+        self.material = _material("spheres.material", self.material, m)
 
     def __len__(self) -> int:
         return len(self.centers)
@@ -152,12 +165,14 @@ class Spheres:
 class Ellipsoids:
     """K ellipsoids (spheres under a non-uniform scale or shear). matrices (K, 4, 4) or (K, 3, 4):
     the affine map taking the unit sphere (centre 0, radius 1) to the ellipsoid in world space
-    (stored as (K, 4, 4)); colors (K, 3); pass_index (K,); object_id (K,) (default 0..K-1)."""
+    (stored as (K, 4, 4)); colors (K, 3); pass_index (K,); object_id (K,) (default 0..K-1);
+    material (K,) row of Scene.materials (default 0)."""
 
     matrices: Any
     colors: Any = None
     pass_index: Any = None
     object_id: Any = None
+    material: Any = None
 
     def __post_init__(self):
         m = np.asarray(self.matrices, dtype=np.float64)
@@ -180,6 +195,7 @@ class Ellipsoids:
         self.pass_index = _ints("ellipsoids.pass_index", pi, k)
         oid = np.arange(k) if self.object_id is None else self.object_id
         self.object_id = _ints("ellipsoids.object_id", oid, k)
+        self.material = _material("ellipsoids.material", self.material, k)
 
     def __len__(self) -> int:
         return len(self.matrices)
@@ -409,7 +425,8 @@ class World:
 @dataclass(frozen=True)
 class Scene:
     """Everything the renderer needs. lights: a sequence of PointLight / SunLight / SpotLight /
-    AreaLight (kept as a tuple). Triangle geometry is not part of the scene: a mesh backend
+    AreaLight (kept as a tuple); materials: the core.materials.Materials rows the primitives'
+    ``material`` indices point into (default: one plain diffuse row). Triangle geometry is not part of the scene: a mesh backend
     (core.backends.mesh, core.backends.combined) passed to ``core.render.render`` traces it. Frozen
     once validated: derive a changed scene with ``dataclasses.replace``."""
 
@@ -418,6 +435,7 @@ class Scene:
     ellipsoids: Ellipsoids = field(default_factory=Ellipsoids.empty)
     lights: Any = ()
     world: World = field(default_factory=World)
+    materials: Materials = field(default_factory=Materials.default)
 
     def __post_init__(self):
         checks = (
@@ -425,12 +443,22 @@ class Scene:
             ("spheres", Spheres),
             ("ellipsoids", Ellipsoids),
             ("world", World),
+            ("materials", Materials),
         )
         for name, kind in checks:
             if not isinstance(getattr(self, name), kind):
                 got = type(getattr(self, name)).__name__
                 raise ValueError(f"scene.{name}: expected a {kind.__name__}; got {got}")
         _set(self, "lights", tuple(self.lights))
+        for name in ("spheres", "ellipsoids"):
+            rows = getattr(self, name).material
+            bad = np.flatnonzero(rows >= len(self.materials))
+            if len(bad):
+                i = int(bad[0])
+                raise ValueError(
+                    f"{name}.material[{i}] = {rows[i]}: the scene has {len(self.materials)} "
+                    "materials"
+                )
         for i, light in enumerate(self.lights):
             if not isinstance(light, LIGHT_TYPES):
                 raise ValueError(f"scene.lights[{i}]: not a light: {type(light).__name__}")

@@ -69,6 +69,7 @@ class AnalyticBackend:
         self.colors = cat([spheres.colors, self.ellipsoids.colors]).reshape(-1, 3)
         self.pass_index = cat([spheres.pass_index, self.ellipsoids.pass_index]).astype(np.int64)
         self.object_id = cat([spheres.object_id, self.ellipsoids.object_id]).astype(np.int64)
+        self.material = cat([spheres.material, self.ellipsoids.material]).astype(np.int64)
         m = self.ellipsoids.matrices
         self.maps = ell.inverse_maps(m)
         self._object_or_none = np.append(self.object_id, -1)
@@ -254,10 +255,14 @@ class AnalyticBackend:
         h = np.flatnonzero(hits.primitive >= 0)
         n = len(hits.primitive)
         out = Surface(
-            np.zeros((n, 3)), np.zeros(n, np.int64), np.full(n, -1, np.int64), np.zeros(n)
+            np.zeros((n, 3)),
+            np.zeros(n, np.int64),
+            np.full(n, -1, np.int64),
+            np.zeros(n),
+            np.zeros(n, np.int64),
         )
         at = self.surface_at(hits.primitive[h])
-        for name in ("color", "pass_index", "object_id", "scale"):
+        for name in ("color", "pass_index", "object_id", "scale", "material"):
             getattr(out, name)[h] = getattr(at, name)
         return out
 
@@ -269,6 +274,7 @@ class AnalyticBackend:
             pass_index=np.take(self.pass_index, primitive),
             object_id=np.take(self.object_id, primitive),
             scale=np.take(self.scale, primitive),
+            material=np.take(self.material, primitive),
         )
 
     # -- helpers ------------------------------------------------------------------------------

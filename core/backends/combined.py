@@ -91,6 +91,7 @@ class CombinedBackend:
         pass_index = np.zeros(n, dtype=np.int64)
         object_id = np.full(n, -1, dtype=np.int64)
         scale = np.zeros(n)
+        material = np.zeros(n, dtype=np.int64)
         owner = np.searchsorted(self.offsets, hits.primitive, side="right") - 1
         for i, backend in enumerate(self.backends):
             rows = np.flatnonzero((hits.primitive >= 0) & (owner == i))
@@ -107,9 +108,10 @@ class CombinedBackend:
             color[rows] = s.color
             pass_index[rows] = s.pass_index
             object_id[rows] = s.object_id
+            material[rows] = s.materials()
             own = np.linalg.norm(part.position, axis=1) if s.scale is None else s.scale
             scale[rows] = own * (self.epsilons[i] / self.capabilities.shadow_epsilon)
-        return Surface(color, pass_index, object_id, scale)
+        return Surface(color, pass_index, object_id, scale, material)
 
     def _merge(self, best: Hits | None, hits: Hits, i: int) -> Hits:
         """best with the rays where backend i's hits are strictly nearer replaced by them."""

@@ -138,8 +138,9 @@ class MeshBackend:
     as Cycles does; pass Blender's ``loop_triangles.split_normals`` times the inverse transpose of
     the object matrix; on flat faces they equal the face normal). Without corner normals every
     face is flat-shaded.
-    colors (T, 3) linear base colour and pass_index (T,) int per triangle, optional (Blender's
-    0.8 grey and 0): what ``surface(hits)`` reports to the renderer.
+    colors (T, 3) linear base colour, pass_index (T,) int and materials (T,) int (rows of
+    Scene.materials, core.materials) per triangle, optional (Blender's 0.8 grey, 0 and 0): what
+    ``surface(hits)`` reports to the renderer.
     Hits: primitive = triangle index, object = objects[triangle], normal = shading normal (never
     flipped towards the ray).
     """
@@ -151,7 +152,14 @@ class MeshBackend:
     capabilities = Capabilities(shadow_epsilon=2.0**-30, camera_grid=True)
 
     def __init__(
-        self, vertices, triangles, objects=None, corner_normals=None, colors=None, pass_index=None
+        self,
+        vertices,
+        triangles,
+        objects=None,
+        corner_normals=None,
+        colors=None,
+        pass_index=None,
+        materials=None,
     ):
         rtcore_scene, triangle_mesh = _load_embreex()
         vertices = as_points("vertices", vertices, np.float64)
@@ -205,8 +213,14 @@ class MeshBackend:
             n_tri and not np.issubdtype(pass_index.dtype, np.integer)
         ):
             raise ValueError(f"pass_index must be an integer array of shape ({n_tri},)")
+        materials = np.zeros(n_tri, np.int64) if materials is None else np.asarray(materials)
+        if materials.shape != (n_tri,) or (
+            n_tri and not np.issubdtype(materials.dtype, np.integer)
+        ):
+            raise ValueError(f"materials must be an integer array of shape ({n_tri},)")
         self.colors = colors
         self.pass_index = pass_index.astype(np.int64)
+        self.materials = materials.astype(np.int64)
         self.vertices = vertices
         self.triangles = tri
         self.objects = np.ascontiguousarray(objects, dtype=np.int64)
@@ -382,13 +396,14 @@ class MeshBackend:
         if len(self.triangles) == 0:
             p = np.zeros(len(h), dtype=np.int64)
             return Surface(
-                np.zeros((len(h), 3)), p, np.full(len(h), -1, np.int64), np.zeros(len(h))
+                np.zeros((len(h), 3)), p, np.full(len(h), -1, np.int64), np.zeros(len(h)), p
             )
         return Surface(
             color=np.where(h[:, None], self.colors[p], 0.0),
             pass_index=np.where(h, self.pass_index[p], 0),
             object_id=np.where(h, self.objects[p], -1),
             scale=np.where(h, np.linalg.norm(hits.position - self.center, axis=1) + self.scale, 0),
+            material=np.where(h, self.materials[p], 0),
         )
 
     def nearest_grid(self, grid, t_min=0.0, t_max=np.inf, workers=None) -> Hits:

@@ -51,12 +51,20 @@ class Surface:
     object_id (N,) int64; scale (N,) or None: the magnitude of the coordinates that produced the
     hit point (|centre| + radius for a sphere), which bounds its rounding error; the renderer
     lifts shadow rays off the surface by ``Capabilities.shadow_epsilon`` × (scale + |light|)
-    (None: scale = |hit point|). Misses: zeros / 0 / -1 / 0."""
+    (None: scale = |hit point|); material (N,) int64 row of Scene.materials (core.materials), or
+    None: all 0, the plain diffuse. Misses: zeros / 0 / -1 / 0 / 0."""
 
     color: np.ndarray
     pass_index: np.ndarray
     object_id: np.ndarray
     scale: np.ndarray | None = None
+    material: np.ndarray | None = None
+
+    def materials(self) -> np.ndarray:
+        """(N,) int64 material rows (all 0 where the backend gave none)."""
+        if self.material is None:
+            return np.zeros(len(self.pass_index), np.int64)
+        return self.material
 
 
 def default_surface(hits: Hits) -> Surface:

@@ -196,6 +196,7 @@ def hit_surface(backend, hits, hit, primitive):
         pass_index=np.take(surf.pass_index, hit),
         object_id=np.take(surf.object_id, hit),
         scale=None if surf.scale is None else np.take(surf.scale, hit),
+        material=None if surf.material is None else np.take(surf.material, hit),
     )
 
 
