@@ -426,9 +426,10 @@ class World:
 class Scene:
     """Everything the renderer needs. lights: a sequence of PointLight / SunLight / SpotLight /
     AreaLight (kept as a tuple); materials: the core.materials.Materials rows the primitives'
-    ``material`` indices point into (default: one plain diffuse row). Triangle geometry is not part of the scene: a mesh backend
-    (core.backends.mesh, core.backends.combined) passed to ``core.render.render`` traces it. Frozen
-    once validated: derive a changed scene with ``dataclasses.replace``."""
+    ``material`` indices point into (default: one plain diffuse row). Triangle geometry is not
+    part of the scene: a mesh backend (core.backends.mesh, core.backends.combined) passed to
+    ``core.render.render`` traces it. Frozen once validated: derive a changed scene with
+    ``dataclasses.replace``."""
 
     camera: Camera
     spheres: Spheres = field(default_factory=Spheres.empty)
