@@ -4,7 +4,8 @@ A ``SurfaceBsdf`` holds N shading points (unit normals n (N, 3) facing the viewe
 directions wo (N, 3) towards it) and their material parameters (core.materials) and answers:
     eval(wi)   -> (f·cos θi (N, 3), pdf (N,)): the BSDF times the cosine at unit light
                   directions wi (N, 3), and the solid-angle pdf with which ``sample`` picks them;
-    sample(u)  -> (wi (N, 3), pdf (N,)): directions drawn from the BSDF with uniforms u (N, 2);
+    sample(u)  -> (wi (N, 3), pdf (N,)): directions drawn from the BSDF with uniforms u (N, 3)
+                  (u[:, 2] picks the lobe of a layered BSDF; pdf is the mixture's, as eval's);
     lambert    -> bool: every point is a Lambert surface (cosine sampling is then exact importance
                   sampling, and f·cos = albedo·cos θ/π);
     emission   -> (N, 3) radiance each point emits towards the viewer, W/(m²·sr).
@@ -40,7 +41,7 @@ class SurfaceBsdf:
         return self.albedo * (cos / np.pi)[:, None], cos / np.pi
 
     def sample(self, u):
-        """(wi (N, 3), pdf (N,)): cosine-weighted directions from uniforms u (N, 2)."""
-        wi = lt.cosine_hemisphere(self.n, u, lt.orthonormal_basis(self.n))
+        """(wi (N, 3), pdf (N,)): cosine-weighted directions from uniforms u (N, 3)."""
+        wi = lt.cosine_hemisphere(self.n, u[:, :2], lt.orthonormal_basis(self.n))
         cos = np.maximum(np.einsum("ij,ij->i", self.n, wi), 0.0)
         return wi, cos / np.pi
