@@ -5,8 +5,12 @@
     python benchmarks/bench_render.py --case million
     python benchmarks/bench_render.py --case thousand --light-radius 0.25  # soft shadows
     python benchmarks/bench_render.py --case thousand --world 1  # a grey world lights the spheres
+    python benchmarks/bench_render.py --case thousand --samples 16 --light-radius 0.25  # AA + soft
+    python benchmarks/bench_render.py --case thousand --samples 16 --world 1  # AA + world light
 
-1920×1080, one point light with hard shadows, a black world, 1 sample per pixel. Cycles renders the
+1920×1080, one point light with hard shadows, a black world, 1 sample per pixel (--samples N: both
+at N samples per pixel, anti-aliased; ours then takes one light and one world sample per pixel
+sample, as Cycles does, so both trace the same number of rays). Cycles renders the
 same spheres as 32×16 UV-sphere meshes (linked duplicates of one mesh), 1 sample, direct light only;
 its time is the render call only (scene sync + BVH build + rendering; Blender start-up and scene
 construction excluded). Each case runs in its own process, so peak memory (max RSS) is its own.
@@ -70,6 +74,7 @@ def run_ours(
     light_radius: float = 0.0,
     data_passes: bool = True,
     world: float = 0.0,
+    samples: int = 1,
 ) -> dict:
     from core.render import render
     from core.scene import DEFAULT_PASSES, RenderSettings
@@ -77,6 +82,10 @@ def run_ours(
     scene = core_scene(count, light_radius, world)
     passes = DEFAULT_PASSES if data_passes else ("combined",)  # no AO pass: Cycles renders none
     settings = RenderSettings(samples=1, shadows=True, passes=passes)
+    if samples > 1:  # Cycles' budget: one light and one world sample per pixel sample
+        settings = RenderSettings(
+            samples=samples, light_samples=1, world_samples=1, shadows=True, passes=passes
+        )
     times = []
     for _ in range(repeat):
         frame = None  # the last frame is dropped first, as the add-on drops it once shown
@@ -92,7 +101,11 @@ def run_ours(
 
 
 def run_cycles(
-    count: int, light_radius: float = 0.0, data_passes: bool = False, world: float = 0.0
+    count: int,
+    light_radius: float = 0.0,
+    data_passes: bool = False,
+    world: float = 0.0,
+    samples: int = 1,
 ) -> dict:
     import bpy
     from mathutils import Matrix
@@ -111,7 +124,7 @@ def run_cycles(
     layer.use_pass_z = layer.use_pass_normal = layer.use_pass_object_index = data_passes
     bs.render.engine = "CYCLES"
     c = bs.cycles
-    c.device, c.samples, c.use_denoising, c.use_adaptive_sampling = "CPU", 1, False, False
+    c.device, c.samples, c.use_denoising, c.use_adaptive_sampling = "CPU", samples, False, False
     c.max_bounces = c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 0
     c.volume_bounces = c.transparent_max_bounces = 0
     bs.render.resolution_x, bs.render.resolution_y = WIDTH, HEIGHT
@@ -151,6 +164,7 @@ def child(
     light_radius: float = 0.0,
     data_passes=True,
     world: float = 0.0,
+    samples: int = 1,
 ) -> dict:
     """Run one case in a fresh process; returns its result plus peak RSS in MB."""
     cmd = [
@@ -166,6 +180,8 @@ def child(
         str(light_radius),
         "--world",
         str(world),
+        "--samples",
+        str(samples),
     ]
     if workers is not None:
         cmd += ["--workers", str(workers)]
@@ -210,15 +226,30 @@ def main() -> None:
         help="strength of a uniform grey world lighting the spheres (0: black, no world light); "
         "ours with its default world samples per pixel, Cycles with its 1 sample",
     )
+    ap.add_argument(
+        "--samples",
+        type=int,
+        default=1,
+        help="samples per pixel, ours and Cycles alike (> 1: anti-aliased, ours with one light "
+        "and one world sample per pixel sample, as Cycles)",
+    )
     ap.add_argument("--child", choices=["ours", "cycles"], help=argparse.SUPPRESS)
     ap.add_argument("--combined-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
         data = not args.combined_only
         res = (
-            run_ours(args.spheres, args.repeat, args.workers, args.light_radius, data, args.world)
+            run_ours(
+                args.spheres,
+                args.repeat,
+                args.workers,
+                args.light_radius,
+                data,
+                args.world,
+                args.samples,
+            )
             if args.child == "ours"
-            else (run_cycles(args.spheres, args.light_radius, data, args.world))
+            else run_cycles(args.spheres, args.light_radius, data, args.world, args.samples)
         )
         res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(json.dumps(res))
@@ -227,39 +258,43 @@ def main() -> None:
         raise SystemExit(f"bench_render: --light-radius must be >= 0; got {args.light_radius}")
     if args.world < 0:
         raise SystemExit(f"bench_render: --world must be >= 0; got {args.world}")
+    if args.samples < 1:
+        raise SystemExit(f"bench_render: --samples must be >= 1; got {args.samples}")
     from core.scene import RenderSettings
 
-    radius = args.light_radius
+    radius, spp = args.light_radius, args.samples
+    per_pixel = RenderSettings().light_samples if spp == 1 else spp
     shadows = (
         "hard shadows"
         if radius == 0
-        else (
-            f"soft shadows (radius {radius:g}; ours {RenderSettings().light_samples} light samples "
-            "per pixel, Cycles 1)"
-        )
+        else f"soft shadows (radius {radius:g}; light samples per pixel: ours {per_pixel}, "
+        f"Cycles {spp})"
     )
+    per_pixel = RenderSettings().world_samples if spp == 1 else spp
     world = (
         "black world"
         if args.world == 0
-        else f"world {WORLD_COLOR[0]:g} x {args.world:g} (ours {RenderSettings().world_samples} "
-        "world samples per pixel, Cycles 1)"
+        else f"world {WORLD_COLOR[0]:g} x {args.world:g} (world samples per pixel: "
+        f"ours {per_pixel}, Cycles {spp})"
     )
     print(
-        f"{WIDTH}x{HEIGHT}, 1 sample, one point light, {shadows}, {world}; cores: {os.cpu_count()}"
+        f"{WIDTH}x{HEIGHT}, {spp} sample{'s' if spp > 1 else ''} per pixel, one point light, "
+        f"{shadows}, {world}; cores: {os.cpu_count()}"
     )
     if args.case in ("all", "thousand"):
-        target = " (target >= 20x)" if radius == 0 and args.world == 0 else " (Cycles: 1 sample)"
+        hard = radius == 0 and args.world == 0 and spp == 1
+        target = " (target >= 20x)" if hard else f" (both at {spp} samples per pixel)"
         for data, passes in ((False, "Combined"), (True, "Combined, Depth, Normal, IndexOB")):
-            ours = child("ours", 1000, args.repeat, args.workers, radius, data, args.world)
+            ours = child("ours", 1000, args.repeat, args.workers, radius, data, args.world, spp)
             print(summary(f"1000 spheres, {passes}", ours, args.repeat, ""))
             if not args.no_cycles:
-                cyc = child("cycles", 1000, 1, None, radius, data, args.world)
+                cyc = child("cycles", 1000, 1, None, radius, data, args.world, spp)
                 print(f"Cycles 1000 UV spheres 32x16, {passes}: {cyc['seconds']:.3f} s")
                 print(
                     f"ratio Cycles/ours, {passes}: {cyc['seconds'] / ours['seconds']:.1f}x{target}"
                 )
     if args.case in ("all", "million"):
-        big = child("ours", 1_000_000, args.repeat, args.workers, radius, True, args.world)
+        big = child("ours", 1_000_000, args.repeat, args.workers, radius, True, args.world, spp)
         print(summary("1 M spheres", big, args.repeat, "; target < 5 s and < 4096 MB"))
 
 
