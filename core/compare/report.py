@@ -95,11 +95,20 @@ class ViewHits:
         """Images from a core.frame.Frame rendered through ``camera`` (a core.scene.Camera).
 
         Needs the depth, normal and sphere_id passes. Hit points are rebuilt from the Z pass along
-        the camera's pixel-centre rays (exact with one sample per pixel). sphere_of_id (K,) int:
-        sphere index of each sphere id (default: the id is the sphere index).
+        the camera's pixel-centre rays (exact with one sample per pixel and a pinhole: a frame
+        through a lens with depth of field is refused, its rays start anywhere on the aperture).
+        sphere_of_id (K,) int: sphere index of each sphere id (default: the id is the sphere
+        index).
         """
         from ..frame import BACKGROUND_DEPTH
         from ..render.camera import ray_grid
+        from ..render.lens import camera_lens
+
+        if camera_lens(camera) is not None:
+            raise ValueError(
+                "the camera has depth of field: hit points cannot be rebuilt from its frame; "
+                "compare with depth of field off"
+            )
 
         for name in ("depth", "normal", "sphere_id"):
             if getattr(frame, name) is None:

@@ -33,14 +33,6 @@ def as_points(name: str, value, dtype) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=dtype)
 
 
-def as_vector(name: str, value, length: int, dtype) -> np.ndarray:
-    """``value`` as a (length,) array of ``dtype``; ValueError naming ``name`` otherwise."""
-    arr = np.asarray(value)
-    if arr.shape != (length,):
-        raise ValueError(f"{name} must have shape ({length},); got {arr.shape}")
-    return np.ascontiguousarray(arr, dtype=dtype)
-
-
 def as_interval(name: str, value, n: int, dtype) -> np.ndarray:
     """A scalar or (N,) ray-interval bound as (N,) of ``dtype`` (a scalar: a read-only
     broadcast view, no memory)."""

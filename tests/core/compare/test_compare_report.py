@@ -1,5 +1,6 @@
 """The analytic-vs-mesh comparison report and its heatmaps (real embreex, tiny images)."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -230,6 +231,9 @@ def test_frames_give_the_same_report_as_hit_records():
     )
     with pytest.raises(ValueError, match="no depth pass"):
         ViewHits.from_frame(Frame.allocate(64, 48, ("normal", "sphere_id")), cam)
+    lens = dataclasses.replace(cam, use_dof=True, aperture_fstop=2.8, focus_distance=5.0)
+    with pytest.raises(ValueError, match="depth of field"):
+        ViewHits.from_frame(frames[0], lens)
 
 
 def test_summary_lines_quote_the_report(coarse):
