@@ -406,17 +406,45 @@ LIGHT_TYPES = (PointLight, SunLight, SpotLight, AreaLight)
 @dataclass
 class World:
     """Background: color (3,) linear RGB × strength behind the spheres; film_transparent: alpha 0
-    (and no background colour) where nothing is hit."""
+    (and no background colour) where nothing is hit.
+
+    texture: an optional equirectangular environment image (H, W, 3) of linear scene-referred RGB,
+    rows from the top (row 0 holds the zenith, texture +Z; as the image is viewed), replacing
+    ``color``: the world's radiance along a direction d is then texture(t) × strength with
+    t = texture_matrix @ d (normalised), looked up as Cycles' Environment Texture does
+    (core.render.environment). texture_matrix (3, 3): the linear world → texture map of
+    Blender's Mapping node (rotation × scale; identity: none). Both are stored read-only
+    (texture as float32, matrix as float64).
+    """
 
     color: Any = (0.050876, 0.050876, 0.050876)  # Blender's default world grey
     strength: float = 1.0
     film_transparent: bool = False
+    texture: Any = None
+    texture_matrix: Any = None
 
     def __post_init__(self):
         self.color = _floats("world.color", self.color, (3,))
         _positive("world.color", self.color, allow_zero=True)
         self.strength = _scalar("world.strength", self.strength, 0)
         self.film_transparent = bool(self.film_transparent)
+        if self.texture is not None:
+            texture = np.array(self.texture, dtype=np.float32)  # float32: HDRIs are large
+            if texture.ndim != 3 or texture.shape[2] != 3 or 0 in texture.shape:
+                raise ValueError(f"world.texture: expected shape (H, W, 3); got {texture.shape}")
+            bad = np.flatnonzero(~(np.isfinite(texture) & (texture >= 0)))
+            if len(bad):
+                where = list(np.unravel_index(bad[0], texture.shape))
+                value = texture.flat[bad[0]]
+                raise ValueError(f"world.texture{where} = {value}: must be finite and >= 0")
+            texture.setflags(write=False)  # maps built from it are cached by identity
+            self.texture = texture
+        matrix = np.eye(3) if self.texture_matrix is None else self.texture_matrix
+        matrix = _floats("world.texture_matrix", matrix, (3, 3))
+        if not abs(np.linalg.det(matrix)) > 1e-12:
+            raise ValueError(f"world.texture_matrix = {matrix.tolist()}: must be invertible")
+        matrix.setflags(write=False)
+        self.texture_matrix = matrix
 
 
 # --- the scene and how to render it -----------------------------------------------------------

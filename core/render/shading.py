@@ -29,6 +29,7 @@ import numpy as np
 from .. import lights as lt
 from ..backends.protocol import occluders
 from ..scene import RenderSettings, Scene
+from .bsdf import SurfaceBsdf
 from .sampling import hash_uniform, rotated, splitmix64, stratified
 from .world_light import lights_surfaces, world_lighting
 
@@ -83,9 +84,9 @@ def direct_lighting(
     radiance *= np.asarray(albedo, dtype=np.float64) / np.pi
     if lights_surfaces(scene.world, settings):
         lift = shadow_offset(scale, None, epsilon)
-        radiance += world_lighting(
-            backend, scene.world, settings, p, n, albedo, lift, keys, workers
-        )
+        rows = np.zeros(len(p), np.int64)  # the plain diffuse; the viewer direction unknown
+        bsdf = SurfaceBsdf(scene.materials, rows, albedo, n, n)  # here: Lambert ignores it
+        radiance += world_lighting(backend, scene.world, settings, p, bsdf, lift, keys, workers)
     return radiance
 
 

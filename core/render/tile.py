@@ -24,6 +24,7 @@ from ..lights import is_delta
 from ..scene import RenderSettings, Scene
 from ..trace.products import dot
 from .camera import View, ray_grid, view
+from .environment import missed_background
 from .lens import camera_lens, lens_rays, lens_reach, lens_sample_set, lens_samples
 from .sampling import filter_offsets
 from .shading import direct_lighting, false_color, shadow_offset
@@ -76,6 +77,8 @@ def render_tile(
     k = len(offsets)
     world = scene.world.color * scene.world.strength
     transparent = scene.world.film_transparent
+    sky = None  # a textured background: the world along each missed ray, summed over samples
+    textured = scene.world.texture is not None and not transparent
     combined = np.empty((n, 4), dtype=np.float32)
     want_normal = "normal" in settings.passes
     if k == 1:  # one sample: colours and normals go straight into the float32 passes
@@ -85,6 +88,7 @@ def render_tile(
     else:  # sums over the samples, averaged at the end
         rgb = np.zeros((n, 3))
         covered = np.zeros(n)  # samples that hit something
+        sky = np.zeros((n, 3)) if textured else None
         normal = np.zeros((n, 3)) if want_normal else None
     data = {  # only the passes asked for are computed (F12 renders Combined alone by default)
         key: np.full(n, registry.by_key(key).background, registry.by_key(key).dtype)
@@ -106,6 +110,13 @@ def render_tile(
             u = lens_samples(lens_set, s, pixels, settings.seed)
             o, d, t_min, t_max = lens_rays(v, lens, tile.x0, tile.y0, w, h, offset, u)
             hits = lens_hits(camera_backend, v, lens, o, d, t_min, t_max, workers)
+        if textured:
+            rays = dict(grid=grid) if lens is None else dict(directions=d)
+            missed, background = missed_background(scene.world, hits, **rays)
+            if k == 1:
+                scatter_columns(combined, missed, background)
+            else:
+                sky[missed] += background
         hit, position, nrm = hits.at_hits()
         if len(hit) == 0:
             continue
@@ -151,6 +162,9 @@ def render_tile(
         if transparent:
             combined[:, :3] = rgb / k
             combined[:, 3] = covered / k
+        elif sky is not None:
+            combined[:, :3] = (rgb + sky) / k
+            combined[:, 3] = 1.0
         else:
             combined[:, :3] = (rgb + (k - covered)[:, None] * world) / k
             combined[:, 3] = 1.0

@@ -1,17 +1,23 @@
-"""The world as a light: a uniform environment lighting Lambert surfaces, and the AO fraction.
+"""The world as a light: a uniform or environment-mapped world lighting surfaces; the AO fraction.
 
-A uniform world of radiance L (the World's colour × strength, W/(m²·sr) per channel) seen by a
-Lambert surface of albedo ρ returns
-    L_out = ρ · L · F,   F = ∫ V(ω) cos θ dω / π,
-the unoccluded fraction of the cosine-weighted hemisphere (V(ω) = 0 where a ray from the point
-along ω meets any surface). That is what Cycles renders at Max Bounces 0: its BSDF-sampled rays
-that reach the world add its light, those stopped by the next surface add nothing.
+Radiance a point returns from the world, as Cycles renders it at Max Bounces 0 (its BSDF-sampled
+and light-sampled rays that reach the world add its light, those stopped by the next surface add
+nothing):
+    L_out = ∫ f·cos θ · L_world(ω) · V(ω) dω,
+V(ω) = 0 where a ray from the point along ω meets any surface.
 
-F is estimated from cosine-weighted directions (``core.lights.cosine_hemisphere``), stratified
-and Cranley-Patterson rotated per point by a hash of its global sample key, so results do not
-depend on tiles or threads. The rays start at the point lifted along its normal (as the shadow
-rays of core.render.shading) and may be cut at a distance: unbounded for the world light, the
-World's AO distance for Blender's AO pass (which holds F within that distance).
+* A uniform world L on Lambert points: L_out = ρ · L · F, F = ∫ V cos θ dω / π the unoccluded
+  fraction of the cosine-weighted hemisphere, from cosine-weighted directions
+  (``core.lights.cosine_hemisphere``).
+* A uniform world on other BSDFs: the BSDF's own sampling (f·cos / pdf · L · V).
+* An environment map (core.render.environment): multiple importance sampling, one direction from
+  the map's importance sampling and one from the BSDF's per world sample, each weighted by the
+  power heuristic w_a = p_a² / (p_a² + p_b²) and divided by its own pdf.
+
+Directions are stratified and Cranley-Patterson rotated per point by a hash of its global sample
+key, so results do not depend on tiles or threads. The rays start at the point lifted along its
+normal (as the shadow rays of core.render.shading) and may be cut at a distance: unbounded for the
+world light, the World's AO distance for Blender's AO pass (which holds F within that distance).
 """
 
 from __future__ import annotations
@@ -21,22 +27,21 @@ import numpy as np
 from .. import lights as lt
 from ..backends.protocol import occluders
 from ..scene import RenderSettings, World
+from .environment import environment_map, uniform_radiance, world_is_bright, world_radiance
 from .sampling import hash_uniform, rotated, stratified
 
-#: Sample streams: the world light's directions and the AO pass's are independent.
+#: Sample streams: the world light's BSDF directions, the environment map's directions, the
+#: BSDF's lobe choice and the AO pass's directions are independent.
 WORLD_STREAM = 997
+MAP_STREAM = 995
+LOBE_STREAM = 993
 AO_STREAM = 999
-
-
-def world_radiance(world: World) -> np.ndarray:
-    """(3,) the world's uniform radiance: colour × strength."""
-    return np.asarray(world.color, np.float64) * world.strength
 
 
 def lights_surfaces(world: World, settings: RenderSettings) -> bool:
     """Whether the world lights surfaces: world samples asked for and a world that is not
-    black."""
-    return settings.world_samples > 0 and bool(np.any(world_radiance(world) > 0))
+    black (a uniform colour or an environment map with some light)."""
+    return settings.world_samples > 0 and world_is_bright(world)
 
 
 def unoccluded_fraction(
@@ -65,27 +70,90 @@ def unoccluded_fraction(
 
 
 def world_lighting(
-    backend, world: World, settings: RenderSettings, points, normals, albedo, lift, keys, workers=1
+    backend, world: World, settings: RenderSettings, points, bsdf, lift, keys, workers=1
 ) -> np.ndarray:
-    """(N, 3) radiance ρ · L · F that a uniform ``world`` sends back from Lambert points (N, 3)
-    with unit normals (N, 3) and albedo (N, 3), F from settings.world_samples directions per
-    point, unbounded (see unoccluded_fraction for lift and keys)."""
-    radiance = world_radiance(world)
-    fraction = unoccluded_fraction(
-        backend,
-        points,
-        normals,
-        lift,
-        keys,
-        settings.world_samples,
-        settings.seed,
-        WORLD_STREAM,
-        workers=workers,
-    )
-    out = np.asarray(albedo, np.float64) * fraction[:, None]
-    for k in range(3):
-        out[:, k] *= radiance[k]
-    return out
+    """(N, 3) radiance the world sends back from points (N, 3) with BSDFs ``bsdf`` (a
+    core.render.bsdf.SurfaceBsdf over the N points, unit normals ``bsdf.n``), from
+    settings.world_samples samples per point (see the module docstring), occluded by everything
+    in ``backend``. lift (N,): how far the rays start off the surface along the normal; keys (N,)
+    integer sample keys seeding each point's directions."""
+    p = np.asarray(points, np.float64)
+    if len(p) == 0:
+        return np.zeros((0, 3))
+    env = environment_map(world)
+    if env is None and bsdf.lambert:
+        fraction = unoccluded_fraction(
+            backend, p, bsdf.n, lift, keys, settings.world_samples, settings.seed, WORLD_STREAM,
+            workers=workers,
+        )  # fmt: skip
+        out = lambert_albedo(bsdf) * fraction[:, None]
+        for k, value in enumerate(uniform_radiance(world)):
+            out[:, k] *= value
+        return out
+    return sampled_world(backend, world, env, settings, p, bsdf, lift, keys, workers)
+
+
+def lambert_albedo(bsdf) -> np.ndarray:
+    """(N, 3) albedo ρ of Lambert points: f·cos / pdf along the normal (ρ·cos θ/π over cos θ/π)."""
+    f_cos, pdf = bsdf.eval(bsdf.n)
+    return f_cos / pdf[:, None]
+
+
+def power_weight(p, q) -> np.ndarray:
+    """(N,) the power heuristic p² / (p² + q²) of a sample drawn with pdf p (N,) against the
+    other strategy's pdf q (N,) at it; 0 where p is 0."""
+    p2, q2 = p * p, q * q
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(p2 > 0, p2 / (p2 + q2), 0.0)
+
+
+def sampled_world(backend, world, env, settings, p, bsdf, lift, keys, workers) -> np.ndarray:
+    """(N, 3) the world light of points p (N, 3) by sampling: the BSDF's directions alone for a
+    uniform world (env None), else both the BSDF's and the environment map's with the power
+    heuristic (see world_lighting for the arguments)."""
+    count, seed = settings.world_samples, settings.seed
+    n = bsdf.n
+    base = stratified(count, seed * 1000003 + WORLD_STREAM)
+    shift = hash_uniform(keys, stream=seed * 7 + WORLD_STREAM)
+    lobe = hash_uniform(keys, stream=seed * 7 + LOBE_STREAM)[:, 0]
+    if env is not None:
+        map_base = stratified(count, seed * 1000003 + MAP_STREAM)
+        map_shift = hash_uniform(keys, stream=seed * 7 + MAP_STREAM)
+    blockers = occluders(backend, p, None, np.inf)
+    origins = p + n * np.asarray(lift, np.float64)[:, None]
+    total = np.zeros((len(p), 3))
+    for k in range(count):
+        u = rotated(base[k : k + 1], shift)[:, 0]
+        picks = (lobe + (k + 0.5) / count) % 1.0
+        wi, pdf = bsdf.sample(np.column_stack([u, picks]))
+        usable = (pdf > 0) & np.isfinite(pdf)
+        f_cos, _ = bsdf.eval(wi)
+        weight = np.where(usable, 1.0 / np.where(usable, pdf, 1.0), 0.0)
+        if env is not None:
+            weight *= power_weight(pdf, env.pdf(wi))
+        total += visible(
+            blockers, origins, wi, f_cos * weight[:, None] * world_radiance(world, wi), workers
+        )
+        if env is None:
+            continue
+        wi, pdf = env.sample(rotated(map_base[k : k + 1], map_shift)[:, 0])
+        f_cos, bsdf_pdf = bsdf.eval(wi)
+        weight = power_weight(pdf, bsdf_pdf) / np.where(pdf > 0, pdf, 1.0)
+        value = f_cos * (weight[:, None] * env.radiance(wi) * world.strength)
+        total += visible(blockers, origins, wi, value, workers)
+    return total / count
+
+
+def visible(blockers, origins, directions, value, workers) -> np.ndarray:
+    """value (N, 3) with the rows whose ray from origins (N, 3) along directions (N, 3) is blocked
+    set to 0; rays whose value is 0 are not traced."""
+    rows = np.flatnonzero(np.any(value > 0, axis=1))
+    if len(rows):
+        o, d = np.take(origins, rows, axis=0), np.take(directions, rows, axis=0)
+        inf = np.full(len(rows), np.inf)
+        blocked = blockers.occluded(o, d, np.zeros(len(rows)), inf, workers=workers)
+        value[rows[blocked]] = 0.0
+    return value
 
 
 def ambient_occlusion(backend, settings: RenderSettings, points, normals, lift, keys, workers=1):
