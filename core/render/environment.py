@@ -4,7 +4,7 @@ its lookup as Cycles' Environment Texture does it, and its importance sampling.
 Cycles' convention (kernel/camera/projection.h, ``direction_to_equirectangular``): a unit texture
 direction t = (x, y, z) maps to
     u = 0.5 − atan2(y, x) / (2π),   v = 1 − acos(z) / π,
-so u runs from −X (u = 0) through −Y (u = 0.25), +X (0.5) and +Y (0.75), and v = 1 is the
+so u runs from −X (u = 0) through +Y (u = 0.25), +X (0.5) and −Y (0.75), and v = 1 is the
 zenith (+Z). Texel (column i, row j counted from the bottom) covers u ∈ [i/W, (i+1)/W],
 v ∈ [j/H, (j+1)/H]; core.scene.World keeps rows from the top, so that is row H − 1 − j there.
 Lookup is Cycles' default Linear interpolation (kernel/device/cpu/image.h ``interp_linear``:
