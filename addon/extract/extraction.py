@@ -116,14 +116,15 @@ def extract(
         tessellations = np.zeros((0, 2), np.int64)
         mesh_instances, dropped = [], []
     other_meshes = collector.other_meshes(len(table.entries))
-    world = world_from_blender(scene.world, scene.render.film_transparent)
+    notes = left_out_effects(scene)
+    world = world_from_blender(scene.world, scene.render.film_transparent, notes)
     result = Extraction(
         scene=core_scene.Scene(camera, spheres, ellipsoids, lights, world),
         names=collector.names,
         instance_names=table.name_ids,
         skipped=list(collector.skipped),
         reasons=dict(collector.skipped),
-        notes=left_out_effects(scene),
+        notes=notes,
         seconds=time.perf_counter() - start,
         bulk_instances=collector.bulk_instances,
         mesh_instances=mesh_instances,
