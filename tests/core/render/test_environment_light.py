@@ -231,3 +231,22 @@ def test_a_transparent_film_hides_the_texture_and_tiles_change_nothing():
     b = render(opaque, dataclasses.replace(base, tile_size=8), workers=2)
     assert np.array_equal(a.combined, b.combined)
     assert np.all(a.combined[..., :3][a.sphere_id >= 0].max(axis=1) > 0)
+
+
+def test_rays_through_a_lens_see_the_texture_too():
+    """With depth of field, missed rays look the texture up along their own directions: a far
+    background barely blurs."""
+    world = World((0, 0, 0), texture=sky_and_ground(16, 32) * np.linspace(0.5, 1.5, 32)[:, None])
+    spheres = Spheres([[0.0, 0, 0]], [1.0], [[0.8, 0.8, 0.8]])
+    sharp = Scene(camera(), spheres, world=world)
+    lens = dataclasses.replace(sharp.camera, use_dof=True, focus_distance=6.0, aperture_fstop=2.0)
+    settings = RenderSettings(samples=4, world_samples=1)
+    a = render(sharp, settings, workers=1)
+    b = render(dataclasses.replace(sharp, camera=lens), settings, workers=1)
+    far = (a.sphere_id < 0) & (b.sphere_id < 0)
+    for axis in (0, 1, 0, 1):
+        far &= np.roll(far, 1, axis) & np.roll(far, -1, axis)
+    assert far.sum() > 50
+    relative = np.abs(b.combined[far][:, :3] / a.combined[far][:, :3] - 1)
+    assert np.median(relative) < 1e-3 and relative.max() < 0.05  # the horizon's step blurs
+    assert np.ptp(b.combined[..., 0][far]) > 0.1  # the texture, not one colour
