@@ -29,18 +29,25 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..scene import World
-from ..trace.products import transform
 
 #: Rec. 709 luminance of linear RGB (Blender's default scene-linear space).
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
+def apply(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(N, 3) m (3, 3) @ each row of v (N, 3), column by column (no BLAS, no einsum set-up)."""
+    out = np.empty_like(v)
+    for i in range(3):
+        out[:, i] = m[i, 0] * v[:, 0] + m[i, 1] * v[:, 1] + m[i, 2] * v[:, 2]
+    return out
+
+
 def texture_uv(t) -> tuple[np.ndarray, np.ndarray]:
-    """(u (N,), v (N,)) in [0, 1] of unit texture directions t (N, 3), as Cycles'
+    """(u (N,), v (N,)) in [0, 1] of texture directions t (N, 3) (any length > 0), as Cycles'
     ``direction_to_equirectangular``."""
     t = np.asarray(t, np.float64)
     u = 0.5 - np.arctan2(t[:, 1], t[:, 0]) / (2 * np.pi)
-    v = 1.0 - np.arccos(np.clip(t[:, 2], -1.0, 1.0)) / np.pi
+    v = 1.0 - np.arctan2(np.hypot(t[:, 0], t[:, 1]), t[:, 2]) / np.pi  # acos(z/|t|), any |t|
     return u, v
 
 
@@ -53,25 +60,34 @@ def uv_directions(u, v) -> np.ndarray:
     return np.stack([s * np.cos(phi), s * np.sin(phi), np.cos(theta)], axis=1)
 
 
-def bilinear(texture: np.ndarray, u, v) -> np.ndarray:
-    """(N, 3) Cycles' Linear, REPEAT lookup of texture (H, W, 3), rows from the top, at u, v
-    (N,)."""
-    h, w = texture.shape[:2]
+def texture_planes(texture: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three channels of texture (H, W, 3) as contiguous (H·W,) arrays, rows from the top."""
+    return tuple(np.ascontiguousarray(texture[..., c]).reshape(-1) for c in range(3))
+
+
+def bilinear(planes, height: int, width: int, u, v) -> np.ndarray:
+    """(N, 3) Cycles' Linear, REPEAT lookup at u, v (N,) of a texture of height × width texels
+    given as its ``texture_planes``: one gather per corner and channel (numpy gathers (N, 3)
+    rows and broadcasts (N, 1) × (N, 3) slowly)."""
+    h, w = height, width
     x = np.asarray(u, np.float64) * w - 0.5
     y = np.asarray(v, np.float64) * h - 0.5  # rows from the bottom, as Cycles counts them
     ix, iy = np.floor(x), np.floor(y)
-    tx, ty = (x - ix)[:, None], (y - iy)[:, None]
+    tx, ty = x - ix, y - iy
     x0 = ix.astype(np.int64) % w
-    x1 = (x0 + 1) % w
-    y0 = iy.astype(np.int64) % h
-    y1 = (y0 + 1) % h
-    r0, r1 = h - 1 - y0, h - 1 - y1  # rows from the top
-    flat = texture.reshape(-1, 3)
-    return (1 - ty) * (
-        (1 - tx) * np.take(flat, r0 * w + x0, axis=0) + tx * np.take(flat, r0 * w + x1, axis=0)
-    ) + ty * (
-        (1 - tx) * np.take(flat, r1 * w + x0, axis=0) + tx * np.take(flat, r1 * w + x1, axis=0)
-    )
+    x1 = x0 + 1
+    x1[x1 == w] = 0
+    r0 = (h - 1 - iy.astype(np.int64) % h) * w  # rows from the top
+    r1 = r0 - w  # the row above, wrapping to the bottom row
+    r1[r1 < 0] += h * w
+    i00, i01, i10, i11 = r0 + x0, r0 + x1, r1 + x0, r1 + x1
+    w11 = tx * ty
+    w10, w01 = ty - w11, tx - w11
+    w00 = 1.0 - tx - ty + w11
+    out = np.empty((len(x), 3))
+    for c, plane in enumerate(planes):
+        out[:, c] = w00 * plane[i00] + w01 * plane[i01] + w10 * plane[i10] + w11 * plane[i11]
+    return out
 
 
 def texel_weights(texture: np.ndarray) -> np.ndarray:
@@ -90,7 +106,9 @@ class EnvironmentMap:
     texture (H, W, 3) float32, rows from the top; matrix (3, 3) world → texture, inverse its
     inverse, det |det matrix|; density (H, W): texture-space pdf per solid angle of each texel
     (0 for a black map); row_cdf (H + 1,) marginal CDF over rows (top first); col_cdf (H, W + 1)
-    conditional CDFs within each row; cos_edges (H + 1,) cos θ at the row boundaries (1 → −1).
+    conditional CDFs within each row; col_guide (H, W), row_guide (1, H) their guide tables;
+    planes: the texture's ``texture_planes``;
+    cos_edges (H + 1,) cos θ at the row boundaries (1 → −1).
     """
 
     texture: np.ndarray
@@ -101,6 +119,9 @@ class EnvironmentMap:
     row_cdf: np.ndarray
     col_cdf: np.ndarray
     cos_edges: np.ndarray
+    col_guide: np.ndarray
+    row_guide: np.ndarray
+    planes: tuple
 
     @classmethod
     def build(cls, texture, matrix) -> EnvironmentMap:
@@ -131,23 +152,41 @@ class EnvironmentMap:
             row_cdf,
             col_cdf,
             cos_edges,
+            guide_table(col_cdf),
+            guide_table(row_cdf[None]),
+            texture_planes(texture),
         )
+
+    @property
+    def identity(self) -> bool:
+        """Whether world and texture directions are the same."""
+        return bool(np.array_equal(self.matrix, np.eye(3)))
 
     @property
     def lights(self) -> bool:
         """Whether any texel is bright."""
         return bool(np.any(self.density > 0))
 
+    @property
+    def rotation(self) -> bool:
+        """Whether the matrix is a rotation (directions keep their length and solid angle)."""
+        return bool(np.allclose(self.matrix @ self.matrix.T, np.eye(3), atol=1e-12))
+
     def texture_directions(self, directions) -> tuple[np.ndarray, np.ndarray]:
-        """(unit texture directions (N, 3), |M·d| (N,)) of world directions (N, 3)."""
-        t = transform(np.asarray(directions, np.float64), self.matrix.T)
-        length = np.linalg.norm(t, axis=1)
+        """(texture directions (N, 3), |M·d| (N,)) of world directions d (N, 3): unit where the
+        matrix is a rotation and d is unit, else normalised."""
+        d = np.asarray(directions, np.float64)
+        t = d if self.identity else apply(self.matrix, d)
+        if self.rotation:
+            return t, np.ones(len(t))
+        length = np.sqrt(np.einsum("ij,ij->i", t, t))
         return t / np.maximum(length, 1e-300)[:, None], length
 
     def radiance(self, directions) -> np.ndarray:
         """(N, 3) texture values along world directions (N, 3) (any length > 0)."""
-        t, _ = self.texture_directions(directions)
-        return bilinear(self.texture, *texture_uv(t))
+        d = np.asarray(directions, np.float64)
+        t = d if self.identity else apply(self.matrix, d)
+        return bilinear(self.planes, *self.texture.shape[:2], *texture_uv(t))
 
     def pdf(self, directions) -> np.ndarray:
         """(N,) world-space pdf per solid angle with which ``sample`` draws unit directions
@@ -164,23 +203,55 @@ class EnvironmentMap:
         picks the row, u[:, 0] the texel within it; pdf 0 (and any direction) for a black map."""
         u = np.asarray(u, np.float64)
         h, w = self.density.shape
-        row = np.clip(np.searchsorted(self.row_cdf, u[:, 1], side="right") - 1, 0, h - 1)
+        row = guided_search(self.row_cdf[None], self.row_guide, np.zeros(len(u), np.int64), u[:, 1])
         lo, hi = self.row_cdf[row], self.row_cdf[row + 1]
         a = np.clip((u[:, 1] - lo) / np.maximum(hi - lo, 1e-300), 0.0, 1.0)
-        stacked = (self.col_cdf + 2.0 * np.arange(h)[:, None]).reshape(-1)  # rows kept apart
-        col = np.searchsorted(stacked, u[:, 0] + 2.0 * row, side="right") - 1 - row * (w + 1)
-        col = np.clip(col, 0, w - 1)
+        col = guided_search(self.col_cdf, self.col_guide, row, u[:, 0])
         lo, hi = self.col_cdf[row, col], self.col_cdf[row, col + 1]
         b = np.clip((u[:, 0] - lo) / np.maximum(hi - lo, 1e-300), 0.0, 1.0)
         cos_t = self.cos_edges[row] + a * (self.cos_edges[row + 1] - self.cos_edges[row])
         phi = np.pi - 2 * np.pi * (col + b) / w
         sin_t = np.sqrt(np.maximum(0.0, 1.0 - cos_t * cos_t))
         t = np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t], axis=1)
-        d = transform(t, self.inverse.T)
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        length = np.linalg.norm(transform(d, self.matrix.T), axis=1)
-        pdf = np.take(self.density.reshape(-1), row * w + col) * (self.det / length**3)
+        scale = self.det
+        if self.identity:
+            d = t
+        elif self.rotation:
+            d = apply(self.inverse, t)
+        else:
+            d = apply(self.inverse, t)
+            d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+            t = apply(self.matrix, d)
+            scale = self.det / np.sqrt(np.einsum("ij,ij->i", t, t)) ** 3
+        pdf = np.take(self.density.reshape(-1), row * w + col) * scale
         return d, pdf
+
+
+def guide_table(cdf: np.ndarray) -> np.ndarray:
+    """(M, K) per row of CDFs cdf (M, K + 1) (each from 0 to 1): the last bin b with
+    cdf[b] <= k/K, so a search for x starts at bin [floor(x·K)] and only steps forward."""
+    m, k = cdf.shape[0], cdf.shape[1] - 1
+    offset = 2.0 * np.arange(m)[:, None]  # rows kept apart in one sorted array
+    stacked = (cdf + offset).reshape(-1)
+    starts = (np.arange(k)[None, :] / k + offset).reshape(-1)  # sorted queries: a fast search
+    found = np.searchsorted(stacked, starts, side="right").reshape(m, k) - 1
+    return np.clip(found - (k + 1) * np.arange(m)[:, None], 0, k - 1)
+
+
+def guided_search(cdf: np.ndarray, guide: np.ndarray, rows, x) -> np.ndarray:
+    """(N,) bins b with cdf[rows, b] <= x < cdf[rows, b + 1] of CDFs cdf (M, K + 1) for x (N,) in
+    [0, 1): from the guide table (M, K), stepping forward only where needed (a few steps; a
+    vectorised binary search over a large table costs a cache miss per step)."""
+    k = guide.shape[1]
+    flat = cdf.reshape(-1)
+    base = rows * (k + 1)
+    bins = np.take(guide.reshape(-1), rows * k + np.minimum((x * k).astype(np.int64), k - 1))
+    todo = np.flatnonzero(np.take(flat, base + bins + 1) <= x)
+    while len(todo):
+        bins[todo] += 1
+        ahead = np.minimum(bins[todo] + 1, k)
+        todo = todo[(np.take(flat, base[todo] + ahead) <= x[todo]) & (bins[todo] < k - 1)]
+    return bins
 
 
 _CACHE: dict = {}

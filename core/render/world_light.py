@@ -110,9 +110,9 @@ def power_weight(p, q) -> np.ndarray:
 def sampled_world(backend, world, env, settings, p, bsdf, lift, keys, workers) -> np.ndarray:
     """(N, 3) the world light of points p (N, 3) by sampling: the BSDF's directions alone for a
     uniform world (env None), else both the BSDF's and the environment map's with the power
-    heuristic (see world_lighting for the arguments)."""
+    heuristic (see world_lighting for the arguments). Only directions the BSDF reflects are
+    looked up and traced."""
     count, seed = settings.world_samples, settings.seed
-    n = bsdf.n
     base = stratified(count, seed * 1000003 + WORLD_STREAM)
     shift = hash_uniform(keys, stream=seed * 7 + WORLD_STREAM)
     lobe = hash_uniform(keys, stream=seed * 7 + LOBE_STREAM)[:, 0]
@@ -120,40 +120,42 @@ def sampled_world(backend, world, env, settings, p, bsdf, lift, keys, workers) -
         map_base = stratified(count, seed * 1000003 + MAP_STREAM)
         map_shift = hash_uniform(keys, stream=seed * 7 + MAP_STREAM)
     blockers = occluders(backend, p, None, np.inf)
-    origins = p + n * np.asarray(lift, np.float64)[:, None]
+    origins = p + bsdf.n * np.asarray(lift, np.float64)[:, None]
     total = np.zeros((len(p), 3))
     for k in range(count):
         u = rotated(base[k : k + 1], shift)[:, 0]
         picks = (lobe + (k + 0.5) / count) % 1.0
         wi, pdf = bsdf.sample(np.column_stack([u, picks]))
-        usable = (pdf > 0) & np.isfinite(pdf)
         f_cos, _ = bsdf.eval(wi)
-        weight = np.where(usable, 1.0 / np.where(usable, pdf, 1.0), 0.0)
+        rows = np.flatnonzero((pdf > 0) & np.isfinite(pdf) & np.any(f_cos > 0, axis=1))
+        wi, pdf = np.take(wi, rows, axis=0), pdf[rows]
+        weight = 1.0 / pdf
         if env is not None:
             weight *= power_weight(pdf, env.pdf(wi))
-        total += visible(
-            blockers, origins, wi, f_cos * weight[:, None] * world_radiance(world, wi), workers
-        )
+        value = np.take(f_cos, rows, axis=0) * weight[:, None] * world_radiance(world, wi)
+        add_visible(total, rows, blockers, origins, wi, value, workers)
         if env is None:
             continue
         wi, pdf = env.sample(rotated(map_base[k : k + 1], map_shift)[:, 0])
         f_cos, bsdf_pdf = bsdf.eval(wi)
-        weight = power_weight(pdf, bsdf_pdf) / np.where(pdf > 0, pdf, 1.0)
-        value = f_cos * (weight[:, None] * env.radiance(wi) * world.strength)
-        total += visible(blockers, origins, wi, value, workers)
+        rows = np.flatnonzero((pdf > 0) & np.any(f_cos > 0, axis=1))
+        wi, pdf = np.take(wi, rows, axis=0), pdf[rows]
+        weight = power_weight(pdf, bsdf_pdf[rows]) / pdf * world.strength
+        value = np.take(f_cos, rows, axis=0) * weight[:, None] * env.radiance(wi)
+        add_visible(total, rows, blockers, origins, wi, value, workers)
     return total / count
 
 
-def visible(blockers, origins, directions, value, workers) -> np.ndarray:
-    """value (N, 3) with the rows whose ray from origins (N, 3) along directions (N, 3) is blocked
-    set to 0; rays whose value is 0 are not traced."""
-    rows = np.flatnonzero(np.any(value > 0, axis=1))
-    if len(rows):
-        o, d = np.take(origins, rows, axis=0), np.take(directions, rows, axis=0)
-        inf = np.full(len(rows), np.inf)
-        blocked = blockers.occluded(o, d, np.zeros(len(rows)), inf, workers=workers)
-        value[rows[blocked]] = 0.0
-    return value
+def add_visible(total, rows, blockers, origins, directions, value, workers) -> None:
+    """total[rows] += value (K, 3) where the ray from origins[rows] along directions (K, 3) is
+    not blocked; rays whose value is 0 are not traced."""
+    lit = np.flatnonzero(np.any(value > 0, axis=1))
+    if len(lit) == 0:
+        return
+    o, d = np.take(origins, rows[lit], axis=0), np.take(directions, lit, axis=0)
+    zero, inf = np.zeros(len(lit)), np.full(len(lit), np.inf)
+    free = ~blockers.occluded(o, d, zero, inf, workers=workers)
+    total[rows[lit[free]]] += value[lit[free]]
 
 
 def ambient_occlusion(backend, settings: RenderSettings, points, normals, lift, keys, workers=1):

@@ -9,6 +9,7 @@ from core.render.environment import (
     EnvironmentMap,
     bilinear,
     environment_map,
+    texture_planes,
     texture_uv,
     uv_directions,
     world_radiance,
@@ -54,11 +55,17 @@ def test_texel_centres_return_their_texel_rows_from_the_top():
 def test_bilinear_blends_neighbours_and_wraps_around():
     texture = random_texture()
     h, w = texture.shape[:2]
-    halfway = bilinear(texture, np.array([2.0 / w]), np.array([1.0 - 3.5 / h]))
+    halfway = bilinear(
+        texture_planes(texture), h, w, np.array([2.0 / w]), np.array([1.0 - 3.5 / h])
+    )
     np.testing.assert_allclose(halfway[0], (texture[3, 1] + texture[3, 2]) / 2, rtol=1e-6)
-    seam = bilinear(texture, np.array([0.0]), np.array([1.0 - 3.5 / h]))  # u = 0: both edges
+    seam = bilinear(
+        texture_planes(texture), h, w, np.array([0.0]), np.array([1.0 - 3.5 / h])
+    )  # u = 0: both edges
     np.testing.assert_allclose(seam[0], (texture[3, 0] + texture[3, w - 1]) / 2, rtol=1e-6)
-    pole = bilinear(texture, np.array([0.5 / w]), np.array([1.0]))  # REPEAT: top meets bottom
+    pole = bilinear(
+        texture_planes(texture), h, w, np.array([0.5 / w]), np.array([1.0])
+    )  # REPEAT: top meets bottom
     np.testing.assert_allclose(pole[0], (texture[0, 0] + texture[h - 1, 0]) / 2, rtol=1e-6)
 
 
