@@ -505,8 +505,10 @@ class RenderSettings:
     'GAUSSIAN' | 'BOX' and filter_width in px, meant as Cycles' pixel_filter_type / filter_width
     (core.render.sampling); shading 'SHADED' | 'NORMAL' | 'DEPTH' | 'INDEX' (what Combined shows);
     shadows on/off; light_samples: shadow samples per shading point for lights with a size
-    (stratified, seeded); world_samples: cosine-weighted rays per shading point gathering the
-    world's light (core.render.world_light; 0: the world lights nothing; a black world never does);
+    (stratified, seeded); world_samples: samples per shading point gathering the world's light
+    (core.render.world_light: a cosine-weighted ray each for a uniform world on Lambert surfaces,
+    a BSDF ray and an environment-map ray each under a texture; 0: the world lights nothing; a
+    black world never does);
     ao_samples and ao_distance: rays per shading point and their length for the AO pass
     (Blender's World AO distance); seed (Cycles' seed); tile_size in px;
     passes: which of PASSES the Frame carries ('combined' always; fewer passes, less memory;
