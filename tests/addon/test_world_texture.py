@@ -4,7 +4,8 @@ the Mapping node as a world → texture matrix, and a note for what is not rende
 import bpy
 import numpy as np
 import pytest
-from helpers import add_camera, add_uv_sphere
+from exr import read_exr
+from helpers import add_camera, add_uv_sphere, use_float_exr
 from mathutils import Color, Euler
 
 pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
@@ -99,3 +100,54 @@ def test_other_colour_sources_and_missing_images_render_the_default_with_a_note(
     found = extract(addon)
     assert found.scene.world.texture is None
     assert any(noise.name in n for n in found.notes), found.notes
+
+
+def _render_combined(scene, engine, tmp_path, name):
+    scene.render.engine = engine
+    use_float_exr(scene)
+    scene.render.filepath = str(tmp_path / name)
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    (path,) = tmp_path.glob(f"{name}*.exr")
+    channels = read_exr(path)
+    layer = scene.view_layers[0].name
+    return np.stack([channels[f"{layer}.Combined.{c}"] for c in "RGB"], axis=-1)
+
+
+@pytest.mark.cycles
+def test_the_background_matches_cycles_through_the_installed_engine(addon, fresh_scene, tmp_path):
+    """The whole path: Blender's image and Mapping node → extraction → our engine's background,
+    against Cycles rendering the same world (pixel centres: 1 sample, a tiny box filter)."""
+    scene = fresh_scene
+    add_camera(location=(0.0, -6.0, 1.0), rotation=(1.3, 0.0, 0.4), lens=20.0)
+    h, w = 16, 32
+    image = bpy.data.images.new("sky", w, h, float_buffer=True)
+    y, x = np.mgrid[0:h, 0:w]
+    rgba = np.stack(
+        [1 + np.sin(2 * np.pi * x / w), 1 + np.cos(np.pi * y / h), 0.5 + y / h, np.ones((h, w))],
+        axis=-1,
+    ).astype(np.float32)
+    image.pixels.foreach_set(rgba.ravel())
+    image.pack()
+    world, texture = textured_world(image, strength=1.7)
+    nodes, links = world.node_tree.nodes, world.node_tree.links
+    coords, mapping = nodes.new("ShaderNodeTexCoord"), nodes.new("ShaderNodeMapping")
+    mapping.inputs["Rotation"].default_value = (0.2, 0.3, -0.8)
+    links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    links.new(mapping.outputs["Vector"], texture.inputs["Vector"])
+    scene.render.resolution_x, scene.render.resolution_y = 48, 32
+    scene.view_settings.view_transform = "Standard"
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False
+    scene.cycles.pixel_filter_type = "BOX"
+    scene.cycles.filter_width = 0.01
+    scene.cycles.device = "CPU"
+    cycles = _render_combined(scene, "CYCLES", tmp_path, "cycles")
+    scene.analytic_spheres.samples = 1
+    ours = _render_combined(scene, "ANALYTIC_SPHERES", tmp_path, "ours")
+    relative = np.abs(ours / cycles - 1)
+    assert np.median(relative) < 2e-4 and relative.max() < 2e-3, (
+        np.median(relative),
+        relative.max(),
+    )
+    assert np.ptp(ours[..., 0]) > 0.5  # the texture, not one colour
+    print("engine background vs Cycles: median", np.median(relative), "max", relative.max())
