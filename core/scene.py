@@ -74,6 +74,16 @@ def _scalar(name: str, value, minimum: float | None = None, strict: bool = False
     return v
 
 
+def frozen_float32(a) -> bool:
+    """Whether ``a`` is a float32 array that owns its data and cannot be written."""
+    return (
+        isinstance(a, np.ndarray)
+        and a.dtype == np.float32
+        and a.flags.owndata
+        and not a.flags.writeable
+    )
+
+
 def _integer(name: str, value, minimum: int | None = None) -> int:
     ok = not isinstance(value, bool)
     try:
@@ -429,7 +439,9 @@ class World:
         self.strength = _scalar("world.strength", self.strength, 0)
         self.film_transparent = bool(self.film_transparent)
         if self.texture is not None:
-            texture = np.array(self.texture, dtype=np.float32)  # float32: HDRIs are large
+            texture = self.texture
+            if not frozen_float32(texture):  # a frozen array is kept: maps of it stay cached
+                texture = np.array(texture, dtype=np.float32)  # float32: HDRIs are large
             if texture.ndim != 3 or texture.shape[2] != 3 or 0 in texture.shape:
                 raise ValueError(f"world.texture: expected shape (H, W, 3); got {texture.shape}")
             bad = np.flatnonzero(~(np.isfinite(texture) & (texture >= 0)))

@@ -104,9 +104,33 @@ def environment(node, socket, notes):
     return pixels, vector_matrix(node.inputs["Vector"], notes)
 
 
+#: The last pixels read per image (name → frozen array): an unchanged image gives the same array
+#: again, so the renderer's environment map of it is not rebuilt (the viewport re-extracts the
+#: scene on every change).
+_LAST_PIXELS: dict = {}
+
+
 def image_pixels(image) -> np.ndarray | None:
-    """(H, W, 3) float32 linear RGB of a Blender image, rows from the top; None if it has no
-    pixels (missing file, not loadable)."""
+    """(H, W, 3) float32 linear RGB of a Blender image, rows from the top, read-only (the same
+    array as last time while the pixels are the same); None if it has no pixels (missing file,
+    not loadable)."""
+    rgb = read_pixels(image)
+    if rgb is None:
+        return None
+    key = image.name_full
+    last = _LAST_PIXELS.get(key)
+    if last is not None and last.shape == rgb.shape and np.array_equal(last, rgb):
+        return last
+    rgb.setflags(write=False)
+    if len(_LAST_PIXELS) >= 4:
+        _LAST_PIXELS.pop(next(iter(_LAST_PIXELS)))
+    _LAST_PIXELS[key] = rgb
+    return rgb
+
+
+def read_pixels(image) -> np.ndarray | None:
+    """(H, W, 3) float32 linear RGB of a Blender image, rows from the top, a new array; None if it
+    has no pixels."""
     if image is None:
         return None
     try:
@@ -122,7 +146,7 @@ def image_pixels(image) -> np.ndarray | None:
     rgb = np.repeat(rgb[..., :1], 3, axis=2) if channels < 3 else rgb[..., :3]
     if not image.is_float:
         rgb = byte_to_linear(rgb, image.colorspace_settings)
-    return np.ascontiguousarray(np.maximum(np.nan_to_num(rgb, nan=0.0, posinf=0.0), 0.0))
+    return np.maximum(np.nan_to_num(rgb, nan=0.0, posinf=0.0), 0.0).astype(np.float32)
 
 
 def byte_to_linear(rgb, colorspace) -> np.ndarray:

@@ -54,6 +54,11 @@ def test_a_float_environment_texture_is_read_rows_from_the_top(addon, fresh_scen
     np.testing.assert_array_equal(world.texture_matrix, np.eye(3))
     assert world.strength == 2.5
     assert not [n for n in found.notes if n.startswith("World")]
+    assert scene_with(addon).scene.world.texture is world.texture  # unchanged: the same array
+    rgba[0, 0, 0] = 7.0
+    image.pixels.foreach_set(rgba.ravel())
+    changed = extract(addon).scene.world.texture
+    assert changed is not world.texture and changed[-1, 0, 0] == 7.0
 
 
 @pytest.mark.parametrize("kind", ["POINT", "VECTOR", "TEXTURE", "NORMAL"])

@@ -148,3 +148,17 @@ def test_a_black_map_lights_nothing():
     assert not env.lights
     _, pdf = env.sample(np.random.default_rng(0).random((10, 2)))
     assert np.all(pdf == 0)
+
+
+def test_a_frozen_float32_texture_is_kept_so_its_map_stays_cached():
+    texture = random_texture()
+    texture.setflags(write=False)
+    world = World(texture=texture)
+    assert world.texture is texture
+    again = World(texture=texture, strength=3.0)
+    assert environment_map(again) is environment_map(world)
+    writable = random_texture()
+    copied = World(texture=writable)
+    assert copied.texture is not writable and not copied.texture.flags.writeable
+    writable[0, 0] = 99.0  # later edits of the caller's array do not leak in
+    assert copied.texture[0, 0, 0] != 99.0
