@@ -111,7 +111,8 @@ def sampled_world(backend, world, env, settings, p, bsdf, lift, keys, workers) -
     """(N, 3) the world light of points p (N, 3) by sampling: the BSDF's directions alone for a
     uniform world (env None), else both the BSDF's and the environment map's with the power
     heuristic (see world_lighting for the arguments). Only directions the BSDF reflects are
-    looked up and traced."""
+    looked up and traced; a BSDF sample of pdf 0 or not finite (a delta lobe, which eval cannot
+    weigh) adds nothing."""
     count, seed = settings.world_samples, settings.seed
     base = stratified(count, seed * 1000003 + WORLD_STREAM)
     shift = hash_uniform(keys, stream=seed * 7 + WORLD_STREAM)
