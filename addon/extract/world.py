@@ -44,7 +44,9 @@ def world_from_blender(world, film_transparent: bool, notes: list | None = None)
                 if source is not None:
                     texture, matrix = environment(source, socket, notes)
                 if node.inputs["Strength"].is_linked:
-                    notes.append(f"World: the Strength input of {node.name!r} is linked: 1.0 used")
+                    notes.append(
+                        f"World: the Strength of {node.name!r} is linked: its default is used"
+                    )
                 strength = node.inputs["Strength"].default_value
         elif surface is not None:
             color = (0.0, 0.0, 0.0)  # a world output with nothing linked renders black

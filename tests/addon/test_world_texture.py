@@ -105,6 +105,12 @@ def test_other_colour_sources_and_missing_images_render_the_default_with_a_note(
     found = extract(addon)
     assert found.scene.world.texture is None
     assert any(noise.name in n for n in found.notes), found.notes
+    value = nodes.new("ShaderNodeValue")
+    links.new(value.outputs[0], nodes["Background"].inputs["Strength"])
+    nodes["Background"].inputs["Strength"].default_value = 0.7
+    found = extract(addon)
+    assert found.scene.world.strength == pytest.approx(0.7)
+    assert any("Strength" in n for n in found.notes), found.notes
 
 
 def _render_combined(scene, engine, tmp_path, name):
