@@ -10,7 +10,10 @@ albedo ρ then returns radiance ρ/π · E. Conventions, from Cycles' ``scene/li
 * point / spot, radius 0: intensity power/(4π) W/sr (``eval_fac = invarea/π`` with
   invarea = 1/4; 1 without Normalize), irradiance power·cos θ/(4π d²);
 * point / spot with radius r: radiance power/(4π² r²) (invarea = 1/(4π r²)), emitted by a disk of
-  radius r facing p (use_soft_falloff, Blender's default) or by the sphere of radius r;
+  radius r facing p (use_soft_falloff, Blender's default) or by the sphere of radius r (sampled
+  over the cap p sees; the samples lie ``sample_lift`` off the sphere on p's side, so a sphere
+  of the scene emitting as this light never shadows its own samples, core.emitters; points on
+  the sphere, within rounding, are outside it and receive nothing from it);
 * spot cone: smoothstep((cos φ - cos(spot_size/2)) / ((1 - cos(spot_size/2))·spot_blend)), φ the
   angle between the spot axis (local -Z) and the direction from the light to p (in the light's
   local frame, so a non-uniformly scaled spot has an elliptic cone);
@@ -33,6 +36,9 @@ import numpy as np
 
 from .scene import AreaLight, PointLight, SpotLight, SunLight
 from .trace.products import cross, dot, transform
+
+SHELL = 2.0**-20  # points within this relative depth of a sphere light's surface are outside it
+SAMPLE_LIFT = 2.0**-36  # a sphere light's samples off its surface, relative to its scale
 
 
 @dataclass
@@ -98,8 +104,10 @@ def sample_ball(light):
     if size == 0:
         return light.position, 0.0
     position = np.asarray(light.position, np.float64)
-    # widened past the samples' rounding (they lie on or inside the light)
-    return position, size * (1 + 1e-6) + 1e-12 * (float(np.abs(position).max()) + size)
+    # widened past the samples' rounding and lift (they lie on, inside or just off the light)
+    return position, size * (1 + 1e-6) + (1e-12 + 2 * SAMPLE_LIFT) * (
+        float(np.abs(position).max()) + size
+    )
 
 
 def sample_cone(light):
@@ -226,21 +234,32 @@ def _sphere_or_disk(light, p, n, u) -> LightSample:
         cos_l = np.abs(np.einsum("ij,ij->i", axis, direction))
         w = radiance * _cos(n, direction) * cos_l * (np.pi * r * r) / (t * t)
         return LightSample(direction, q, w)
-    # sphere light
-    outside = d2 > r * r
+    # sphere light; points on its own surface (within rounding) count as outside: their cap is
+    # all below their horizon, so an emitting sphere never lights itself
+    outside = d2 > r * r * (1.0 - SHELL)
     omc = one_minus_cos(np.where(outside, r * r / np.where(outside, d2, 1.0), 1.0))
     cone = cone_directions(-axis, 1.0 - omc, u)
     hemi = cosine_hemisphere(n, u)  # inside the sphere (Cycles does the same)
     direction = np.where(outside[:, None], cone, hemi)
     w = np.where(outside, radiance * 2 * np.pi * omc * _cos(n, direction), radiance * np.pi)
-    # the sample's point on the sphere (law of cosines)
+    # the sample's point on the sphere (law of cosines): the near root seen from outside
     cos_t = np.einsum("ij,ij->i", direction, v) / np.where(dist > 0, dist, 1.0)
     root = np.sqrt(np.maximum(0.0, r * r - d2 + d2 * cos_t * cos_t))
-    t = dist * cos_t - np.copysign(root, d2 - r * r)
+    t = dist * cos_t + np.where(outside, -root, root)
     q = p + direction * t[:, None]
     g = q - c
-    q = c + r * g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
+    # lifted off the sphere towards p's side, so that a shadow ray from the sample to p never
+    # meets the sphere it lies on (an emissive sphere turned into this light: core.emitters)
+    lifted_r = r + np.where(outside, 1.0, -1.0) * sample_lift(light)
+    q = c + lifted_r[:, None] * g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
     return LightSample(direction, q, w)
+
+
+def sample_lift(light) -> float:
+    """How far a sphere light's samples lie off its sphere, outwards for points outside it,
+    inwards for points inside (units): SAMPLE_LIFT × (|position|_max + radius), far beyond the
+    rounding of a float64 ray-sphere root at the sample, far below any scene detail."""
+    return SAMPLE_LIFT * (float(np.abs(light.position).max()) + float(light.radius))
 
 
 def _spot(light: SpotLight, p, n, u) -> LightSample:
