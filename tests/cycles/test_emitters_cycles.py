@@ -1,0 +1,96 @@
+"""Emissive spheres lighting their neighbours, against real Cycles (PyPI bpy) at Max Bounces 0.
+
+Cycles' emitter is a fine UV-sphere mesh with an Emission shader (a mesh light: next-event
+estimation plus BSDF rays, MIS); ours is the same sphere, exact, in a core Scene built from the
+same numbers, its light from core.emitters.scene_with_emitters. A diffuse sphere and a large
+ground sphere receive its light, the sphere shadowing the ground. The emitter's own pixels are
+left out (what the camera sees of an emitter is not this test's business). Both renders
+converge (Cycles 256 spp; ours 16 spp × 32 light samples), compared on receiver interiors.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
+
+bpy = pytest.importorskip("bpy")
+
+from camera_matrices import look_at  # noqa: E402
+from cycles_harness import blender_scene, interior, rendered_rgba  # noqa: E402
+from mathutils import Matrix  # noqa: E402
+
+from core.emitters import scene_with_emitters  # noqa: E402
+from core.materials import DIFFUSE, EMISSION, Materials  # noqa: E402
+from core.render import render  # noqa: E402
+from core.scene import Camera, RenderSettings, Scene, Spheres, World  # noqa: E402
+
+EMITTER_CENTER, EMITTER_RADIUS = (-0.7, -0.4, 0.9), 0.45
+EMISSION_COLOR, STRENGTH = np.array([1.0, 0.85, 0.6]), 5.0
+RECEIVERS = Spheres(
+    [[0.0, 0, -50.0], [0.9, 0.3, 0.8]], [50.0, 0.8], [[0.8, 0.8, 0.8], [0.8, 0.6, 0.4]]
+)
+CAMERA = Camera(look_at((0.4, -6, 3.2), (0, 0, 0.5)), resolution_x=64, resolution_y=48)
+DARK = World((0.0, 0.0, 0.0), 0.0)
+
+
+def emitter_object(center, radius, color, strength):
+    """A UV sphere of 128 × 64 segments with an Emission shader: a Cycles mesh light."""
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=128, ring_count=64, radius=radius)
+    obj = bpy.context.active_object
+    obj.matrix_world = Matrix.Translation(center)
+    mat = bpy.data.materials.new("emission")
+    with warnings.catch_warnings():  # use_nodes is deprecated in 5.0, needed in 4.2
+        warnings.simplefilter("ignore", DeprecationWarning)
+        mat.use_nodes = True
+    nt = mat.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    emission = nt.nodes.new("ShaderNodeEmission")
+    emission.inputs["Color"].default_value = (*color, 1.0)
+    emission.inputs["Strength"].default_value = strength
+    nt.links.new(emission.outputs[0], out.inputs["Surface"])
+    obj.data.materials.append(mat)
+    return obj
+
+
+@pytest.fixture(scope="module")
+def renders():
+    """(ours, Cycles' combined (H, W, 4)) of the emitter lighting its receivers."""
+    bs = blender_scene(Scene(CAMERA, RECEIVERS, world=DARK), samples=256)
+    emitter_object(EMITTER_CENTER, EMITTER_RADIUS, EMISSION_COLOR, STRENGTH)
+    cycles = rendered_rgba(bs)
+    spheres = Spheres(
+        [*RECEIVERS.centers, EMITTER_CENTER],
+        [*RECEIVERS.radii, EMITTER_RADIUS],
+        [*RECEIVERS.colors, [1.0, 1.0, 1.0]],
+        material=[0, 0, 1],
+    )
+    materials = Materials(kind=[DIFFUSE, EMISSION], emission=[[0, 0, 0], EMISSION_COLOR * STRENGTH])
+    scene = Scene(CAMERA, spheres, world=DARK, materials=materials)
+    settings = RenderSettings(samples=16, light_samples=32)
+    return render(scene_with_emitters(scene), settings, workers=1), cycles
+
+
+def test_emitter_lights_its_receivers_as_in_cycles(renders):
+    ours, cycles = renders
+    inner = interior(ours.sphere_id)
+    for sphere in range(len(RECEIVERS)):
+        region = inner & (ours.sphere_id == sphere)
+        a = ours.combined[..., :3][region].mean(axis=1)
+        b = cycles[..., :3][region].mean(axis=1)
+        lit = b > 0.05 * b.max()  # the lit part (Cycles' noise swamps the far, dark ground)
+        assert lit.sum() > 50, sphere
+        assert abs(a[lit].mean() / b[lit].mean() - 1) < 0.02, sphere
+        assert abs(np.median(a[lit] / b[lit] - 1)) < 0.02, sphere
+
+
+def test_the_sphere_shadows_the_ground_in_both(renders):
+    """Ground points behind the diffuse sphere (seen from the emitter) are darker than open
+    ground at the same distance from the emitter, in both renders."""
+    ours, cycles = renders
+    ground = interior(ours.sphere_id) & (ours.sphere_id == 0)
+    for image in (ours.combined, cycles):
+        values = image[..., :3].mean(axis=2)
+        assert values[ground].min() < 0.2 * values[ground].max()
