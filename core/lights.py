@@ -23,6 +23,8 @@ albedo ρ then returns radiance ρ/π · E. Conventions, from Cycles' ``scene/li
   rectangle / ellipse (size × size_y, scaled by matrix_world) towards local -Z, times the spread
   (soft-box) attenuation. (The kernel source reads ``eval_fac = 0.25·invarea``; the Cycles of
   Blender 4.2 and 5.0 renders 4/π times that — measured in tests/cycles — and we follow it.)
+  A = 0 (size 0, or size_y 0 for a rectangle / ellipse) lights nothing: Cycles leaves such a
+  light out (``Light::has_contribution``), though one of size 1e-4 lights in full.
 Not modelled: custom cutoff distance, light textures / node trees, temperature (fold it into
 color), IES profiles.
 """
@@ -285,13 +287,16 @@ def spot_attenuation(light: SpotLight, sources, points) -> np.ndarray:
 
 
 def area_extent(light: AreaLight):
-    """(axis_u (3,), len_u, axis_v (3,), len_v, area): the light's world extent."""
+    """(axis_u (3,), len_u, axis_v (3,), len_v, area): the light's world extent (an axis of
+    length 0, from a size or a scale of 0, is the zero vector)."""
     m = light.matrix_world[:3, :3]
     size_v = light.size_y if light.shape in ("RECTANGLE", "ELLIPSE") else light.size
-    len_u = np.linalg.norm(m[:, 0]) * light.size
-    len_v = np.linalg.norm(m[:, 1]) * size_v
+    norm_u, norm_v = float(np.linalg.norm(m[:, 0])), float(np.linalg.norm(m[:, 1]))
+    len_u, len_v = norm_u * light.size, norm_v * size_v
     area = len_u * len_v * (np.pi / 4 if light.shape in ("DISK", "ELLIPSE") else 1.0)
-    return m[:, 0] / np.linalg.norm(m[:, 0]), len_u, m[:, 1] / np.linalg.norm(m[:, 1]), len_v, area
+    axis_u = m[:, 0] / norm_u if norm_u > 0 else np.zeros(3)
+    axis_v = m[:, 1] / norm_v if norm_v > 0 else np.zeros(3)
+    return axis_u, len_u, axis_v, len_v, area
 
 
 def spread_attenuation(light: AreaLight, cos_a: np.ndarray) -> np.ndarray:
@@ -317,6 +322,10 @@ def half_diagonal(light: AreaLight) -> float:
 
 def _area(light: AreaLight, p, n, u) -> LightSample:
     axis_u, len_u, axis_v, len_v, area = area_extent(light)
+    if area == 0:  # Cycles leaves an area light of size (or scale) 0 out: it lights nothing
+        v = light.position - p
+        direction = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
+        return LightSample(direction, np.broadcast_to(light.position, p.shape), np.zeros(len(p)))
     ng = light.direction  # emission side: local -Z
     if light.shape in ("DISK", "ELLIPSE"):
         rho = np.sqrt(u[:, 0]) * 0.5

@@ -382,8 +382,8 @@ class SpotLight(_Light):
 class AreaLight(_Light):
     """bpy.types.AreaLight: energy in W; shape 'SQUARE' | 'RECTANGLE' | 'DISK' | 'ELLIPSE'; size
     (x extent, diameter for DISK) and size_y (RECTANGLE / ELLIPSE) in local units (scaled by
-    matrix_world); emits from its local XY plane towards local -Z; spread (rad, Blender's
-    Spread, pi = no soft-box grid)."""
+    matrix_world), >= 0 (a light of area 0 lights nothing, as in Cycles); emits from its local
+    XY plane towards local -Z; spread (rad, Blender's Spread, pi = no soft-box grid)."""
 
     shape: str = "SQUARE"
     size: float = 0.25
@@ -393,8 +393,8 @@ class AreaLight(_Light):
     def __post_init__(self):
         self._validate("area_light")
         _choice("area_light.shape", self.shape, ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE"))
-        self.size = _scalar("area_light.size", self.size, 0, strict=True)
-        self.size_y = _scalar("area_light.size_y", self.size_y, 0, strict=True)
+        self.size = _scalar("area_light.size", self.size, 0)
+        self.size_y = _scalar("area_light.size_y", self.size_y, 0)
         self.spread = _scalar("area_light.spread", self.spread, 0)
         if self.spread > np.pi:
             raise ValueError(f"area_light.spread = {self.spread}: must be <= pi")

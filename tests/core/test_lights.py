@@ -106,6 +106,20 @@ def test_area_light_shapes(shape):
     assert behind.weight[0] == 0  # one-sided
 
 
+@pytest.mark.parametrize(
+    ("shape", "size", "size_y"),
+    [("SQUARE", 0.0, 0.25), ("DISK", 0.0, 1.0), ("RECTANGLE", 1.0, 0.0), ("ELLIPSE", 0.0, 1.0)],
+)
+def test_area_light_of_area_zero_lights_nothing(shape, size, size_y):
+    """Cycles leaves such a light out (while one of size 1e-4 lights the scene in full)."""
+    light = AreaLight(at([0, 0, 2]), shape=shape, size=size, size_y=size_y)
+    assert lt.area_extent(light)[4] == 0 and lt.extent(light) >= 0
+    s = lt.sample(light, np.array([[0.0, 0, 0], [1, 1, 0]]), np.array([[0, 0, 1.0], [0, 0, 1]]))
+    assert np.all(s.weight == 0) and np.all(np.isfinite(s.direction))
+    tiny = AreaLight(at([0, 0, 2]), shape=shape, size=1e-4, size_y=1e-4)
+    assert mean_weight(tiny)[0] == pytest.approx(1 / (np.pi * 4), rel=1e-6)  # a Lambert point
+
+
 def test_area_light_scale_and_spread():
     down = np.eye(3)
     small = AreaLight(at([0, 0, 2], down * 2), size=0.5)  # scaled ×2: a 1 × 1 light
