@@ -300,7 +300,9 @@ def test_camera_lights_world(addon, fresh_scene):
         bpy.context.scene.collection.objects.link(obj)
     bpy.data.lights["SPOT"].spot_size = 0.5
     bpy.data.lights["AREA"].shape = "DISK"
-    bpy.data.lights["AREA"].size = 0.3
+    bpy.data.lights["AREA"].size = 0.0  # Cycles renders it (as nothing): no error
+    bpy.data.lights["AREA"].spread = 0.7
+    bpy.data.lights["POINT"].use_soft_falloff = False
     world = bpy.data.worlds.new("World")
     if bpy.app.version < (5, 0, 0):
         world.use_nodes = True
@@ -317,7 +319,10 @@ def test_camera_lights_world(addon, fresh_scene):
     assert all(light.energy == 123.0 for light in found.lights)
     spot = next(li for li in found.lights if isinstance(li, core_scene.SpotLight))
     area = next(li for li in found.lights if isinstance(li, core_scene.AreaLight))
+    point = next(li for li in found.lights if isinstance(li, core_scene.PointLight))
     assert spot.spot_size == pytest.approx(0.5) and area.shape == "DISK"
+    assert area.size == 0 and area.spread == pytest.approx(0.7)
+    assert not point.soft_falloff and spot.soft_falloff
     np.testing.assert_allclose(found.world.color, (0.1, 0.2, 0.3), atol=1e-6)
     assert found.world.strength == 2.0
 
