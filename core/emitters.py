@@ -15,9 +15,13 @@ Not lit from here: emissive ellipsoids (non-uniformly scaled spheres). A sphere 
 volume would poke through the ellipsoid, which would shadow that sphere's own samples; they are
 left out with a warning (they still show their emission to the camera).
 
-Cost: one light per emissive sphere, each tracing ``light_samples`` shadow rays per shading
-point (and, in the analytic backend, one kept cube map per light), so render time grows linearly
-with the number of emitters.
+Many emitters: a light per emissive sphere costs ``light_samples`` shadow rays per shading point
+each (measured: render time linear in their number, ~18 ms per emitter for 64 × 48 pixels at 4
+light samples). Beyond SEPARATE_EMITTERS emissive spheres, the spheres of each emissive material
+(one radiance) become one ``SphereLights`` instead, whose every sample picks one of them in
+proportion to its power: the cost is then that of one light per emissive material, whatever
+the number of spheres, and the noise grows where a few near emitters outshine the rest (a light
+tree would pick by distance too; not done).
 """
 
 from __future__ import annotations
@@ -27,12 +31,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from .scene import PointLight, Scene
+from .scene import PointLight, Scene, SphereLights
+
+SEPARATE_EMITTERS = 8  # up to this many emissive spheres, each is a light of its own
 
 
-def emitter_lights(scene: Scene) -> tuple[PointLight, ...]:
-    """One sphere light per emissive sphere of ``scene`` (see the module docstring), in sphere
-    order: colour L / max(L), energy 4π² r² max(L) (W), radius r, no soft falloff."""
+def emitter_lights(scene: Scene) -> tuple:
+    """The lights of the emissive spheres of ``scene`` (see the module docstring): up to
+    SEPARATE_EMITTERS of them, one PointLight each, in sphere order (colour L / max(L), energy
+    4π² r² max(L) W, radius r, no soft falloff); more, one SphereLights per emissive material."""
     materials, spheres = scene.materials, scene.spheres
     emissive = materials.emissive()
     if np.any(emissive[scene.ellipsoids.material]):
@@ -41,6 +48,12 @@ def emitter_lights(scene: Scene) -> tuple[PointLight, ...]:
             f"{count} emissive ellipsoids light nothing (only emissive spheres do)", stacklevel=2
         )
     rows = np.flatnonzero(emissive[spheres.material])
+    if len(rows) > SEPARATE_EMITTERS:
+        return tuple(
+            sphere_set(spheres.centers[members], spheres.radii[members], materials.emission[m])
+            for m in np.unique(spheres.material[rows])
+            for members in [rows[spheres.material[rows] == m]]
+        )
     radiance = materials.emission[spheres.material[rows]]  # (K, 3) W/(m²·sr)
     peak = radiance.max(axis=1)
     radii = spheres.radii[rows]
@@ -59,6 +72,15 @@ def emitter_lights(scene: Scene) -> tuple[PointLight, ...]:
             )
         )
     return tuple(lights)
+
+
+def sphere_set(centers, radii, radiance) -> SphereLights:
+    """Spheres (K, 3), (K,) emitting one radiance (3,) W/(m²·sr) as one SphereLights."""
+    peak = float(np.max(radiance))
+    energy = 4 * np.pi**2 * float(np.sum(radii * radii)) * peak
+    return SphereLights(
+        color=np.asarray(radiance) / peak, energy=energy, centers=centers, radii=radii
+    )
 
 
 def scene_with_emitters(scene: Scene) -> Scene:

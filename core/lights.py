@@ -19,6 +19,8 @@ albedo ρ then returns radiance ρ/π · E. Conventions, from Cycles' ``scene/li
   local frame, so a non-uniformly scaled spot has an elliptic cone);
 * sun, strength S, angle α: radiance S/(π sin²(α/2)) over a cone of half-angle α/2 around the
   sun's local +Z (the light travels along -Z); α = 0: irradiance S·cos θ;
+* a SphereLights (core.emitters' many emissive spheres as one light): each sample picks one
+  sphere in proportion to its power and samples it as a sphere light of its own;
 * area, power P, area A: one-sided Lambertian emitter of radiance P/(πA) from the local XY
   rectangle / ellipse (size × size_y, scaled by matrix_world) towards local -Z, times the spread
   (soft-box) attenuation. (The kernel source reads ``eval_fac = 0.25·invarea``; the Cycles of
@@ -36,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scene import AreaLight, PointLight, SpotLight, SunLight
+from .scene import AreaLight, PointLight, SphereLights, SpotLight, SunLight
 from .trace.products import cross, dot, transform
 
 SHELL = 2.0**-20  # points within this relative depth of a sphere light's surface are outside it
@@ -99,8 +101,9 @@ def extent(light) -> float:
 def sample_ball(light):
     """(position (3,), reach) of the ball that holds every sample of a point, spot or area light
     (reach 0 for a point or spot light without size), widened past the samples' rounding; None
-    for a light at infinity."""
-    if is_distant(light):
+    for a light at infinity and for a SphereLights (spheres spread over the scene: no kept cube
+    map around them pays; their shadow rays take the general path)."""
+    if is_distant(light) or isinstance(light, SphereLights):
         return None
     size = extent(light)
     if size == 0:
@@ -236,11 +239,24 @@ def _sphere_or_disk(light, p, n, u) -> LightSample:
         cos_l = np.abs(np.einsum("ij,ij->i", axis, direction))
         w = radiance * _cos(n, direction) * cos_l * (np.pi * r * r) / (t * t)
         return LightSample(direction, q, w)
-    # sphere light; points on its own surface (within rounding) count as outside: their cap is
-    # all below their horizon, so an emitting sphere never lights itself
+    return sphere_cap(c, r, sample_lift(light), radiance, p, n, u)
+
+
+def sphere_cap(c, r, lift, radiance, p, n, u) -> LightSample:
+    """Samples of uniformly emitting spheres (centres c (3,) or (N, 3), radii r, lifts and
+    radiance per unit power: scalars or (N,)) over the caps that points p (N, 3) with normals
+    n (N, 3) see, uniform in solid angle, from u (N, 2); inside a sphere, cosine-weighted over
+    the hemisphere (as Cycles). Points on a sphere's own surface (within rounding) count as
+    outside it: their cap lies below their horizon, so an emitting sphere never lights itself.
+    The samples lie ``lift`` off the sphere on p's side, so that a shadow ray from a sample to p
+    never meets the sphere it lies on."""
+    v = c - p
+    d2 = np.einsum("ij,ij->i", v, v)
+    dist = np.sqrt(d2)
+    axis = v / np.where(dist > 0, dist, 1.0)[:, None]  # towards the centre
     outside = d2 > r * r * (1.0 - SHELL)
     omc = one_minus_cos(np.where(outside, r * r / np.where(outside, d2, 1.0), 1.0))
-    cone = cone_directions(-axis, 1.0 - omc, u)
+    cone = cone_directions(axis, 1.0 - omc, u)
     hemi = cosine_hemisphere(n, u)  # inside the sphere (Cycles does the same)
     direction = np.where(outside[:, None], cone, hemi)
     w = np.where(outside, radiance * 2 * np.pi * omc * _cos(n, direction), radiance * np.pi)
@@ -248,11 +264,8 @@ def _sphere_or_disk(light, p, n, u) -> LightSample:
     cos_t = np.einsum("ij,ij->i", direction, v) / np.where(dist > 0, dist, 1.0)
     root = np.sqrt(np.maximum(0.0, r * r - d2 + d2 * cos_t * cos_t))
     t = dist * cos_t + np.where(outside, -root, root)
-    q = p + direction * t[:, None]
-    g = q - c
-    # lifted off the sphere towards p's side, so that a shadow ray from the sample to p never
-    # meets the sphere it lies on (an emissive sphere turned into this light: core.emitters)
-    lifted_r = r + np.where(outside, 1.0, -1.0) * sample_lift(light)
+    g = p + direction * t[:, None] - c
+    lifted_r = r + np.where(outside, 1.0, -1.0) * lift
     q = c + lifted_r[:, None] * g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
     return LightSample(direction, q, w)
 
@@ -350,9 +363,34 @@ def _radius(light) -> float:
     return float(light.radius)
 
 
+def _sphere_set(light: SphereLights, p, n, u) -> LightSample:
+    """One sphere of the set per point, picked with u[:, 0] in proportion to r² (its share of
+    the power), then sampled over its cap with u[:, 0] rescaled within the pick's interval."""
+    share = np.cumsum(light.radii * light.radii)
+    cdf = share / share[-1]
+    i = np.minimum(np.searchsorted(cdf, u[:, 0], side="right"), len(cdf) - 1)
+    lo = np.where(i > 0, cdf[np.maximum(i - 1, 0)], 0.0)
+    u0 = np.clip((u[:, 0] - lo) / (cdf[i] - lo), 0.0, np.nextafter(1.0, 0.0))
+    c, r = light.centers[i], light.radii[i]
+    lift = SAMPLE_LIFT * (np.abs(c).max(axis=1) + r)
+    # per unit of the set's power: sphere i's radiance per unit of its own power, since it is
+    # picked with the probability of its share of the power
+    radiance = 1.0 / (4 * np.pi**2 * r * r)
+    return sphere_cap(c, r, lift, radiance, p, n, np.column_stack([u0, u[:, 1]]))
+
+
+def sphere_set_extent(light: SphereLights) -> float:
+    """How far the samples of a SphereLights lie from its position at most (its lift and
+    rounding included)."""
+    reach = np.linalg.norm(light.centers - light.position, axis=1) + light.radii
+    scale = float(np.abs(light.centers).max() + light.radii.max())
+    return float(reach.max()) * (1 + 1e-9) + (1e-12 + 2 * SAMPLE_LIFT) * scale
+
+
 LIGHT_KINDS = {
     PointLight: LightKind(_sphere_or_disk, lambda light: light.radius == 0, _radius),
     SpotLight: LightKind(_spot, lambda light: light.radius == 0, _radius),
     SunLight: LightKind(_sun, lambda light: light.angle == 0, None),
     AreaLight: LightKind(_area, lambda light: False, half_diagonal),
+    SphereLights: LightKind(_sphere_set, lambda light: False, sphere_set_extent),
 }

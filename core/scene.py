@@ -400,7 +400,38 @@ class AreaLight(_Light):
             raise ValueError(f"area_light.spread = {self.spread}: must be <= pi")
 
 
-LIGHT_TYPES = (PointLight, SunLight, SpotLight, AreaLight)
+@dataclass
+class SphereLights(_Light):
+    """K uniformly emitting spheres of one colour and radiance, sampled as one light: each sample
+    picks one sphere in proportion to its power (what core.emitters makes of many emissive
+    spheres; Blender has no such light). centers (K, 3), radii (K,) > 0; energy: their total
+    power in W, shared in proportion to r² (radiance energy / (4π² Σ r²) each, as Cycles' sphere
+    lights); normalize must stay True. matrix_world is set to the translation to the centre of
+    the spheres' bounding box (their light's ``position``)."""
+
+    centers: Any = None
+    radii: Any = None
+
+    def __post_init__(self):
+        self._validate("sphere_lights")
+        if not self.normalize:
+            raise ValueError("sphere_lights.normalize = False: must be True")
+        self.centers = _floats("sphere_lights.centers", self.centers, (-1, 3))
+        k = len(self.centers)
+        if k == 0:
+            raise ValueError("sphere_lights.centers: at least one sphere")
+        self.radii = _floats("sphere_lights.radii", self.radii, (k,))
+        _positive("sphere_lights.radii", self.radii)
+        lo = (self.centers - self.radii[:, None]).min(axis=0)
+        hi = (self.centers + self.radii[:, None]).max(axis=0)
+        self.matrix_world = np.eye(4)
+        self.matrix_world[:3, 3] = 0.5 * (lo + hi)
+
+    def __len__(self) -> int:
+        return len(self.radii)
+
+
+LIGHT_TYPES = (PointLight, SunLight, SpotLight, AreaLight, SphereLights)
 
 
 @dataclass
@@ -425,11 +456,11 @@ class World:
 @dataclass(frozen=True)
 class Scene:
     """Everything the renderer needs. lights: a sequence of PointLight / SunLight / SpotLight /
-    AreaLight (kept as a tuple); materials: the core.materials.Materials rows the primitives'
-    ``material`` indices point into (default: one plain diffuse row). Triangle geometry is not
-    part of the scene: a mesh backend (core.backends.mesh, core.backends.combined) passed to
-    ``core.render.render`` traces it. Frozen once validated: derive a changed scene with
-    ``dataclasses.replace``."""
+    AreaLight / SphereLights (kept as a tuple); materials: the core.materials.Materials rows the
+    primitives' ``material`` indices point into (default: one plain diffuse row). Triangle
+    geometry is not part of the scene: a mesh backend (core.backends.mesh,
+    core.backends.combined) passed to ``core.render.render`` traces it. Frozen once validated:
+    derive a changed scene with ``dataclasses.replace``."""
 
     camera: Camera
     spheres: Spheres = field(default_factory=Spheres.empty)

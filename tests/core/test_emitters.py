@@ -2,15 +2,29 @@
 without shadowing their own light."""
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
+from camera_matrices import look_at
 
+from core import emitters
+from core import lights as lt
 from core.backends.analytic import AnalyticBackend
-from core.emitters import emitter_lights, scene_with_emitters
+from core.emitters import SEPARATE_EMITTERS, emitter_lights, scene_with_emitters
 from core.materials import DIFFUSE, EMISSION, Materials
+from core.render import render
 from core.render.shading import direct_lighting
-from core.scene import Camera, Ellipsoids, PointLight, RenderSettings, Scene, Spheres, World
+from core.scene import (
+    Camera,
+    Ellipsoids,
+    PointLight,
+    RenderSettings,
+    Scene,
+    SphereLights,
+    Spheres,
+    World,
+)
 
 RADIANCE = np.array([5.0, 2.5, 1.0])  # W/(m²·sr)
 MATERIALS = Materials(kind=[DIFFUSE, EMISSION], emission=[[0, 0, 0], RADIANCE])
@@ -116,3 +130,70 @@ def test_an_emissive_sphere_does_not_light_itself_but_lights_another():
     both = shade(scene, u, u)  # the far emitter lights the side facing it
     facing = u[:, 0] > 0.2
     assert np.all(both[facing] > 0) and np.all(both[u[:, 0] < -0.2] == 0)
+
+
+def ring_of_emitters(k, radius=0.1, height=5.0):
+    """k emissive spheres on a circle of radius 3 at z = height, alternating two materials."""
+    phi = np.linspace(0, 2 * np.pi, k, endpoint=False)
+    centers = np.c_[3 * np.cos(phi), 3 * np.sin(phi), np.full(k, height)]
+    emission = [[0.0] * 3, RADIANCE, [1.0] * 3]
+    materials = Materials(kind=[DIFFUSE, EMISSION, EMISSION], emission=emission)
+    spheres = Spheres(centers, radius * (1 + 0.5 * np.sin(phi)), material=1 + np.arange(k) % 2)
+    return Scene(Camera(), spheres, world=World((0, 0, 0)), materials=materials)
+
+
+def test_many_emitters_become_one_sphere_set_per_material_of_their_power():
+    few, many = ring_of_emitters(SEPARATE_EMITTERS), ring_of_emitters(SEPARATE_EMITTERS + 1)
+    assert all(isinstance(light, PointLight) for light in emitter_lights(few))
+    sets = emitter_lights(many)
+    assert [type(light) for light in sets] == [SphereLights, SphereLights]
+    for light, material in zip(sets, (1, 2), strict=True):
+        mine = many.spheres.material == material
+        assert np.array_equal(light.centers, many.spheres.centers[mine])
+        r = many.spheres.radii[mine]
+        radiance = many.materials.emission[material]
+        assert np.allclose(light.color * light.power, 4 * np.pi**2 * (r @ r) * radiance)
+        assert lt.sample_ball(light) is None  # no kept cube map around spheres all over
+        reach = np.linalg.norm(light.centers - light.position, axis=1) + r
+        assert lt.extent(light) >= reach.max()
+
+
+def test_a_sphere_set_sums_its_spheres_light_without_shadowing_it():
+    """Points on the ground under a ring of emitters: each emitter's full cap is above their
+    horizon, none is in front of another, so E = Σ π L sin²α_i cos θ_i, unshadowed."""
+    scene = ring_of_emitters(40)
+    rng = np.random.default_rng(9)
+    p = np.c_[rng.uniform(-4, 4, (100, 2)), np.zeros(100)]
+    n = np.tile([0.0, 0, 1], (100, 1))
+    want = np.zeros((100, 3))
+    s = scene.spheres
+    for c, r, m in zip(s.centers, s.radii, s.material, strict=True):
+        v = c - p
+        d2 = np.einsum("ij,ij->i", v, v)
+        want += np.outer(r * r / d2 * v[:, 2] / np.sqrt(d2), scene.materials.emission[m])
+    got = shade(scene, p, n, samples=256)
+    ratio = got / want - 1  # one sphere per sample: the pick adds noise, no bias
+    assert np.abs(ratio).max() < 0.03 and abs(ratio.mean()) < 3e-3
+    assert np.array_equal(got, shade(scene, p, n, samples=256, shadows=False))
+
+
+def test_a_frame_lit_by_a_sphere_set_matches_one_lit_by_separate_lights(monkeypatch):
+    """The same ring over a ground sphere, rendered through core.render: its sphere sets and
+    its separate sphere lights agree on the lit ground (the sets only add the pick's noise)."""
+    ring = ring_of_emitters(12, height=1.5)
+    ground = Spheres(
+        np.r_[[[0.0, 0, -100]], ring.spheres.centers],
+        np.r_[100.0, ring.spheres.radii],
+        material=np.r_[0, ring.spheres.material],
+    )
+    camera = Camera(look_at((0, -9, 6), (0, 0, 0)), resolution_x=32, resolution_y=24)
+    scene = replace(ring, spheres=ground, camera=camera)
+    settings = RenderSettings(samples=2, light_samples=32)
+    sets = render(scene_with_emitters(scene), settings, workers=1)
+    monkeypatch.setattr(emitters, "SEPARATE_EMITTERS", 100)
+    separate = render(scene_with_emitters(scene), settings, workers=1)
+    assert len(scene_with_emitters(scene).lights) == 12
+    floor = (sets.sphere_id == 0) & (separate.sphere_id == 0)
+    a, b = sets.combined[..., :3][floor], separate.combined[..., :3][floor]
+    assert floor.sum() > 300 and np.all(np.isfinite(a)) and b.mean() > 0
+    assert abs(a.mean() / b.mean() - 1) < 0.01
