@@ -84,9 +84,20 @@ def sphere_set(centers, radii, radiance) -> SphereLights:
 
 
 def scene_with_emitters(scene: Scene) -> Scene:
-    """``scene`` with a light appended for each of its emissive spheres (``emitter_lights``);
-    the scene itself when nothing emits."""
+    """``scene`` with the lights of its emissive spheres (``emitter_lights``) appended; the
+    scene itself when nothing emits or when they are already appended (so calling it twice,
+    e.g. by a caller and again by the renderer, adds them once)."""
     extra = emitter_lights(scene)
-    if not extra:
+    k = len(extra)
+    have = scene.lights[len(scene.lights) - k :] if k else ()
+    if not extra or (len(have) == k and all(map(same_light, have, extra))):
         return scene
     return replace(scene, lights=(*scene.lights, *extra))
+
+
+def same_light(a, b) -> bool:
+    """True when lights a and b are of one type with equal fields (arrays compared whole)."""
+    if type(a) is not type(b):
+        return False
+    fields = vars(a)
+    return all(np.array_equal(fields[name], value) for name, value in vars(b).items())

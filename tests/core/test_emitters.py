@@ -62,7 +62,8 @@ def test_one_sphere_light_per_emissive_sphere_of_its_power():
         # Cycles' sphere light: radiance = power / (4π · π r²)
         radiance = light.color * light.power / (4 * np.pi * np.pi * r * r)
         assert np.allclose(radiance, RADIANCE, rtol=1e-14)
-    assert len(scene_with_emitters(scene).lights) == 2
+    lit = scene_with_emitters(scene)
+    assert len(lit.lights) == 2 and scene_with_emitters(lit) is lit  # appended once
     plain = emitter_scene([[0, 0, 0]], [1.0], [0])
     assert scene_with_emitters(plain) is plain
 
@@ -147,6 +148,9 @@ def test_many_emitters_become_one_sphere_set_per_material_of_their_power():
     assert all(isinstance(light, PointLight) for light in emitter_lights(few))
     sets = emitter_lights(many)
     assert [type(light) for light in sets] == [SphereLights, SphereLights]
+    lit = scene_with_emitters(many)
+    assert len(lit.lights) == 2
+    assert scene_with_emitters(lit) is lit
     for light, material in zip(sets, (1, 2), strict=True):
         mine = many.spheres.material == material
         assert np.array_equal(light.centers, many.spheres.centers[mine])
