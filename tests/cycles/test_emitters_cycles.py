@@ -4,8 +4,11 @@ Cycles' emitter is a fine UV-sphere mesh with an Emission shader (a mesh light: 
 estimation plus BSDF rays, MIS); ours is the same sphere, exact, in a core Scene built from the
 same numbers, its light from core.emitters.scene_with_emitters. A diffuse sphere and a large
 ground sphere receive its light, the sphere shadowing the ground. The emitter's own pixels are
-left out (what the camera sees of an emitter is not this test's business). Both renders
-converge (Cycles 256 spp; ours 16 spp × 32 light samples), compared on receiver interiors.
+left out, with the pixels next to them (what the camera sees of an emitter is not this test's
+business). Both renders
+converge (Cycles 256 spp; ours 16 spp × 32 light samples), compared on receiver interiors. A
+ring of twelve small emitters of two colours checks the sphere sets core.emitters makes of
+many emitters the same way.
 """
 
 import warnings
@@ -19,7 +22,6 @@ bpy = pytest.importorskip("bpy")
 
 from camera_matrices import look_at  # noqa: E402
 from cycles_harness import blender_scene, interior, rendered_rgba  # noqa: E402
-from mathutils import Matrix  # noqa: E402
 
 from core.emitters import scene_with_emitters  # noqa: E402
 from core.materials import DIFFUSE, EMISSION, Materials  # noqa: E402
@@ -37,9 +39,11 @@ DARK = World((0.0, 0.0, 0.0), 0.0)
 
 def emitter_object(center, radius, color, strength):
     """A UV sphere of 128 × 64 segments with an Emission shader: a Cycles mesh light."""
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=128, ring_count=64, radius=radius)
-    obj = bpy.context.active_object
-    obj.matrix_world = Matrix.Translation(center)
+    bpy.ops.mesh.primitive_uv_sphere_add(
+        segments=128, ring_count=64, radius=radius, location=tuple(center)
+    )
+    obj = bpy.context.view_layer.objects.active
+    assert np.allclose(obj.matrix_world.translation, center)
     mat = bpy.data.materials.new("emission")
     with warnings.catch_warnings():  # use_nodes is deprecated in 5.0, needed in 4.2
         warnings.simplefilter("ignore", DeprecationWarning)
@@ -53,6 +57,17 @@ def emitter_object(center, radius, color, strength):
     nt.links.new(emission.outputs[0], out.inputs["Surface"])
     obj.data.materials.append(mat)
     return obj
+
+
+def receiver_pixels(ids):
+    """Receiver interiors (``interior``) at least 3 px from any emitter pixel: Cycles' pixel
+    filter spreads the bright emitters' own light over a pixel or two around them."""
+    near = ids >= len(RECEIVERS)
+    grown = near.copy()
+    for dy in range(-2, 3):
+        for dx in range(-2, 3):
+            grown |= np.roll(np.roll(near, dy, 0), dx, 1)
+    return interior(ids) & ~grown
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +90,7 @@ def renders():
 
 def test_emitter_lights_its_receivers_as_in_cycles(renders):
     ours, cycles = renders
-    inner = interior(ours.sphere_id)
+    inner = receiver_pixels(ours.sphere_id)
     for sphere in range(len(RECEIVERS)):
         region = inner & (ours.sphere_id == sphere)
         a = ours.combined[..., :3][region].mean(axis=1)
@@ -84,6 +99,49 @@ def test_emitter_lights_its_receivers_as_in_cycles(renders):
         assert lit.sum() > 50, sphere
         assert abs(a[lit].mean() / b[lit].mean() - 1) < 0.02, sphere
         assert abs(np.median(a[lit] / b[lit] - 1)) < 0.02, sphere
+
+
+RING = 12  # more than core.emitters.SEPARATE_EMITTERS: ours samples them as sphere sets
+RING_COLORS = np.array([[1.0, 0.5, 0.2], [0.3, 0.6, 1.0]])
+
+
+@pytest.fixture(scope="module")
+def ring_renders():
+    """(ours, Cycles' combined) of a ring of small emitters of two colours around the diffuse
+    sphere, over the ground."""
+    phi = np.linspace(0, 2 * np.pi, RING, endpoint=False)
+    centers = np.c_[0.9 + 1.7 * np.cos(phi), 0.3 + 1.7 * np.sin(phi), 1.0 + 0.4 * np.sin(3 * phi)]
+    radii = 0.1 + 0.05 * np.cos(phi)
+    which = np.arange(RING) % 2
+    bs = blender_scene(Scene(CAMERA, RECEIVERS, world=DARK), samples=256)
+    for c, r, m in zip(centers, radii, which, strict=True):
+        emitter_object(tuple(c), r, RING_COLORS[m], STRENGTH)
+    cycles = rendered_rgba(bs)
+    spheres = Spheres(
+        [*RECEIVERS.centers, *centers],
+        [*RECEIVERS.radii, *radii],
+        [*RECEIVERS.colors, *np.ones((RING, 3))],
+        material=[0, 0, *(1 + which)],
+    )
+    emission = [[0, 0, 0], *(RING_COLORS * STRENGTH)]
+    materials = Materials(kind=[DIFFUSE, EMISSION, EMISSION], emission=emission)
+    scene = scene_with_emitters(Scene(CAMERA, spheres, world=DARK, materials=materials))
+    assert len(scene.lights) == 2  # one sphere set per emissive material
+    return render(scene, RenderSettings(samples=16, light_samples=32), workers=1), cycles
+
+
+def test_a_ring_of_emitters_lights_its_receivers_as_in_cycles(ring_renders):
+    ours, cycles = ring_renders
+    inner = receiver_pixels(ours.sphere_id)
+    for sphere in range(len(RECEIVERS)):
+        region = inner & (ours.sphere_id == sphere)
+        a = ours.combined[..., :3][region]
+        b = cycles[..., :3][region]
+        lit = b.mean(axis=1) > 0.05 * b.mean(axis=1).max()
+        assert lit.sum() > 50, sphere
+        for channel in range(3):  # the two colours mix differently over the receivers
+            ratio = a[lit, channel].mean() / b[lit, channel].mean()
+            assert abs(ratio - 1) < 0.02, (sphere, channel)
 
 
 def test_the_sphere_shadows_the_ground_in_both(renders):
