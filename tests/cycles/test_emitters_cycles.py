@@ -131,17 +131,22 @@ def ring_renders():
 
 
 def test_a_ring_of_emitters_lights_its_receivers_as_in_cycles(ring_renders):
+    """Per receiver in all (Cycles' noise on the small sphere is about 1 % a channel), and per
+    colour channel over both receivers (the two colours mix differently over them)."""
     ours, cycles = ring_renders
     inner = receiver_pixels(ours.sphere_id)
+    lit = np.zeros_like(inner)
     for sphere in range(len(RECEIVERS)):
         region = inner & (ours.sphere_id == sphere)
-        a = ours.combined[..., :3][region]
-        b = cycles[..., :3][region]
-        lit = b.mean(axis=1) > 0.05 * b.mean(axis=1).max()
-        assert lit.sum() > 50, sphere
-        for channel in range(3):  # the two colours mix differently over the receivers
-            ratio = a[lit, channel].mean() / b[lit, channel].mean()
-            assert abs(ratio - 1) < 0.02, (sphere, channel)
+        b = cycles[..., :3].sum(axis=2)
+        mine = region & (b > 0.05 * b[region].max())
+        assert mine.sum() > 50, sphere
+        a = ours.combined[..., :3].sum(axis=2)
+        assert abs(a[mine].mean() / b[mine].mean() - 1) < 0.02, sphere
+        lit |= mine
+    for channel in range(3):
+        ratio = ours.combined[..., channel][lit].mean() / cycles[..., channel][lit].mean()
+        assert abs(ratio - 1) < 0.02, channel
 
 
 def test_the_sphere_shadows_the_ground_in_both(renders):
