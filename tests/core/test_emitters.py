@@ -201,3 +201,14 @@ def test_a_frame_lit_by_a_sphere_set_matches_one_lit_by_separate_lights(monkeypa
     a, b = sets.combined[..., :3][floor], separate.combined[..., :3][floor]
     assert floor.sum() > 300 and np.all(np.isfinite(a)) and b.mean() > 0
     assert abs(a.mean() / b.mean() - 1) < 0.01
+
+
+def test_points_inside_an_emissive_sphere_see_its_inner_side():
+    """Cycles' emission is two-sided: a point inside receives π L from all around, and the
+    sphere it is in does not shadow that light (samples lifted inwards)."""
+    rng = np.random.default_rng(2)
+    p = rng.uniform(-0.5, 0.5, (50, 3))
+    n = rng.normal(size=(50, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    got = shade(emitter_scene([[0, 0, 0]], [1.0], [1]), p, n, samples=16)
+    assert np.allclose(got, RADIANCE, rtol=1e-12)
