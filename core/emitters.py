@@ -16,12 +16,12 @@ volume would poke through the ellipsoid, which would shadow that sphere's own sa
 left out with a warning (they still show their emission to the camera).
 
 Many emitters: a light per emissive sphere costs ``light_samples`` shadow rays per shading point
-each (measured: render time linear in their number, ~18 ms per emitter for 64 × 48 pixels at 4
-light samples). Beyond SEPARATE_EMITTERS emissive spheres, the spheres of each emissive material
-(one radiance) become one ``SphereLights`` instead, whose every sample picks one of them in
-proportion to its power: the cost is then that of one light per emissive material, whatever
-the number of spheres, and the noise grows where a few near emitters outshine the rest (a light
-tree would pick by distance too; not done).
+each (measured at 64 × 48 pixels, 1 sample, 4 light samples: 1.8 s for 100 emitters, 48 s for
+1000; as sphere sets 0.06 s and 0.07 s). Beyond SEPARATE_EMITTERS emissive spheres, the spheres
+of each emissive material (one radiance) become one ``SphereLights`` instead, whose every sample
+picks one of them in proportion to its power: the cost is then that of one light per emissive
+material, whatever the number of spheres, and the noise grows where a few near emitters outshine
+the rest (a light tree would pick by distance too; not done).
 """
 
 from __future__ import annotations
