@@ -10,16 +10,23 @@ albedo ρ then returns radiance ρ/π · E. Conventions, from Cycles' ``scene/li
 * point / spot, radius 0: intensity power/(4π) W/sr (``eval_fac = invarea/π`` with
   invarea = 1/4; 1 without Normalize), irradiance power·cos θ/(4π d²);
 * point / spot with radius r: radiance power/(4π² r²) (invarea = 1/(4π r²)), emitted by a disk of
-  radius r facing p (use_soft_falloff, Blender's default) or by the sphere of radius r;
+  radius r facing p (use_soft_falloff, Blender's default) or by the sphere of radius r (sampled
+  over the cap p sees; the samples lie ``sample_lift`` off the sphere on p's side, so a sphere
+  of the scene emitting as this light never shadows its own samples, core.emitters; points on
+  the sphere, within rounding, are outside it and receive nothing from it);
 * spot cone: smoothstep((cos φ - cos(spot_size/2)) / ((1 - cos(spot_size/2))·spot_blend)), φ the
   angle between the spot axis (local -Z) and the direction from the light to p (in the light's
   local frame, so a non-uniformly scaled spot has an elliptic cone);
 * sun, strength S, angle α: radiance S/(π sin²(α/2)) over a cone of half-angle α/2 around the
   sun's local +Z (the light travels along -Z); α = 0: irradiance S·cos θ;
+* a SphereLights (core.emitters' many emissive spheres as one light): each sample picks one
+  sphere in proportion to its power and samples it as a sphere light of its own;
 * area, power P, area A: one-sided Lambertian emitter of radiance P/(πA) from the local XY
   rectangle / ellipse (size × size_y, scaled by matrix_world) towards local -Z, times the spread
   (soft-box) attenuation. (The kernel source reads ``eval_fac = 0.25·invarea``; the Cycles of
   Blender 4.2 and 5.0 renders 4/π times that — measured in tests/cycles — and we follow it.)
+  A = 0 (size 0, or size_y 0 for a rectangle / ellipse) lights nothing: Cycles leaves such a
+  light out (``Light::has_contribution``), though one of size 1e-4 lights in full.
 Not modelled: custom cutoff distance, light textures / node trees, temperature (fold it into
 color), IES profiles.
 """
@@ -31,8 +38,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scene import AreaLight, PointLight, SpotLight, SunLight
+from .scene import AreaLight, PointLight, SphereLights, SpotLight, SunLight
 from .trace.products import cross, dot, transform
+
+SHELL = 2.0**-20  # points within this relative depth of a sphere light's surface are outside it
+SAMPLE_LIFT = 2.0**-36  # a sphere light's samples off its surface, relative to its scale
 
 
 @dataclass
@@ -91,15 +101,18 @@ def extent(light) -> float:
 def sample_ball(light):
     """(position (3,), reach) of the ball that holds every sample of a point, spot or area light
     (reach 0 for a point or spot light without size), widened past the samples' rounding; None
-    for a light at infinity."""
-    if is_distant(light):
+    for a light at infinity and for a SphereLights (spheres spread over the scene: no kept cube
+    map around them pays; their shadow rays take the general path)."""
+    if is_distant(light) or isinstance(light, SphereLights):
         return None
     size = extent(light)
     if size == 0:
         return light.position, 0.0
     position = np.asarray(light.position, np.float64)
-    # widened past the samples' rounding (they lie on or inside the light)
-    return position, size * (1 + 1e-6) + 1e-12 * (float(np.abs(position).max()) + size)
+    # widened past the samples' rounding and lift (they lie on, inside or just off the light)
+    return position, size * (1 + 1e-6) + (1e-12 + 2 * SAMPLE_LIFT) * (
+        float(np.abs(position).max()) + size
+    )
 
 
 def sample_cone(light):
@@ -226,21 +239,42 @@ def _sphere_or_disk(light, p, n, u) -> LightSample:
         cos_l = np.abs(np.einsum("ij,ij->i", axis, direction))
         w = radiance * _cos(n, direction) * cos_l * (np.pi * r * r) / (t * t)
         return LightSample(direction, q, w)
-    # sphere light
-    outside = d2 > r * r
+    return sphere_cap(c, r, sample_lift(light), radiance, p, n, u)
+
+
+def sphere_cap(c, r, lift, radiance, p, n, u) -> LightSample:
+    """Samples of uniformly emitting spheres (centres c (3,) or (N, 3), radii r, lifts and
+    radiance per unit power: scalars or (N,)) over the caps that points p (N, 3) with normals
+    n (N, 3) see, uniform in solid angle, from u (N, 2); inside a sphere, cosine-weighted over
+    the hemisphere (as Cycles). Points on a sphere's own surface (within rounding) count as
+    outside it: their cap lies below their horizon, so an emitting sphere never lights itself.
+    The samples lie ``lift`` off the sphere on p's side, so that a shadow ray from a sample to p
+    never meets the sphere it lies on."""
+    v = c - p
+    d2 = np.einsum("ij,ij->i", v, v)
+    dist = np.sqrt(d2)
+    axis = v / np.where(dist > 0, dist, 1.0)[:, None]  # towards the centre
+    outside = d2 > r * r * (1.0 - SHELL)
     omc = one_minus_cos(np.where(outside, r * r / np.where(outside, d2, 1.0), 1.0))
-    cone = cone_directions(-axis, 1.0 - omc, u)
+    cone = cone_directions(axis, 1.0 - omc, u)
     hemi = cosine_hemisphere(n, u)  # inside the sphere (Cycles does the same)
     direction = np.where(outside[:, None], cone, hemi)
     w = np.where(outside, radiance * 2 * np.pi * omc * _cos(n, direction), radiance * np.pi)
-    # the sample's point on the sphere (law of cosines)
+    # the sample's point on the sphere (law of cosines): the near root seen from outside
     cos_t = np.einsum("ij,ij->i", direction, v) / np.where(dist > 0, dist, 1.0)
     root = np.sqrt(np.maximum(0.0, r * r - d2 + d2 * cos_t * cos_t))
-    t = dist * cos_t - np.copysign(root, d2 - r * r)
-    q = p + direction * t[:, None]
-    g = q - c
-    q = c + r * g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
+    t = dist * cos_t + np.where(outside, -root, root)
+    g = p + direction * t[:, None] - c
+    lifted_r = r + np.where(outside, 1.0, -1.0) * lift
+    q = c + lifted_r[:, None] * g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
     return LightSample(direction, q, w)
+
+
+def sample_lift(light) -> float:
+    """How far a sphere light's samples lie off its sphere, outwards for points outside it,
+    inwards for points inside (units): SAMPLE_LIFT × (|position|_max + radius), far beyond the
+    rounding of a float64 ray-sphere root at the sample, far below any scene detail."""
+    return SAMPLE_LIFT * (float(np.abs(light.position).max()) + float(light.radius))
 
 
 def _spot(light: SpotLight, p, n, u) -> LightSample:
@@ -266,13 +300,16 @@ def spot_attenuation(light: SpotLight, sources, points) -> np.ndarray:
 
 
 def area_extent(light: AreaLight):
-    """(axis_u (3,), len_u, axis_v (3,), len_v, area): the light's world extent."""
+    """(axis_u (3,), len_u, axis_v (3,), len_v, area): the light's world extent (an axis of
+    length 0, from a size or a scale of 0, is the zero vector)."""
     m = light.matrix_world[:3, :3]
     size_v = light.size_y if light.shape in ("RECTANGLE", "ELLIPSE") else light.size
-    len_u = np.linalg.norm(m[:, 0]) * light.size
-    len_v = np.linalg.norm(m[:, 1]) * size_v
+    norm_u, norm_v = float(np.linalg.norm(m[:, 0])), float(np.linalg.norm(m[:, 1]))
+    len_u, len_v = norm_u * light.size, norm_v * size_v
     area = len_u * len_v * (np.pi / 4 if light.shape in ("DISK", "ELLIPSE") else 1.0)
-    return m[:, 0] / np.linalg.norm(m[:, 0]), len_u, m[:, 1] / np.linalg.norm(m[:, 1]), len_v, area
+    axis_u = m[:, 0] / norm_u if norm_u > 0 else np.zeros(3)
+    axis_v = m[:, 1] / norm_v if norm_v > 0 else np.zeros(3)
+    return axis_u, len_u, axis_v, len_v, area
 
 
 def spread_attenuation(light: AreaLight, cos_a: np.ndarray) -> np.ndarray:
@@ -298,6 +335,10 @@ def half_diagonal(light: AreaLight) -> float:
 
 def _area(light: AreaLight, p, n, u) -> LightSample:
     axis_u, len_u, axis_v, len_v, area = area_extent(light)
+    if area == 0:  # Cycles leaves an area light of size (or scale) 0 out: it lights nothing
+        v = light.position - p
+        direction = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
+        return LightSample(direction, np.broadcast_to(light.position, p.shape), np.zeros(len(p)))
     ng = light.direction  # emission side: local -Z
     if light.shape in ("DISK", "ELLIPSE"):
         rho = np.sqrt(u[:, 0]) * 0.5
@@ -322,9 +363,34 @@ def _radius(light) -> float:
     return float(light.radius)
 
 
+def _sphere_set(light: SphereLights, p, n, u) -> LightSample:
+    """One sphere of the set per point, picked with u[:, 0] in proportion to r² (its share of
+    the power), then sampled over its cap with u[:, 0] rescaled within the pick's interval."""
+    share = np.cumsum(light.radii * light.radii)
+    cdf = share / share[-1]
+    i = np.minimum(np.searchsorted(cdf, u[:, 0], side="right"), len(cdf) - 1)
+    lo = np.where(i > 0, cdf[np.maximum(i - 1, 0)], 0.0)
+    u0 = np.clip((u[:, 0] - lo) / (cdf[i] - lo), 0.0, np.nextafter(1.0, 0.0))
+    c, r = light.centers[i], light.radii[i]
+    lift = SAMPLE_LIFT * (np.abs(c).max(axis=1) + r)
+    # per unit of the set's power: sphere i's radiance per unit of its own power, since it is
+    # picked with the probability of its share of the power
+    radiance = 1.0 / (4 * np.pi**2 * r * r)
+    return sphere_cap(c, r, lift, radiance, p, n, np.column_stack([u0, u[:, 1]]))
+
+
+def sphere_set_extent(light: SphereLights) -> float:
+    """How far the samples of a SphereLights lie from its position at most (its lift and
+    rounding included)."""
+    reach = np.linalg.norm(light.centers - light.position, axis=1) + light.radii
+    scale = float(np.abs(light.centers).max() + light.radii.max())
+    return float(reach.max()) * (1 + 1e-9) + (1e-12 + 2 * SAMPLE_LIFT) * scale
+
+
 LIGHT_KINDS = {
     PointLight: LightKind(_sphere_or_disk, lambda light: light.radius == 0, _radius),
     SpotLight: LightKind(_spot, lambda light: light.radius == 0, _radius),
     SunLight: LightKind(_sun, lambda light: light.angle == 0, None),
     AreaLight: LightKind(_area, lambda light: False, half_diagonal),
+    SphereLights: LightKind(_sphere_set, lambda light: False, sphere_set_extent),
 }
