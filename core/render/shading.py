@@ -1,10 +1,11 @@
-"""Lights × BSDF: direct lighting of Lambert surfaces, with shadows, and the false-colour modes.
+"""Lights × BSDF: direct lighting of surfaces, with shadows, and the false-colour modes.
 
-Radiance towards the camera of a hit with albedo ρ (linear RGB base colour):
-    L = ρ/π · Σ_lights color·power · mean_s(w_s · V_s)  + ρ · world · F
-with the light sample weights w of core.lights, V the visibility of the sample (shadow ray) and
-F the unoccluded fraction of the hemisphere under a uniform world (core.render.world_light).
-This is what Cycles computes with max bounces 0 (direct light only) and converges to.
+Radiance towards the camera of a hit with BSDF f (core.render.bsdf.SurfaceBsdf):
+    L = Σ_lights color·power · mean_s(f(ω_s) · w_s · V_s)  + world light
+with the light sample directions ω and weights w of core.lights (w holds cos θ), V the
+visibility of the sample (shadow ray), and the world's light from core.render.world_light. For
+Lambert surfaces of albedo ρ, f = ρ/π factors out of the sum (the fast path). This is what
+Cycles computes with max bounces 0 (direct light only) and converges to.
 
 Shadows, without acne or leaks (DESIGN.md): spheres and ellipsoids are convex, so a point whose
 normal faces the light cannot be shadowed by its own primitive. Shadow rays therefore start (or
@@ -28,9 +29,12 @@ import numpy as np
 
 from .. import lights as lt
 from ..backends.protocol import occluders
+from ..materials import Materials
 from ..scene import RenderSettings, Scene
+from .bsdf import SurfaceBsdf
 from .sampling import hash_uniform, rotated, splitmix64, stratified
-from .world_light import lights_surfaces, world_lighting
+from .world_light import lights_surfaces
+from .world_light import world_lighting as uniform_world_lighting
 
 
 def shadow_offset(scale, light_position, epsilon) -> np.ndarray:
@@ -52,18 +56,23 @@ def direct_lighting(
     keys,
     workers=1,
     receivers=None,
+    bsdf: SurfaceBsdf | None = None,
 ) -> np.ndarray:
-    """Outgoing radiance (N, 3) of Lambert points (N, 3) with unit normals (N, 3), albedo (N, 3),
-    error scale (N,) (see module docstring) and integer keys (N,) seeding their samples (None
-    will do when no light has extent and the world lights nothing: nothing is sampled), traced
-    against ``backend`` (a core.backends.protocol.Backend). receivers: the backend's primitive (N,)
-    under each point (camera hits), if known: shadow rays to points that nothing can shade are then
-    skipped."""
+    """Outgoing radiance (N, 3) of points (N, 3) with unit normals (N, 3) facing the viewer and
+    BSDF ``bsdf`` (a core.render.bsdf.SurfaceBsdf of these points; None: Lambert of albedo
+    (N, 3)), error scale (N,) (see module docstring) and integer keys (N,) seeding their samples
+    (None will do when no light has extent and the world lights nothing: nothing is sampled),
+    traced against ``backend`` (a core.backends.protocol.Backend). receivers: the backend's
+    primitive (N,) under each point (camera hits), if known: shadow rays to points that nothing
+    can shade are then skipped. Emission is not included (``bsdf.emission``)."""
     p = np.asarray(points, dtype=np.float64)
     n = np.asarray(normals, dtype=np.float64)
     radiance = np.zeros((len(p), 3))
     if len(p) == 0:
         return radiance
+    if bsdf is None:
+        bsdf = SurfaceBsdf(Materials.default(), np.zeros(len(p), np.int64), albedo, n, None)
+    shade = None if bsdf.lambert else bsdf  # Lambert: f = albedo/π factors out of the sums
     epsilon = backend.capabilities.shadow_epsilon
     for index, light in enumerate(scene.lights):
         blockers = None  # no shadow rays
@@ -74,19 +83,28 @@ def direct_lighting(
             irr = s.weight * visible_delta(
                 blockers, light, s, p, n, scale, epsilon, workers, receivers
             )
+            if shade is not None:
+                irr = shade.reflectance(s.direction) * irr[:, None]
         else:
             irr = soft_irradiance(
-                blockers, light, index, settings, p, n, scale, epsilon, keys, workers
+                blockers, light, index, settings, p, n, scale, epsilon, keys, workers, shade
             )
         for k, power in enumerate(lt.radiant_scale(light)):  # columns: no (K, 1) broadcasts
-            radiance[:, k] += irr * power
-    radiance *= np.asarray(albedo, dtype=np.float64) / np.pi
+            radiance[:, k] += (irr if shade is None else irr[:, k]) * power
+    if shade is None:
+        radiance *= bsdf.albedo / np.pi
     if lights_surfaces(scene.world, settings):
         lift = shadow_offset(scale, None, epsilon)
-        radiance += world_lighting(
-            backend, scene.world, settings, p, n, albedo, lift, keys, workers
-        )
+        radiance += world_lighting(backend, scene.world, settings, p, bsdf, lift, keys, workers)
     return radiance
+
+
+def world_lighting(backend, world, settings, points, bsdf, lift, keys, workers=1):
+    """(N, 3) the world's light reflected by ``bsdf`` at points (N, 3): the uniform world's
+    estimate for the diffuse lobe (its albedo) until core.render.world_light takes the BSDF."""
+    return uniform_world_lighting(
+        backend, world, settings, points, bsdf.n, bsdf.albedo, lift, keys, workers
+    )
 
 
 def visible_delta(blockers, light, s, p, n, scale, epsilon, workers, receivers=None):
@@ -128,14 +146,17 @@ def lifted(p, n, off, rows, minus=None) -> np.ndarray:
     return np.take(out, rows, axis=0)
 
 
-def soft_irradiance(blockers, light, index, settings, p, n, scale, epsilon, keys, workers):
-    """(N,) mean over settings.light_samples samples of w·V for a light with extent; blockers:
-    its core.backends.protocol.Occluders, None without shadows; epsilon: the backend's
+def soft_irradiance(
+    blockers, light, index, settings, p, n, scale, epsilon, keys, workers, bsdf=None
+):
+    """The mean over settings.light_samples samples of w·V for a light with extent: (N,), or,
+    with a ``bsdf`` (core.render.bsdf.SurfaceBsdf), of f(ω)·w·V (N, 3). blockers: its
+    core.backends.protocol.Occluders, None without shadows; epsilon: the backend's
     shadow_epsilon."""
     count = settings.light_samples
     base = stratified(count, settings.seed * 1000003 + index)
     shift = hash_uniform(keys, stream=settings.seed * 7 + 1 + index)
-    total = np.zeros(len(p))
+    total = np.zeros(len(p)) if bsdf is None else np.zeros((len(p), 3))
     distant = lt.is_distant(light)
     extra = None if distant else light.position
     lift = p + n * shadow_offset(scale, extra, epsilon)[:, None]
@@ -156,7 +177,7 @@ def soft_irradiance(blockers, light, index, settings, p, n, scale, epsilon, keys
                 blocked = blockers.occluded(o, d, 0.0, hi, workers=workers)
                 w = w.copy()
                 w[lit[blocked]] = 0.0
-        total += w
+        total += w if bsdf is None else bsdf.reflectance(s.direction) * w[:, None]
     return total / count
 
 

@@ -21,8 +21,10 @@ from ..backends.analytic import AnalyticBackend
 from ..backends.protocol import Surface
 from ..frame import PassImages
 from ..lights import is_delta
+from ..materials import DIFFUSE
 from ..scene import RenderSettings, Scene
 from ..trace.products import dot
+from .bsdf import SurfaceBsdf
 from .camera import View, ray_grid, view
 from .lens import camera_lens, lens_rays, lens_reach, lens_sample_set, lens_samples
 from .sampling import filter_offsets
@@ -98,6 +100,8 @@ def render_tile(
         pixels = sample_keys(np.arange(n), tile, v.width, 1, 0)  # global pixel indices
     ao = np.zeros(n) if "ao" in settings.passes else None  # sums over the samples
     sampled = lights_surfaces(scene.world, settings) or not all(is_delta(li) for li in scene.lights)
+    plain = bool(np.all(scene.materials.kind == DIFFUSE))  # Lambert only: no view directions
+    emits = bool(np.any(scene.materials.emissive()))
     for s, offset in enumerate(offsets):
         if lens is None:
             grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
@@ -123,9 +127,25 @@ def render_tile(
             lift = shadow_offset(scale, None, backend.capabilities.shadow_epsilon)
             ao[hit] += ambient_occlusion(backend, settings, position, nrm, lift, keys, workers)
         if settings.shading == "SHADED":
+            wo = None
+            if not plain:
+                wo = view_directions(position, grid) if lens is None else -unit(d[hit])
+            bsdf = SurfaceBsdf(scene.materials, surf.materials(), surf.color, nrm, wo)
             color = direct_lighting(
-                backend, scene, settings, position, nrm, surf.color, scale, keys, workers, receivers
+                backend,
+                scene,
+                settings,
+                position,
+                nrm,
+                surf.color,
+                scale,
+                keys,
+                workers,
+                receivers,
+                bsdf,
             )
+            if emits:
+                color += bsdf.emission
         else:
             color = false_color(settings.shading, nrm, hits.t[hit], surf.object_id, depth_range)
         if s == 0:  # data passes from the first sample, as Cycles
@@ -213,6 +233,19 @@ def facing_normals(normals, positions, grid) -> np.ndarray:
         normals = normals.copy()
         normals[back] *= -1
     return normals
+
+
+def view_directions(positions, grid) -> np.ndarray:
+    """Unit directions (K, 3) from hit points (K, 3) of ``grid``'s rays back towards the
+    camera: to its origin (pinhole) or against its one direction (orthographic)."""
+    if not (np.any(grid.origin_dx) or np.any(grid.origin_dy)):
+        return unit(np.asarray(grid.origin, np.float64) - positions)
+    return np.broadcast_to(-unit(np.asarray(grid.direction, np.float64)[None]), positions.shape)
+
+
+def unit(v) -> np.ndarray:
+    """Rows of v (K, 3) scaled to unit length."""
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
 def facing_directions(normals, directions) -> np.ndarray:
