@@ -2,11 +2,11 @@
 
 Spheres become exact Cycles spheres (a mesh of centre vertices with a ``radius`` attribute through
 a geometry-nodes Mesh to Points node, DESIGN.md), coloured by a point attribute read by an
-Attribute node into a Diffuse BSDF (pure Lambert). Camera, lights and world are set from the same
-parameters our renderer reads. Direct light only (max bounces 0), no denoising, no adaptive
-sampling, CPU. ``render_cycles_passes`` also returns Cycles' AO pass (the World's AO distance
-set), read back from a multilayer EXR under Blender's pass name ("AO" in 4.x, "Ambient
-Occlusion" in 5.0).
+Attribute node into a Diffuse BSDF (pure Lambert) or another shader the caller builds. Camera,
+lights and world are set from the same parameters our renderer reads. Direct light only (max
+bounces 0), no denoising, no adaptive sampling, CPU. ``render_cycles_passes`` also returns
+Cycles' AO pass (the World's AO distance set), read back from a multilayer EXR under Blender's
+pass name ("AO" in 4.x, "Ambient Occlusion" in 5.0).
 """
 
 from __future__ import annotations
@@ -23,7 +23,14 @@ from core.frame import from_blender
 from core.scene import AreaLight, PointLight, Scene, SpotLight, SunLight
 
 
-def _spheres_object(spheres):
+def diffuse_shader(nt, color):
+    """The default sphere shader: a Diffuse BSDF of the point colour ``color`` (a socket)."""
+    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    nt.links.new(color, bsdf.inputs["Color"])
+    return bsdf.outputs[0]
+
+
+def _spheres_object(spheres, shader=diffuse_shader):
     mesh = bpy.data.meshes.new("spheres")
     mesh.from_pydata([tuple(c) for c in spheres.centers], [], [])
     mesh.attributes.new("radius", "FLOAT", "POINT").data.foreach_set(
@@ -41,11 +48,9 @@ def _spheres_object(spheres):
     nt = mat.node_tree
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputMaterial")
-    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
     attr = nt.nodes.new("ShaderNodeAttribute")
     attr.attribute_name, attr.attribute_type = "col", "GEOMETRY"
-    nt.links.new(attr.outputs["Color"], bsdf.inputs["Color"])
-    nt.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    nt.links.new(shader(nt, attr.outputs["Color"]), out.inputs["Surface"])
     ng = bpy.data.node_groups.new("to_points", "GeometryNodeTree")
     ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
     ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
@@ -91,10 +96,18 @@ def _light_object(light, i):
 
 
 def render_cycles(
-    scene: Scene, samples=16, filter_type="BLACKMAN_HARRIS", filter_width=1.5, seed=0
+    scene: Scene,
+    samples=16,
+    filter_type="BLACKMAN_HARRIS",
+    filter_width=1.5,
+    seed=0,
+    shader=diffuse_shader,
 ) -> np.ndarray:
-    """Cycles' Combined pass of ``scene`` as an (H, W, 4) float32 image, top row first."""
-    return rendered_rgba(blender_scene(scene, samples, filter_type, filter_width, seed))
+    """Cycles' Combined pass of ``scene`` as an (H, W, 4) float32 image, top row first.
+    shader(node_tree, colour socket) -> the spheres' surface shader output (a Diffuse BSDF of
+    the point colour by default)."""
+    bs = blender_scene(scene, samples, filter_type, filter_width, seed, shader)
+    return rendered_rgba(bs)
 
 
 def render_cycles_passes(scene: Scene, samples=16, ao_distance=10.0, seed=0) -> dict:
@@ -106,8 +119,16 @@ def render_cycles_passes(scene: Scene, samples=16, ao_distance=10.0, seed=0) -> 
     return rendered_passes(bs)
 
 
-def blender_scene(scene: Scene, samples, filter_type="BLACKMAN_HARRIS", filter_width=1.5, seed=0):
-    """A fresh Blender scene holding ``scene`` for Cycles (see cycles_scene)."""
+def blender_scene(
+    scene: Scene,
+    samples,
+    filter_type="BLACKMAN_HARRIS",
+    filter_width=1.5,
+    seed=0,
+    shader=diffuse_shader,
+):
+    """A fresh Blender scene holding ``scene`` for Cycles (see cycles_scene), its spheres shaded
+    by ``shader`` (see render_cycles)."""
     bs = cycles_scene(samples, filter_type, filter_width, seed)
     cam = scene.camera
     r = bs.render
@@ -142,7 +163,7 @@ def blender_scene(scene: Scene, samples, filter_type="BLACKMAN_HARRIS", filter_w
     bs.collection.objects.link(cam_obj)
     bs.camera = cam_obj
     if len(scene.spheres):
-        bs.collection.objects.link(_spheres_object(scene.spheres))
+        bs.collection.objects.link(_spheres_object(scene.spheres, shader))
     for i, light in enumerate(scene.lights):
         bs.collection.objects.link(_light_object(light, i))
     return bs
