@@ -72,15 +72,21 @@ class SurfaceBsdf:
     def __init__(self, materials: Materials, rows, base_color, normals, wo):
         self.n = np.asarray(normals, np.float64)
         self.rows = np.asarray(rows, np.int64)
-        base = np.maximum(np.asarray(base_color, np.float64), 0.0)
-        self.emission = np.take(materials.emission, self.rows, axis=0)
+        self._materials = materials
+        self.wo = None if wo is None else np.asarray(wo, np.float64)
         kind = np.take(materials.kind, self.rows)
         self.lambert = bool(np.all(kind == DIFFUSE))
-        self.albedo = base if self.lambert else np.where((kind == DIFFUSE)[:, None], base, 0.0)
-        self.wo = None if wo is None else np.asarray(wo, np.float64)
-        if self.lambert:
+        if self.lambert:  # the albedo as given: no copies on the renderer's fast path
+            self.albedo = np.asarray(base_color, np.float64)
             return
+        base = np.maximum(np.asarray(base_color, np.float64), 0.0)
+        self.albedo = np.where((kind == DIFFUSE)[:, None], base, 0.0)
         self._layers(materials, kind, base)
+
+    @property
+    def emission(self) -> np.ndarray:
+        """(N, 3) radiance each point emits towards the viewer, W/(m²·sr)."""
+        return np.take(self._materials.emission, self.rows, axis=0)
 
     def _layers(self, materials: Materials, kind, base) -> None:
         """The GGX lobe's Fresnel weights and the diffuse weight of non-Lambert points."""
