@@ -125,7 +125,7 @@ class SurfaceBsdf:
         # the layer's albedo estimate: Cycles' closure weight there holds the compensation
         # times E (its 1/E scales the evaluation only)
         e = np.where(multi[:, 0], tables.ggx_albedo(rough, self.cos_o), 1.0)[:, None]
-        s = tables.schlick_ior_albedo_blend(rough, self.cos_o, np.maximum(self.spec_eta, 1.0))
+        s = tables.schlick_ior_albedo_blend(rough, self.cos_o, self.spec_eta)
         spec_reflectance = self.spec_f0 + (1.0 - self.spec_f0) * s[:, None]
         spec_albedo = spec_energy * e * spec_reflectance
         layer = np.where(has_spec, np.clip(1.0 - spec_albedo.max(axis=1), 0.0, 1.0), 1.0)

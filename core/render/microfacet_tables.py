@@ -201,7 +201,7 @@ def ggx_average_albedo(rough) -> np.ndarray:
 
 
 def schlick_ior_albedo_blend(rough, mu, eta) -> np.ndarray:
-    """(N,) s(r, μ, z(η)) from the table (η > 1)."""
+    """(N,) s(r, μ, z(η)) from the table (z of |(η - 1)/(η + 1)|, as Cycles also for η < 1)."""
     return lookup_3d(tables()[2], rough, mu, z_of_ior(eta))
 
 
