@@ -30,6 +30,7 @@ from core.materials import (  # noqa: E402
 )
 from core.render import render  # noqa: E402
 from core.scene import (  # noqa: E402
+    AreaLight,
     Camera,
     PointLight,
     RenderSettings,
@@ -52,6 +53,16 @@ CASES = {
     "dielectric_r0.5": (RED, dict(kind=PRINCIPLED, roughness=0.5)),
     "dielectric_r0.5_ggx": (RED, dict(kind=PRINCIPLED, roughness=0.5, dist=0)),
     "glossy_node_r0.4": (TEAL, dict(kind=GLOSSY, roughness=0.4)),
+    "tinted_metal_r0.4": (
+        GOLD,
+        dict(kind=PRINCIPLED, metallic=1.0, roughness=0.4, tint=(0.9, 0.5, 0.3)),
+    ),
+    "half_metal_ior_level": (
+        TEAL,
+        dict(
+            kind=PRINCIPLED, metallic=0.5, roughness=0.35, ior=1.45, level=0.8, tint=(0.8, 0.9, 1)
+        ),
+    ),
     "principled_emission": (RED, dict(kind=PRINCIPLED, roughness=0.5, emission=GLOW, strength=2)),
     "emission_node": (RED, dict(kind=EMISSION, emission=GLOW, strength=3)),
 }
@@ -59,6 +70,8 @@ LIGHTS = {
     "point": PointLight(at((3, -4, 3)), energy=600),
     "sun": SunLight(look_at((0, 0, 0), (-1.5, 2.0, -1.5)), energy=3.0),
 }
+#: A light with extent: our light samples and Cycles' light and BSDF samples (MIS) converge too.
+AREA = AreaLight(look_at((2.5, -3, 2.5), (0, 0, 0)), energy=300, size=1.0)
 CAMERA = Camera(look_at((0, -5, 0.8), (0, 0, 0)), resolution_x=64, resolution_y=48)
 SAMPLES = {"cycles": 512, "ours": 128}  # highlights converge by the pixel filter alone
 
@@ -70,6 +83,9 @@ def material_table(row) -> Materials:
         kind=[DIFFUSE, row["kind"]],
         metallic=[0.0, row.get("metallic", 0.0)],
         roughness=[0.5, row.get("roughness", 0.5)],
+        ior=[1.5, row.get("ior", 1.5)],
+        specular_ior_level=[0.5, row.get("level", 0.5)],
+        specular_tint=[(1, 1, 1), row.get("tint", (1, 1, 1))],
         emission=[(0, 0, 0), emission],
         distribution=[1, row.get("dist", 1)],
     )
@@ -86,8 +102,9 @@ def node_shader(row):
             nt.links.new(color, node.inputs["Base Color"])
             node.inputs["Metallic"].default_value = row.get("metallic", 0.0)
             node.inputs["Roughness"].default_value = row["roughness"]
-            node.inputs["IOR"].default_value = 1.5
-            node.inputs["Specular IOR Level"].default_value = 0.5
+            node.inputs["IOR"].default_value = row.get("ior", 1.5)
+            node.inputs["Specular IOR Level"].default_value = row.get("level", 0.5)
+            node.inputs["Specular Tint"].default_value = (*row.get("tint", (1, 1, 1)), 1.0)
             if "emission" in row:
                 node.inputs["Emission Color"].default_value = (*row["emission"], 1.0)
                 node.inputs["Emission Strength"].default_value = row["strength"]
@@ -130,7 +147,7 @@ def rendered(renders, case, light):
         scene = Scene(
             CAMERA,
             spheres,
-            lights=[LIGHTS[light]],
+            lights=[AREA if light == "area" else LIGHTS[light]],
             world=World((0, 0, 0), 0.0),
             materials=material_table(row),
         )
@@ -162,3 +179,12 @@ def test_multiscatter_gain_matches_cycles(renders, case, light):
         gains.append((ours.combined[..., :3][inner].sum(), cycles[..., :3][inner].sum()))
     ours_gain, cycles_gain = gains[0][0] / gains[1][0], gains[0][1] / gains[1][1]
     assert abs(ours_gain / cycles_gain - 1) < 0.002
+
+
+@pytest.mark.parametrize("case", ["dielectric_r0.2", "glossy_node_r0.4", "tinted_metal_r0.4"])
+def test_area_light_shading_matches_cycles_within_two_percent(renders, case):
+    ours, cycles = rendered(renders, case, "area")
+    error, pixels = relative_l1(ours, cycles)
+    print(f"{case} area: relative L1 {error:.4f} over {pixels} px")
+    assert pixels > 300
+    assert error < 0.02
