@@ -53,16 +53,6 @@ def _dot(a, b) -> np.ndarray:
     return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
 
 
-def compensation(rough, cos_o, f_avg) -> np.ndarray:
-    """(N, 3) Cycles' multiscatter factor 1 + F_ms (1 - E)/E of GGX lobes with roughness
-    (N,), cos θo (N,) and hemispherical Fresnel averages f_avg (N, 3): the single-scatter lobe
-    times it is Cycles' energy_scale (1/E) × darkening × lobe."""
-    e = tables.ggx_albedo(rough, cos_o)[:, None]
-    e_avg = tables.ggx_average_albedo(rough)[:, None]
-    f_ms = f_avg * e_avg / (1.0 - f_avg * (1.0 - e_avg))
-    return 1.0 + f_ms * (1.0 - e) / e
-
-
 class SurfaceBsdf:
     """The BSDFs of N shading points (see the module docstring). materials: the scene's table;
     rows (N,) its row per point; base_color (N, 3) linear; normals (N, 3) unit, facing the
@@ -89,57 +79,77 @@ class SurfaceBsdf:
         return np.take(self._materials.emission, self.rows, axis=0)
 
     def _layers(self, materials: Materials, kind, base) -> None:
-        """The GGX lobe's Fresnel weights and the diffuse weight of non-Lambert points."""
+        """The GGX lobe's Fresnel weights and the diffuse weight of non-Lambert points. What
+        depends on the material alone is computed per row of the table, then gathered; lobes
+        that no point has are skipped (None)."""
         rows = self.rows
         principled = kind == PRINCIPLED
         rough = np.take(materials.roughness, rows)
         self.alpha = rough * rough
         self.singular = self.alpha * self.alpha <= mf.SINGULAR_ALPHA_SQ
         self.cos_o = np.clip(_dot(self.n, self.wo), COS_FLOOR, 1.0)
-        multi = (np.take(materials.distribution, rows) == MULTI_GGX)[:, None]
-        tint = np.take(materials.specular_tint, rows, axis=0)
+        multi = np.take(materials.distribution, rows) == MULTI_GGX
+        # Cycles' compensation 1 + F_ms (1 - E)/E (1 on GGX rows, where `missing` is 0); the
+        # closure weight it leaves for albedo estimates is the compensation times E
+        e = np.ones(len(rows))
+        if multi.any():
+            e = np.where(multi, tables.ggx_albedo(rough, self.cos_o), 1.0)
+        missing = ((1.0 - e) / e)[:, None]
+        e_avg = np.take(tables.ggx_average_albedo(materials.roughness), rows)[:, None]
 
-        def compensated(f_avg):  # the multiscatter factor on MULTI_GGX rows, 1 on GGX rows
-            return np.where(multi, compensation(rough, self.cos_o, f_avg), 1.0)
+        def compensated(f_avg):
+            if not multi.any():
+                return np.ones_like(f_avg)
+            return 1.0 + f_avg * e_avg / (1.0 - f_avg * (1.0 - e_avg)) * missing
 
         metallic = np.where(principled, np.take(materials.metallic, rows), 0.0)
-        self.metal_f0 = np.minimum(base, 1.0)
-        self.metal_b = mf.f82_tint_b(self.metal_f0, np.minimum(tint, 1.0))
-        metal_energy = compensated(mf.f82_average(self.metal_f0, self.metal_b))
-        self.metal_weight = metallic[:, None] * metal_energy
+        self.metal_weight = None
+        if np.any(metallic > 0):
+            tint = np.minimum(np.take(materials.specular_tint, rows, axis=0), 1.0)
+            self.metal_f0 = np.minimum(base, 1.0)
+            self.metal_b = mf.f82_tint_b(self.metal_f0, tint)
+            metal_energy = compensated(mf.f82_average(self.metal_f0, self.metal_b))
+            self.metal_weight = metallic[:, None] * metal_energy
 
-        # dielectric specular: Specular IOR Level rescales F0 (0.5: the IOR's own)
-        ior = np.take(materials.ior, rows)
-        level = np.take(materials.specular_ior_level, rows)
+        # dielectric specular, per material row: Specular IOR Level rescales F0 (0.5: as is)
+        ior, level = materials.ior, materials.specular_ior_level
         f0 = mf.f0_from_ior(ior)
         rescaled = level != 0.5
         f0 = np.where(rescaled, f0 * 2.0 * level, f0)
         eta = np.where(rescaled, mf.ior_from_f0(f0), ior)
         eta = np.where(rescaled & (ior < 1.0), 1.0 / eta, eta)
-        has_spec = principled & (eta != 1.0)
-        self.spec_eta = np.where(has_spec, eta, 1.5)  # any IOR where unused
-        self.spec_f0 = np.clip(f0[:, None] * tint, 0.0, 1.0)
-        s_avg = mf.schlick_ior_average_blend(self.spec_eta)[:, None]
-        spec_energy = compensated(self.spec_f0 + (1.0 - self.spec_f0) * s_avg)
-        self.spec_weight = np.where(has_spec, 1.0 - metallic, 0.0)[:, None] * spec_energy
-        # the layer's albedo estimate: Cycles' closure weight there holds the compensation
-        # times E (its 1/E scales the evaluation only)
-        e = np.where(multi[:, 0], tables.ggx_albedo(rough, self.cos_o), 1.0)[:, None]
-        s = tables.schlick_ior_albedo_blend(rough, self.cos_o, self.spec_eta)
-        spec_reflectance = self.spec_f0 + (1.0 - self.spec_f0) * s[:, None]
-        spec_albedo = spec_energy * e * spec_reflectance
-        layer = np.where(has_spec, np.clip(1.0 - spec_albedo.max(axis=1), 0.0, 1.0), 1.0)
+        row_spec = (materials.kind == PRINCIPLED) & (eta != 1.0) & (materials.metallic < 1.0)
+        has_spec = np.take(row_spec, rows)
+        self.spec_weight = None
+        layer = np.ones(len(rows))
+        if has_spec.any():
+            eta = np.where(row_spec, eta, 1.5)  # any IOR where unused
+            self.spec_eta = np.take(eta, rows)
+            row_f0 = np.clip(f0[:, None] * materials.specular_tint, 0.0, 1.0)
+            row_f_avg = row_f0 + (1.0 - row_f0) * mf.schlick_ior_average_blend(eta)[:, None]
+            self.spec_f0 = np.take(row_f0, rows, axis=0)
+            spec_energy = compensated(np.take(row_f_avg, rows, axis=0))
+            self.spec_weight = np.where(has_spec, 1.0 - metallic, 0.0)[:, None] * spec_energy
+            s = tables.schlick_ior_albedo_blend(rough, self.cos_o, self.spec_eta)
+            spec_reflectance = self.spec_f0 + (1.0 - self.spec_f0) * s[:, None]
+            spec_albedo = spec_energy * e[:, None] * spec_reflectance
+            layer = np.where(has_spec, np.clip(1.0 - spec_albedo.max(axis=1), 0.0, 1.0), 1.0)
 
-        glossy = (kind == GLOSSY)[:, None]
-        self.glossy_weight = np.where(glossy, base * compensated(base), 0.0)
+        glossy = kind == GLOSSY
+        self.glossy_weight = None
+        if glossy.any():
+            self.glossy_weight = np.where(glossy[:, None], base * compensated(base), 0.0)
         self.albedo = np.where(
             principled[:, None], base * ((1.0 - metallic) * layer)[:, None], self.albedo
         )
-        ggx_albedo = (
-            self.metal_weight * mf.fresnel_f82(self.cos_o, self.metal_f0, self.metal_b)
-            + self.spec_weight * spec_reflectance
-            + self.glossy_weight
-        ).mean(axis=1)
+        ggx_albedo = np.zeros(len(rows))  # for the lobe choice: estimates at μo
+        if self.metal_weight is not None:
+            f82 = mf.fresnel_f82(self.cos_o, self.metal_f0, self.metal_b)
+            ggx_albedo += (self.metal_weight * f82).mean(axis=1)
+        if self.spec_weight is not None:
+            ggx_albedo += (self.spec_weight * spec_reflectance).mean(axis=1)
+        if self.glossy_weight is not None:
+            ggx_albedo += self.glossy_weight.mean(axis=1)
         diffuse = self.albedo.mean(axis=1)
         total = diffuse + ggx_albedo
         self.p_diffuse = np.where(total > 0, diffuse / np.where(total > 0, total, 1.0), 1.0)
@@ -150,12 +160,15 @@ class SurfaceBsdf:
     def fresnel(self, cos_hi) -> np.ndarray:
         """(N, 3) the weighted Fresnel colours of the GGX lobe at h·ωi = ``cos_hi`` (N,): metal
         F82, dielectric IOR-Schlick and Glossy's 1, each times its weight."""
-        s = mf.schlick_ior_blend(cos_hi, self.spec_eta)[:, None]
-        return (
-            self.metal_weight * mf.fresnel_f82(cos_hi, self.metal_f0, self.metal_b)
-            + self.spec_weight * (self.spec_f0 + (1.0 - self.spec_f0) * s)
-            + self.glossy_weight
-        )
+        out = np.zeros((len(self.n), 3))
+        if self.metal_weight is not None:
+            out += self.metal_weight * mf.fresnel_f82(cos_hi, self.metal_f0, self.metal_b)
+        if self.spec_weight is not None:
+            s = mf.schlick_ior_blend(cos_hi, self.spec_eta)[:, None]
+            out += self.spec_weight * (self.spec_f0 + (1.0 - self.spec_f0) * s)
+        if self.glossy_weight is not None:
+            out += self.glossy_weight
+        return out
 
     def _evaluate(self, wi):
         """(f (N, 3) in 1/sr, cos θi (N,), pdf (N,)) at unit directions wi (N, 3)."""

@@ -141,9 +141,10 @@ def f82_tint_b(f0, tint) -> np.ndarray:
 def fresnel_f82(cos, f0, b) -> np.ndarray:
     """(N, 3) the F82-tint conductor reflectance at cos (N,) with F0 (N, 3) and b (N, 3),
     clamped to [0, 1]."""
-    s = np.clip(1.0 - np.asarray(cos), 0.0, 1.0)[:, None]
-    s5 = s**5
-    return np.clip(f0 + (1.0 - f0) * s5 - b * (1.0 - s) * s5 * s, 0.0, 1.0)
+    s = np.clip(1.0 - np.asarray(cos), 0.0, 1.0)
+    s2 = s * s
+    s5 = (s2 * s2 * s)[:, None]  # products: float powers are several times slower
+    return np.clip(f0 + (1.0 - f0) * s5 - b * ((1.0 - s) * s)[:, None] * s5, 0.0, 1.0)
 
 
 def f82_average(f0, b) -> np.ndarray:
