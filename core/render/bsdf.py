@@ -33,7 +33,13 @@ direction with pdf = inf.
 Lobe selection in ``sample``: the diffuse lobe with probability avg(diffuse weight) / (that +
 avg(GGX albedo estimate at μo)), otherwise GGX visible normals (Heitz 2018); the pdf of eval is
 the same mixture, so f·cos/pdf is an unbiased weight. Reflections that a visible normal sends
-below the surface are lost (pdf 0), as in Cycles.
+below the surface are lost (pdf 0), as in Cycles. (Cycles picks lobes by its own sample weights:
+a different choice of the same expected value.)
+
+Not modelled (Cycles' defaults assumed): Oren-Nayar (Diffuse roughness > 0), sheen, coat,
+transmission, subsurface, anisotropy, thin film, and Cycles' raising of shading normals that
+would reflect below the surface (never needed for exact spheres, whose shading normal is the
+geometric one).
 """
 
 from __future__ import annotations
