@@ -48,8 +48,21 @@ import numpy as np
 
 from .. import lights as lt
 from ..materials import DIFFUSE, DISTRIBUTIONS, GLOSSY, PRINCIPLED, Materials
-from . import microfacet as mf
-from . import microfacet_tables as tables
+from .microfacet import (
+    SINGULAR_ALPHA_SQ,
+    f0_from_ior,
+    f82_average,
+    f82_tint_b,
+    fresnel_f82,
+    ggx_d,
+    ggx_g2,
+    ior_from_f0,
+    reflect_pdf,
+    sample_visible_normals,
+    schlick_ior_average_blend,
+    schlick_ior_blend,
+)
+from .microfacet_tables import ggx_albedo, ggx_average_albedo, schlick_ior_albedo_blend
 
 MULTI_GGX = DISTRIBUTIONS.index("MULTI_GGX")
 COS_FLOOR = 1e-9  # cos θo of a point seen edge-on, kept off 0 (the GGX lobe divides by it)
@@ -92,16 +105,16 @@ class SurfaceBsdf:
         principled = kind == PRINCIPLED
         rough = np.take(materials.roughness, rows)
         self.alpha = rough * rough
-        self.singular = self.alpha * self.alpha <= mf.SINGULAR_ALPHA_SQ
+        self.singular = self.alpha * self.alpha <= SINGULAR_ALPHA_SQ
         self.cos_o = np.clip(_dot(self.n, self.wo), COS_FLOOR, 1.0)
         multi = np.take(materials.distribution, rows) == MULTI_GGX
         # Cycles' compensation 1 + F_ms (1 - E)/E (1 on GGX rows, where `missing` is 0); the
         # closure weight it leaves for albedo estimates is the compensation times E
         e = np.ones(len(rows))
         if multi.any():
-            e = np.where(multi, tables.ggx_albedo(rough, self.cos_o), 1.0)
+            e = np.where(multi, ggx_albedo(rough, self.cos_o), 1.0)
         missing = ((1.0 - e) / e)[:, None]
-        e_avg = np.take(tables.ggx_average_albedo(materials.roughness), rows)[:, None]
+        e_avg = np.take(ggx_average_albedo(materials.roughness), rows)[:, None]
 
         def compensated(f_avg):
             if not multi.any():
@@ -113,16 +126,16 @@ class SurfaceBsdf:
         if np.any(metallic > 0):
             tint = np.minimum(np.take(materials.specular_tint, rows, axis=0), 1.0)
             self.metal_f0 = np.minimum(base, 1.0)
-            self.metal_b = mf.f82_tint_b(self.metal_f0, tint)
-            metal_energy = compensated(mf.f82_average(self.metal_f0, self.metal_b))
+            self.metal_b = f82_tint_b(self.metal_f0, tint)
+            metal_energy = compensated(f82_average(self.metal_f0, self.metal_b))
             self.metal_weight = metallic[:, None] * metal_energy
 
         # dielectric specular, per material row: Specular IOR Level rescales F0 (0.5: as is)
         ior, level = materials.ior, materials.specular_ior_level
-        f0 = mf.f0_from_ior(ior)
+        f0 = f0_from_ior(ior)
         rescaled = level != 0.5
         f0 = np.where(rescaled, f0 * 2.0 * level, f0)
-        eta = np.where(rescaled, mf.ior_from_f0(f0), ior)
+        eta = np.where(rescaled, ior_from_f0(f0), ior)
         eta = np.where(rescaled & (ior < 1.0), 1.0 / eta, eta)
         row_spec = (materials.kind == PRINCIPLED) & (eta != 1.0) & (materials.metallic < 1.0)
         has_spec = np.take(row_spec, rows)
@@ -132,11 +145,11 @@ class SurfaceBsdf:
             eta = np.where(row_spec, eta, 1.5)  # any IOR where unused
             self.spec_eta = np.take(eta, rows)
             row_f0 = np.clip(f0[:, None] * materials.specular_tint, 0.0, 1.0)
-            row_f_avg = row_f0 + (1.0 - row_f0) * mf.schlick_ior_average_blend(eta)[:, None]
+            row_f_avg = row_f0 + (1.0 - row_f0) * schlick_ior_average_blend(eta)[:, None]
             self.spec_f0 = np.take(row_f0, rows, axis=0)
             spec_energy = compensated(np.take(row_f_avg, rows, axis=0))
             self.spec_weight = np.where(has_spec, 1.0 - metallic, 0.0)[:, None] * spec_energy
-            s = tables.schlick_ior_albedo_blend(rough, self.cos_o, self.spec_eta)
+            s = schlick_ior_albedo_blend(rough, self.cos_o, self.spec_eta)
             spec_reflectance = self.spec_f0 + (1.0 - self.spec_f0) * s[:, None]
             spec_albedo = spec_energy * e[:, None] * spec_reflectance
             layer = np.where(has_spec, np.clip(1.0 - spec_albedo.max(axis=1), 0.0, 1.0), 1.0)
@@ -148,16 +161,16 @@ class SurfaceBsdf:
         self.albedo = np.where(
             principled[:, None], base * ((1.0 - metallic) * layer)[:, None], self.albedo
         )
-        ggx_albedo = np.zeros(len(rows))  # for the lobe choice: estimates at μo
+        ggx_estimate = np.zeros(len(rows))  # for the lobe choice: estimates at μo
         if self.metal_weight is not None:
-            f82 = mf.fresnel_f82(self.cos_o, self.metal_f0, self.metal_b)
-            ggx_albedo += (self.metal_weight * f82).mean(axis=1)
+            f82 = fresnel_f82(self.cos_o, self.metal_f0, self.metal_b)
+            ggx_estimate += (self.metal_weight * f82).mean(axis=1)
         if self.spec_weight is not None:
-            ggx_albedo += (self.spec_weight * spec_reflectance).mean(axis=1)
+            ggx_estimate += (self.spec_weight * spec_reflectance).mean(axis=1)
         if self.glossy_weight is not None:
-            ggx_albedo += self.glossy_weight.mean(axis=1)
+            ggx_estimate += self.glossy_weight.mean(axis=1)
         diffuse = self.albedo.mean(axis=1)
-        total = diffuse + ggx_albedo
+        total = diffuse + ggx_estimate
         self.p_diffuse = np.where(total > 0, diffuse / np.where(total > 0, total, 1.0), 1.0)
 
     def __len__(self) -> int:
@@ -168,9 +181,9 @@ class SurfaceBsdf:
         F82, dielectric IOR-Schlick and Glossy's 1, each times its weight."""
         out = np.zeros((len(self.n), 3))
         if self.metal_weight is not None:
-            out += self.metal_weight * mf.fresnel_f82(cos_hi, self.metal_f0, self.metal_b)
+            out += self.metal_weight * fresnel_f82(cos_hi, self.metal_f0, self.metal_b)
         if self.spec_weight is not None:
-            s = mf.schlick_ior_blend(cos_hi, self.spec_eta)[:, None]
+            s = schlick_ior_blend(cos_hi, self.spec_eta)[:, None]
             out += self.spec_weight * (self.spec_f0 + (1.0 - self.spec_f0) * s)
         if self.glossy_weight is not None:
             out += self.glossy_weight
@@ -189,13 +202,13 @@ class SurfaceBsdf:
         cos_nh = _dot(self.n, h)
         cos_hi = np.clip(_dot(h, wi), 0.0, 1.0)
         alpha2 = np.where(self.singular, 1.0, self.alpha * self.alpha)
-        d = mf.ggx_d(alpha2, cos_nh)
-        g2 = mf.ggx_g2(alpha2, self.cos_o, ci)
+        d = ggx_d(alpha2, cos_nh)
+        g2 = ggx_g2(alpha2, self.cos_o, ci)
         lobe = np.where(up & ~self.singular & (cos_nh > 0), d * g2 / (4.0 * self.cos_o * ci), 0.0)
         f = self.albedo / np.pi + self.fresnel(cos_hi) * lobe[:, None]
         f = np.where(up[:, None], f, 0.0)
         pdf_ggx = np.where(
-            up & ~self.singular & (cos_nh > 0), mf.reflect_pdf(alpha2, self.cos_o, cos_nh), 0.0
+            up & ~self.singular & (cos_nh > 0), reflect_pdf(alpha2, self.cos_o, cos_nh), 0.0
         )
         pdf = self.p_diffuse * np.where(up, cos_i / np.pi, 0.0) + (1.0 - self.p_diffuse) * pdf_ggx
         return f, cos_i, pdf
@@ -220,7 +233,7 @@ class SurfaceBsdf:
             return diffuse, np.maximum(_dot(self.n, diffuse), 0.0) / np.pi
         e1, e2 = basis
         local = np.stack([_dot(self.wo, e1), _dot(self.wo, e2), self.cos_o], axis=1)
-        h = mf.sample_visible_normals(local, np.maximum(self.alpha, 1e-12), u[:, :2])
+        h = sample_visible_normals(local, np.maximum(self.alpha, 1e-12), u[:, :2])
         h = e1 * h[:, :1] + e2 * h[:, 1:2] + self.n * h[:, 2:]
         h = np.where(self.singular[:, None], self.n, h)
         glossy = 2.0 * _dot(self.wo, h)[:, None] * h - self.wo

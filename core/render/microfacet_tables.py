@@ -29,7 +29,12 @@ from functools import cache
 
 import numpy as np
 
-from . import microfacet as mf
+from .microfacet import (
+    ggx_lambda,
+    ior_from_f0,
+    sample_visible_normals,
+    schlick_ior_blend,
+)
 
 E_SIZE = 32
 S_SIZE = 16
@@ -42,7 +47,7 @@ def node_values(size: int, hi: float = 1.0) -> np.ndarray:
 
 def ior_of_z(z) -> np.ndarray:
     """The IOR of the s table's third axis: ior_from_f0(z⁴) (most nodes at common IORs)."""
-    return mf.ior_from_f0(np.asarray(z, np.float64) ** 4)
+    return ior_from_f0(np.asarray(z, np.float64) ** 4)
 
 
 def z_of_ior(eta) -> np.ndarray:
@@ -62,7 +67,7 @@ def _reflections(rough, mu, order):
     mu = np.asarray(mu, np.float64)
     m, q = len(mu), len(u)
     wo = np.stack([np.sqrt(1.0 - mu * mu), np.zeros(m), mu], axis=1)
-    h = mf.sample_visible_normals(
+    h = sample_visible_normals(
         np.repeat(wo, q, axis=0), np.repeat(alpha, q), np.tile(u, (m, 1))
     ).reshape(m, q, 3)
     cos_ho = np.einsum("mqk,mk->mq", h, wo)
@@ -92,9 +97,7 @@ def _directional_albedo(rough, mu, order):
     mu = np.asarray(mu, np.float64)[:, None]
     up = cos_i > 0
     ci = np.where(up, cos_i, 1.0)
-    ratio = (1.0 + mf.ggx_lambda(alpha2, mu)) / (
-        1.0 + mf.ggx_lambda(alpha2, mu) + mf.ggx_lambda(alpha2, ci)
-    )
+    ratio = (1.0 + ggx_lambda(alpha2, mu)) / (1.0 + ggx_lambda(alpha2, mu) + ggx_lambda(alpha2, ci))
     return np.where(up, ratio, 0.0) @ weights
 
 
@@ -120,7 +123,7 @@ def _schlick_blend_albedo(rough, mu, eta, order):
     out = np.empty((len(cos_i), len(eta)))
     up = cos_i > 0
     for k, e in enumerate(eta):  # a loop over the (few) table IORs
-        s = mf.schlick_ior_blend(cos_ho.ravel(), np.full(cos_ho.size, e)).reshape(cos_ho.shape)
+        s = schlick_ior_blend(cos_ho.ravel(), np.full(cos_ho.size, e)).reshape(cos_ho.shape)
         out[:, k] = np.where(up, s, 0.0) @ weights
     return out
 
@@ -141,12 +144,12 @@ def compute_tables():
 @cache
 def tables():
     """The stored tables as arrays (see compute_tables)."""
-    from . import microfacet_table_data as data
+    from .microfacet_table_data import GGX_E, GGX_E_AVG, SCHLICK_IOR_S
 
     return (
-        np.array(data.GGX_E).reshape(E_SIZE, E_SIZE),
-        np.array(data.GGX_E_AVG),
-        np.array(data.SCHLICK_IOR_S).reshape(S_SIZE, S_SIZE, S_SIZE),
+        np.array(GGX_E).reshape(E_SIZE, E_SIZE),
+        np.array(GGX_E_AVG),
+        np.array(SCHLICK_IOR_S).reshape(S_SIZE, S_SIZE, S_SIZE),
     )
 
 
