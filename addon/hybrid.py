@@ -28,23 +28,25 @@ class SceneBackend:
 
 def other_mesh_backend(extraction) -> MeshBackend | None:
     """One MeshBackend of every non-analytic mesh object instance of ``extraction`` (world-space
-    loop triangles, corner normals, material colours, pass indices); None when there are no
-    triangles. Needs embreex (core.backends.mesh.EmbreexMissingError otherwise)."""
+    loop triangles, corner normals, each triangle's colour and material row, pass indices);
+    None when there are no triangles. Needs embreex (core.backends.mesh.EmbreexMissingError
+    otherwise)."""
     parts = []
-    for mesh, matrices, color, passes, _, ids in extraction.others():
-        v, t, n = read_triangles(mesh)
+    for item in extraction.others():
+        v, t, n = read_triangles(item.mesh)
         if len(t) == 0:
             continue
-        k = len(matrices)
+        k = len(item.matrices)
         parts.append(
             (
                 v,
                 t,
                 n,
-                matrices,
-                np.tile(np.asarray(color, np.float64), (k, 1)),
-                np.full(k, passes),
-                ids,
+                item.matrices,
+                item.colors,
+                item.materials,
+                np.full(k, item.pass_index),
+                item.object_ids,
             )
         )
     if not parts:

@@ -1,5 +1,6 @@
 """The Mesh (embreex) backend for the panel: the analytic objects' real triangles, traced by
-core.backends.mesh.MeshBackend, with the same colours, pass indices and instance ids as the spheres.
+core.backends.mesh.MeshBackend, with each triangle's own base colour and material row (its face's
+material, as Cycles), and the spheres' pass indices and instance ids.
 ``read_triangles`` / ``world_triangles`` are shared with the hybrid meshes (hybrid.py)."""
 
 from __future__ import annotations
@@ -23,20 +24,21 @@ def read_triangles(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def world_triangles(parts) -> dict:
-    """MeshBackend arguments (vertices, triangles, objects, corner_normals, colors, pass_index)
-    of several instanced meshes: parts = iterable of (vertices (V, 3), triangles (T, 3),
-    corner normals (T, 3, 3), matrices (k, 4, 4), colors (k, 3), pass_index (k,), ids (k,)),
-    local space, one row per instance."""
-    vertices, triangles, objects, normals, colors, pass_index = [], [], [], [], [], []
+    """MeshBackend arguments (vertices, triangles, objects, corner_normals, colors, pass_index,
+    materials) of several instanced meshes: parts = iterable of (vertices (V, 3), triangles
+    (T, 3), corner normals (T, 3, 3), matrices (k, 4, 4), colors (k*T, 3) and materials (k*T,)
+    per triangle (instance-major), pass_index (k,), ids (k,)), local space."""
+    vertices, triangles, objects, normals, colors, pass_index, materials = ([] for _ in range(7))
     offset = 0
-    for v, t, n, matrices, color, passes, ids in parts:
+    for v, t, n, matrices, color, material, passes, ids in parts:
         world, tris, instance, corner = instance_mesh(v, t, matrices, n)
         vertices.append(world)
         triangles.append(tris + offset)
         offset += len(world)
         objects.append(np.asarray(ids, np.int64)[instance])
         normals.append(corner)
-        colors.append(np.asarray(color, np.float64)[instance])
+        colors.append(np.asarray(color, np.float64).reshape(-1, 3))
+        materials.append(np.asarray(material, np.int64).reshape(-1))
         pass_index.append(np.asarray(passes, np.int64)[instance])
     return {
         "vertices": np.concatenate(vertices),
@@ -45,15 +47,18 @@ def world_triangles(parts) -> dict:
         "corner_normals": np.concatenate(normals),
         "colors": np.concatenate(colors),
         "pass_index": np.concatenate(pass_index),
+        "materials": np.concatenate(materials),
     }
 
 
 def sphere_mesh_parts(extraction) -> list[tuple]:
     """world_triangles parts of the analytic objects that came from a mesh."""
     parts = []
-    for mesh, matrices, color, passes, ids in extraction.triangles():
-        v, t, n = read_triangles(mesh)
-        parts.append((v, t, n, matrices, color, passes, ids))
+    for item in extraction.triangles():
+        v, t, n = read_triangles(item.mesh)
+        parts.append(
+            (v, t, n, item.matrices, item.colors, item.materials, item.pass_index, item.object_ids)
+        )
     return parts
 
 

@@ -56,12 +56,12 @@ SUBMODULES = (
 
 
 def import_submodules(package) -> None:
-    """Import the modules of SUBMODULES (and ``extract``, ``colors`` when present)."""
+    """Import the modules of SUBMODULES (and ``extract`` when present)."""
     import importlib
 
     for name in SUBMODULES:
         importlib.import_module(f"{package.__name__}.{name}")
-    for name in ("extract", "colors"):
+    for name in ("extract",):
         try:
             importlib.import_module(f"{package.__name__}.{name}")
         except ModuleNotFoundError as error:

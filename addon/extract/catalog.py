@@ -1,18 +1,39 @@
 """The entries of an extraction: each datablock's local spheres, fitted once.
 
-Entries are cached per datablock (and override mode), and meshes with identical vertices and
-topology share one fit through a content hash, so a thousand duplicates cost one fit.
+Entries are cached per datablock (and override mode), and meshes with identical vertices,
+topology and face material indices share one fit through a content hash, so a thousand
+duplicates cost one fit.
 """
 
 from __future__ import annotations
+
+import hashlib
 
 import numpy as np
 
 from ..core.detect import spherefit
 from ..core.detect.instances import LocalSpheres
-from .mesh_source import mesh_spheres, read_mesh
+from . import attribute_values
+from .materials import slot_count
+from .mesh_source import face_material_indices, mesh_spheres, read_mesh
 from .pointcloud_source import pointcloud_spheres
 from .records import SphereEntry
+
+
+def entry_values(entry: SphereEntry, name: str) -> np.ndarray:
+    """(K, 4) an attribute per sphere of an entry (attribute_values): a point cloud's per point,
+    a mesh's mean over each sphere's elements, a combined entry's parts concatenated."""
+    if entry.parts:
+        return np.concatenate([entry_values(part, name) for part in entry.parts])
+    k = len(entry.radii)
+    if entry.mesh is not None:
+        labels = entry.labels
+        if labels is None:
+            labels = np.zeros(len(entry.mesh.vertices), np.int64)
+        return attribute_values.mesh_part_values(entry.mesh, name, labels, k)
+    if entry.data is not None:
+        return attribute_values.point_values(entry.data, name)
+    return np.zeros((k, 4))
 
 
 class EntryCatalog:
@@ -36,10 +57,12 @@ class EntryCatalog:
         found = self.cache.get(key)
         if found is None:
             arrays = read_mesh(mesh)
-            content = ("CONTENT", spherefit.content_key(arrays), mode)
+            faces = face_material_indices(mesh)
+            slots = hashlib.blake2b(faces.tobytes(), digest_size=8).hexdigest()
+            content = ("CONTENT", spherefit.content_key(arrays), mode, slots)
             found = self.cache.get(content)
             if found is None:
-                found = self._add(mesh_spheres(arrays, mode, self.tolerance, mesh))
+                found = self._add(mesh_spheres(arrays, mode, self.tolerance, mesh, faces))
                 self.cache[content] = found
             self.cache[key] = found
         return found
@@ -54,37 +77,44 @@ class EntryCatalog:
         return found
 
     def combined_entry(self, key: tuple, entry_ids: list[int]) -> int:
-        """One entry concatenating several (a geometry with a mesh and a point cloud)."""
+        """One entry concatenating several (a geometry with a mesh and a point cloud); each
+        part's slots follow the slots of the parts before it."""
         found = self.cache.get(key)
         if found is None:
             parts = [self.entries[i] for i in entry_ids]
-            colors = None
-            if any(p.colors is not None for p in parts):
-                colors = np.concatenate(
-                    [
-                        p.colors if p.colors is not None else np.full((len(p.radii), 3), np.nan)
-                        for p in parts
-                    ]
-                )
+            offsets = np.cumsum([0] + [slot_count(p.data) for p in parts[:-1]])
             found = self._add(
                 SphereEntry(
                     np.concatenate([p.centers for p in parts]),
                     np.concatenate([p.radii for p in parts]),
-                    colors,
                     tessellations=np.concatenate([p.tessellation_rows() for p in parts]),
+                    slots=np.concatenate(
+                        [p.slot_rows() + o for p, o in zip(parts, offsets, strict=True)]
+                    ),
+                    parts=tuple(parts),
                 )
             )
             self.cache[key] = found
         return found
 
     def local_spheres(self) -> LocalSpheres:
-        """Every entry's spheres, concatenated in entry order."""
+        """Every entry's spheres, concatenated in entry order (colours: resolved later)."""
         entries = self.entries
         return LocalSpheres.concatenate(
-            [e.centers for e in entries], [e.radii for e in entries], [e.colors for e in entries]
+            [e.centers for e in entries], [e.radii for e in entries], [None for e in entries]
         )
 
     def local_tessellations(self) -> np.ndarray:
         """(M, 2) int64 (segments, rings) per local sphere, rows as in ``local_spheres``."""
         rows = [e.tessellation_rows() for e in self.entries]
         return np.concatenate(rows) if rows else np.zeros((0, 2), np.int64)
+
+    def local_slots(self) -> np.ndarray:
+        """(M,) int64 material slot per local sphere, rows as in ``local_spheres``."""
+        rows = [e.slot_rows() for e in self.entries]
+        return np.concatenate(rows) if rows else np.zeros(0, np.int64)
+
+    def local_values(self, name: str) -> np.ndarray:
+        """(M, 4) an attribute per local sphere (``entry_values``), rows as in local_spheres."""
+        rows = [entry_values(e, name) for e in self.entries]
+        return np.concatenate(rows) if rows else np.zeros((0, 4))

@@ -14,6 +14,7 @@ from .camera import camera_from_blender
 from .collector import InstanceCollector
 from .errors import ExtractionError
 from .records import DroppedSpheres, Extraction, SphereMesh
+from .styles import primitive_styles, triangle_styles
 from .visibility import RenderVisibility
 from .world import world_from_blender
 
@@ -39,16 +40,36 @@ def _sphere_meshes(collector: InstanceCollector, table, kept: np.ndarray) -> lis
             continue
         chosen = np.flatnonzero((table.entries == entry_id) & kept)
         if len(chosen):
+            colors, materials = triangle_styles(
+                collector,
+                entry.mesh,
+                table.bindings[chosen],
+                table.batches[chosen],
+                table.batch_rows[chosen],
+            )
             found.append(
                 SphereMesh(
                     entry.mesh,
                     table.matrices[chosen],
-                    table.colors[chosen],
+                    colors,
                     table.pass_index[chosen],
                     chosen,
+                    materials,
                 )
             )
     return found
+
+
+def _styled(collector: InstanceCollector, table, placed):
+    """The placed spheres and ellipsoids with their resolved base colours and material rows."""
+    spheres, ellipsoids = placed.spheres, placed.ellipsoids
+    components = np.concatenate([placed.sphere_source, placed.ellipsoid_source])
+    instances = np.concatenate([spheres.object_id, ellipsoids.object_id])
+    colors, rows = primitive_styles(collector, table, components, instances)
+    s = len(spheres)
+    spheres.colors, spheres.material = colors[:s], rows[:s]
+    ellipsoids.colors, ellipsoids.material = colors[s:], rows[s:]
+    return spheres, ellipsoids
 
 
 def _dropped(skipped: SkippedSpheres, instance_names: np.ndarray, names: list[str]) -> list:
@@ -101,10 +122,10 @@ def extract(
             table.matrices,
             table.entries,
             collector.catalog.local_spheres(),
-            table.colors,
+            np.zeros((len(table.entries), 3)),  # colours: resolved per element below
             table.pass_index,
         )
-        spheres, ellipsoids = placed.spheres, placed.ellipsoids
+        spheres, ellipsoids = _styled(collector, table, placed)
         local = collector.catalog.local_tessellations()
         tessellations = np.concatenate(
             [local[placed.sphere_source], local[placed.ellipsoid_source]]
@@ -115,10 +136,16 @@ def extract(
         spheres, ellipsoids = core_scene.Spheres.empty(), core_scene.Ellipsoids.empty()
         tessellations = np.zeros((0, 2), np.int64)
         mesh_instances, dropped = [], []
-    other_meshes = collector.other_meshes(len(table.entries))
+    other_meshes = collector.other_meshes(
+        len(table.entries),
+        lambda mesh, bindings, batches, rows: triangle_styles(
+            collector, mesh, bindings, batches, rows
+        ),
+    )
     world = world_from_blender(scene.world, scene.render.film_transparent)
+    materials = collector.resolver.materials()
     result = Extraction(
-        scene=core_scene.Scene(camera, spheres, ellipsoids, lights, world),
+        scene=core_scene.Scene(camera, spheres, ellipsoids, lights, world, materials),
         names=collector.names,
         instance_names=table.name_ids,
         skipped=list(collector.skipped),
@@ -129,7 +156,8 @@ def extract(
         mesh_instances=mesh_instances,
         other_meshes=other_meshes,
         tessellations=tessellations,
-        keep_alive=collector.keep_alive,
+        keep_alive=collector.keep_alive + collector.instance_sources,
         dropped=dropped,
+        material_warnings=list(collector.resolver.warnings),
     )
     return result

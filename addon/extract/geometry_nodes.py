@@ -14,13 +14,15 @@ from .sources import SPHERE_SOURCES, is_sphere_source, traced_as_triangles
 
 def _reference_entries(
     collector: InstanceCollector, host, geometry
-) -> tuple[list[int | str], list] | None:
-    """(entry ids, not-analytic meshes) of a geometry's instance references, or None when one is
-    not a plain mesh / point cloud geometry or object (collections, nested instances: use the
-    iterator). The second list holds, per reference, the mesh datablock whose triangles hybrid
-    renders trace (not a sphere, or override Never), else None."""
+) -> tuple[list[int | str], list, list] | None:
+    """(entry ids, not-analytic meshes, material bindings) of a geometry's instance references,
+    or None when one is not a plain mesh / point cloud geometry or object (collections, nested
+    instances: use the iterator). The second list holds, per reference, the mesh datablock whose
+    triangles hybrid renders trace (not a sphere, or override Never), else None; the third the
+    binding of its spheres (collector.object_style)."""
     entries = []
     others = []
+    bindings = []
     references = geometry.instance_references()
     collector.keep_alive.append(references)
     for i, ref in enumerate(references):
@@ -34,19 +36,26 @@ def _reference_entries(
                 entries.append(SPHERE_SOURCES[ref.type].entry(collector.catalog, ref.data, mode))
             is_mesh = traced_as_triangles(ref.type, ref.data)
             others.append(ref.data if is_mesh and isinstance(entries[-1], str) else None)
+            bindings.append(collector.object_style(ref.original, ref.data)[0])
             continue
         if not isinstance(ref, bpy.types.GeometrySet) or ref.instances_pointcloud() is not None:
             return None
         parts = []
+        data = []
         mode = override_mode(host.original)
         other = None
         if ref.mesh is not None and len(ref.mesh.vertices):
             parts.append(collector.catalog.mesh_entry(ref.mesh, mode))
+            data.append(ref.mesh)
             if mode == "NEVER" or isinstance(parts[-1], str):
                 other = ref.mesh
         others.append(other)
         if ref.pointcloud is not None and len(ref.pointcloud.points):
             parts.append(collector.catalog.pointcloud_entry(ref.pointcloud))
+            data.append(ref.pointcloud)
+        bindings.append(
+            collector.object_style(host.original, tuple(data), host.original)[0] if data else 0
+        )
         if mode == "NEVER":
             parts = [NEVER_REASON]
         bad = [p for p in parts if isinstance(p, str)]
@@ -60,7 +69,7 @@ def _reference_entries(
             entries.append(
                 collector.catalog.combined_entry(("GEOMETRY", host.as_pointer(), i), parts)
             )
-    return entries, others
+    return entries, others, bindings
 
 
 def read_geometry_nodes(collector: InstanceCollector, obj) -> bool:
@@ -74,7 +83,7 @@ def read_geometry_nodes(collector: InstanceCollector, obj) -> bool:
         found = _reference_entries(collector, obj, geometry)
         if found is None:
             return False
-        references, other_meshes = found
+        references, other_meshes, bindings = found
     name = obj.original.name
     mode = override_mode(obj.original)
     pointcloud = geometry.pointcloud
@@ -83,9 +92,9 @@ def read_geometry_nodes(collector: InstanceCollector, obj) -> bool:
         if isinstance(entry, str):
             collector.skip(name, entry)
         else:
-            color, pass_index = collector.object_style(obj.original, pointcloud)
+            binding, pass_index = collector.object_style(obj.original, pointcloud)
             collector.add(
-                np.array(obj.matrix_world, dtype=np.float64), entry, color, pass_index, name
+                np.array(obj.matrix_world, dtype=np.float64), entry, binding, pass_index, name
             )
     if references is None:
         return True
@@ -100,16 +109,21 @@ def read_geometry_nodes(collector: InstanceCollector, obj) -> bool:
     host = np.array(obj.matrix_world, dtype=np.float64)
     columns = local.transpose(0, 2, 1).reshape(-1, 4) @ host.T
     world = columns.reshape(n, 4, 4).transpose(0, 2, 1)
-    color, pass_index = collector.object_style(obj.original, obj.data)
+    pass_index = collector.object_style(obj.original, obj.data)[1]
+    source = collector.instance_source(instances)
     for r, entry in enumerate(references):
         chosen = reference == r
-        if isinstance(entry, str):
-            if entry != NEVER_REASON and chosen.any():
-                collector.skip(name, entry)
-            if other_meshes[r] is not None and chosen.any():
-                collector.add_others(other_meshes[r], obj.original, world[chosen], name)
+        if not chosen.any():
             continue
-        if chosen.any():
-            collector.add_batch(world[chosen], np.full(int(chosen.sum()), entry), color,
-                                pass_index, name)  # fmt: skip
+        rows = np.flatnonzero(chosen)
+        if isinstance(entry, str):
+            if entry != NEVER_REASON:
+                collector.skip(name, entry)
+            if other_meshes[r] is not None:
+                collector.add_others(
+                    other_meshes[r], obj.original, world[chosen], name, (source, rows)
+                )
+            continue
+        collector.add_batch(world[chosen], np.full(len(rows), entry), bindings[r], pass_index,
+                            name, (source, rows))  # fmt: skip
     return True

@@ -51,11 +51,14 @@ def collect_iterating(
         if top_level and not visibility.shows_instancer(inst):
             continue
         original = obj.original
-        key = (data.as_pointer(), original.as_pointer(), top_level)
+        parent = None if top_level else inst.parent
+        instancer = parent.original if parent is not None else None
+        key = (data.as_pointer(), original.as_pointer(), top_level,
+               instancer.as_pointer() if instancer is not None else 0)  # fmt: skip
         decision = decisions.get(key)
         if decision is None:
             decision = decisions[key] = _decide(collector, obj, data, original, top_level,
-                                                visibility)  # fmt: skip
+                                                visibility, instancer)  # fmt: skip
         if decision is _Ignored:
             continue
         if decision is _Light:
@@ -68,9 +71,10 @@ def collect_iterating(
 
 
 def _decide(
-    collector: InstanceCollector, obj, data, original, top_level: bool, visibility
+    collector: InstanceCollector, obj, data, original, top_level: bool, visibility, instancer
 ) -> type | _OtherMesh | ResolvedInstance:
-    """_Ignored, _Light, an _OtherMesh or the resolved instance of one kind of depsgraph entry."""
+    """_Ignored, _Light, an _OtherMesh or the resolved instance of one kind of depsgraph entry
+    (instancer: the original object instancing it, None at top level)."""
     kind = obj.type
     if kind != "LIGHT" and not is_sphere_source(kind):
         return _Ignored
@@ -80,7 +84,7 @@ def _decide(
         return _Light
     mode = override_mode(original)
     if mode != "NEVER":
-        resolved = resolve_object(collector, obj, data, original, original.name, mode)
+        resolved = resolve_object(collector, obj, data, original, original.name, mode, instancer)
         if resolved is not None:
             return resolved
     if is_other_mesh(collector, kind, data, original.name, mode):

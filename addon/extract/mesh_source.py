@@ -7,6 +7,7 @@ import numpy as np
 
 from ..core.detect import spherefit, uvtopology
 from ..core.detect.spherefit import MeshArrays
+from .materials import clamped_slots
 from .records import SphereEntry
 
 
@@ -54,9 +55,34 @@ def read_mesh(mesh) -> MeshArrays:
     )
 
 
-def mesh_spheres(arrays: MeshArrays, mode: str, tolerance: float, mesh) -> SphereEntry | str:
+def face_material_indices(mesh) -> np.ndarray:
+    """(F,) int32 ``material_index`` of each face (zeros without the attribute), one
+    foreach_get."""
+    faces = np.zeros(len(mesh.polygons), np.int32)
+    attribute = mesh.attributes.get("material_index")
+    if attribute is not None and attribute.domain == "FACE" and len(attribute.data) == len(faces):
+        attribute.data.foreach_get("value", faces)
+    return faces
+
+
+def sphere_slots(arrays: MeshArrays, faces: np.ndarray, labels, k: int, mesh) -> np.ndarray:
+    """(k,) the material slot most faces of each sphere use (ties: the lower slot); faces (F,)
+    material_index, labels (V,) sphere per vertex (None: one sphere)."""
+    slots = clamped_slots(faces, mesh)
+    if len(slots) == 0:
+        return np.zeros(k, np.int64)
+    part = np.zeros(len(slots), np.int64) if labels is None else labels[
+        arrays.loop_vertex[arrays.loop_start]]  # fmt: skip
+    keep = part >= 0
+    width = int(slots.max()) + 1
+    counts = np.bincount(part[keep] * width + slots[keep], minlength=k * width)
+    return counts.reshape(k, width).argmax(axis=1)
+
+
+def mesh_spheres(arrays: MeshArrays, mode: str, tolerance: float, mesh, faces) -> SphereEntry | str:
     """The spheres of a mesh read by ``read_mesh`` (mode "ALWAYS": the enclosing spheres of its
-    parts, else the detected ones at ``tolerance`` x radius), or why it has none."""
+    parts, else the detected ones at ``tolerance`` x radius), or why it has none; faces (F,) the
+    faces' material_index (``face_material_indices``)."""
     if mode == "ALWAYS":
         fit = spherefit.enclosing_spheres(arrays)
     else:
@@ -65,4 +91,14 @@ def mesh_spheres(arrays: MeshArrays, mode: str, tolerance: float, mesh) -> Spher
         return fit.reason
     uv = uvtopology.uv_tessellation(arrays, len(fit.radii)) or (0, 0)
     rows = np.tile(np.array(uv, np.int64), (len(fit.radii), 1))
-    return SphereEntry(fit.centers, fit.radii, mesh=mesh, tessellations=rows)
+    k = len(fit.radii)
+    labels = fit.labels if k > 1 else None
+    return SphereEntry(
+        fit.centers,
+        fit.radii,
+        data=mesh,
+        mesh=mesh,
+        tessellations=rows,
+        slots=sphere_slots(arrays, faces, labels, k, mesh),
+        labels=labels,
+    )

@@ -9,10 +9,10 @@ from .sources import SPHERE_SOURCES, traced_as_triangles
 
 
 def resolve_object(
-    collector: InstanceCollector, obj, data, original, name: str, mode: str
+    collector: InstanceCollector, obj, data, original, name: str, mode: str, instancer=None
 ) -> ResolvedInstance | None:
     """How an instance of a sphere-source object's data is drawn, or None: not a sphere (then
-    reported as skipped) or empty."""
+    reported as skipped) or empty; instancer: the original object instancing it, if any."""
     source = SPHERE_SOURCES[obj.type]
     if source.silent_when_empty and source.size(data) == 0:
         return None  # e.g. a geometry-nodes object whose output is only instances
@@ -20,8 +20,8 @@ def resolve_object(
     if isinstance(entry, str):
         collector.skip(name, entry)
         return None
-    color, pass_index = collector.object_style(original, data)
-    return ResolvedInstance(entry, color, pass_index, collector.name_id(name))
+    binding, pass_index = collector.object_style(original, data, instancer)
+    return ResolvedInstance(entry, binding, pass_index, collector.name_id(name))
 
 
 def is_other_mesh(collector: InstanceCollector, obj_type: str, data, name: str, mode: str):

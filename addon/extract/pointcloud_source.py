@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from .materials import clamped_slots
 from .records import SphereEntry
 
 DEFAULT_POINT_RADIUS = 0.01  # Cycles' radius for point clouds without a radius attribute
 
 
 def pointcloud_spheres(pointcloud) -> SphereEntry:
-    """Every point a sphere: 'position', 'radius' (default DEFAULT_POINT_RADIUS) and the first
-    point colour attribute if any. Points without a finite position and a finite radius > 0 are
-    kept here: placing them (core.detect.instances) leaves them out and counts them per object."""
+    """Every point a sphere: 'position', 'radius' (default DEFAULT_POINT_RADIUS) and the
+    'material_index' slot. Points without a finite position and a finite radius > 0 are kept
+    here: placing them (core.detect.instances) leaves them out and counts them per object."""
     n = len(pointcloud.points)
     position = np.empty(n * 3, np.float32)
     pointcloud.attributes["position"].data.foreach_get("vector", position)
@@ -20,18 +21,15 @@ def pointcloud_spheres(pointcloud) -> SphereEntry:
     radii = np.full(n, DEFAULT_POINT_RADIUS, np.float32)
     if radius_attribute is not None and radius_attribute.data_type == "FLOAT":
         radius_attribute.data.foreach_get("value", radii)
-    point_colors = None
-    for attribute in pointcloud.attributes:
-        if (
-            attribute.data_type in {"FLOAT_COLOR", "BYTE_COLOR"}
-            and attribute.domain == "POINT"
-            and not attribute.name.startswith(".")
-            and len(attribute.data) == n
-        ):
-            rgba = np.empty(n * 4, np.float32)
-            attribute.data.foreach_get("color", rgba)  # linear, also for byte colours
-            point_colors = rgba.reshape(-1, 4)[:, :3].astype(np.float64)
-            break
+    slots = None
+    index_attribute = pointcloud.attributes.get("material_index")
+    if index_attribute is not None and index_attribute.data_type == "INT":
+        indices = np.empty(n, np.int32)
+        index_attribute.data.foreach_get("value", indices)
+        slots = clamped_slots(indices, pointcloud)
     return SphereEntry(
-        position.reshape(-1, 3).astype(np.float64), radii.astype(np.float64), point_colors
+        position.reshape(-1, 3).astype(np.float64),
+        radii.astype(np.float64),
+        data=pointcloud,
+        slots=slots,
     )

@@ -13,17 +13,23 @@ from ..core.detect.renderable import INSTANCE_REASONS, REASONS
 
 @dataclass
 class SphereEntry:
-    """The spheres of one datablock in its local space: centers (K, 3), radii (K,), colors (K, 3)
-    linear RGB or None (the instance's colour; NaN rows: the instance's colour for those
-    spheres); mesh: the bpy Mesh they were fitted to (None for point clouds), whose triangles
-    the mesh backend traces; tessellations (K, 2) int: (segments, rings) of the UV sphere each
-    came from, (0, 0) where none (None: all (0, 0))."""
+    """The spheres of one datablock in its local space: centers (K, 3), radii (K,); data: the
+    datablock (bpy Mesh or PointCloud) whose attributes and materials its elements read; mesh:
+    the bpy Mesh they were fitted to (None for point clouds), whose triangles the mesh backend
+    traces; tessellations (K, 2) int: (segments, rings) of the UV sphere each came from, (0, 0)
+    where none (None: all (0, 0)); slots (K,) int: each sphere's material slot (a point's
+    ``material_index``, the slot most of a mesh sphere's faces use; None: all 0), offset by the
+    slots of the parts before it in a combined entry; labels (V,) int: the sphere of each mesh
+    vertex (None: all the first); parts: the entries a combined entry concatenates."""
 
     centers: np.ndarray
     radii: np.ndarray
-    colors: np.ndarray | None = None
+    data: object = None
     mesh: object = None
     tessellations: np.ndarray | None = None
+    slots: np.ndarray | None = None
+    labels: np.ndarray | None = None
+    parts: tuple = ()
 
     def tessellation_rows(self) -> np.ndarray:
         """(K, 2) int64 (segments, rings) per sphere."""
@@ -31,51 +37,66 @@ class SphereEntry:
             return np.zeros((len(self.radii), 2), np.int64)
         return np.asarray(self.tessellations, np.int64).reshape(-1, 2)
 
+    def slot_rows(self) -> np.ndarray:
+        """(K,) int64 material slot per sphere."""
+        if self.slots is None:
+            return np.zeros(len(self.radii), np.int64)
+        return np.asarray(self.slots, np.int64)
+
 
 class ResolvedInstance(NamedTuple):
-    """How one object instance is drawn: entry id (into the catalog), colour (3,) linear RGB,
-    pass index, name id (into Extraction.names)."""
+    """How one object instance is drawn: entry id (into the catalog), binding (its materials:
+    an id into materials.MaterialResolver.bindings), pass index, name id (into
+    Extraction.names)."""
 
     entry: int
-    color: tuple
+    binding: int
     pass_index: int
     name_id: int
 
 
 class InstanceTable(NamedTuple):
     """Every analytic object instance (N rows): matrices (N, 4, 4) world, entries (N,) int,
-    colors (N, 3), pass_index (N,) int, name_ids (N,) int."""
+    bindings (N,) int, pass_index (N,) int, name_ids (N,) int; batches (N,) int: the bulk batch
+    of each (-1: read one by one) and batch_rows (N,) its row in that batch's instances."""
 
     matrices: np.ndarray
     entries: np.ndarray
-    colors: np.ndarray
+    bindings: np.ndarray
     pass_index: np.ndarray
     name_ids: np.ndarray
+    batches: np.ndarray
+    batch_rows: np.ndarray
 
 
 class SphereMesh(NamedTuple):
     """The instances of one analytic mesh datablock, for the mesh backend: mesh (bpy Mesh),
-    matrices (k, 4, 4) world, colors (k, 3), pass_index (k,), object_ids (k,) instance ids."""
+    matrices (k, 4, 4) world, colors (k*T, 3) per triangle (T: the mesh's loop triangles,
+    instance-major), pass_index (k,), object_ids (k,) instance ids, materials (k*T,) rows of
+    Scene.materials per triangle."""
 
     mesh: object
     matrices: np.ndarray
     colors: np.ndarray
     pass_index: np.ndarray
     object_ids: np.ndarray
+    materials: np.ndarray
 
 
 class OtherMesh(NamedTuple):
     """The instances of one (mesh datablock, object) that is not analytic (not a sphere, or
     overridden Never), for hybrid renders: mesh (bpy Mesh), matrices (k, 4, 4) world,
-    color (3,) linear RGB, pass_index, name (the object's), object_ids (k,) following the
-    analytic instances' ids."""
+    colors (k*T, 3) linear RGB per triangle (T: the mesh's loop triangles, instance-major),
+    pass_index, name (the object's), object_ids (k,) following the analytic instances' ids,
+    materials (k*T,) rows of Scene.materials per triangle."""
 
     mesh: object
     matrices: np.ndarray
-    color: tuple
+    colors: np.ndarray
     pass_index: int
     name: str
     object_ids: np.ndarray
+    materials: np.ndarray
 
 
 class DroppedSpheres(NamedTuple):
@@ -122,7 +143,8 @@ class Extraction:
     other closed mesh); dropped: DroppedSpheres per (reason, object) of the spheres left out
     because they cannot be rendered (zero scale, non-finite, radius not > 0); notes: what the
     scene asks for that the render leaves out (one line each, e.g. motion blur), for the
-    render's report."""
+    render's report; material_warnings: one line per material rendered only in part (naming
+    it: a texture link, transmission, a Mix Shader ...)."""
 
     scene: core_scene.Scene
     names: list[str]
@@ -136,6 +158,7 @@ class Extraction:
     other_meshes: list[OtherMesh] = field(default_factory=list)
     tessellations: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
     dropped: list[DroppedSpheres] = field(default_factory=list)
+    material_warnings: list[str] = field(default_factory=list)
     # The evaluated geometry sets read in bulk: they own the meshes in mesh_instances and
     # other_meshes, so they live as long as this extraction.
     keep_alive: list = field(default_factory=list, repr=False)
@@ -177,14 +200,23 @@ class Extraction:
         """'3 spheres skipped: zero scale (Atoms: 3 instances)' or '' (``dropped_summary``)."""
         return dropped_summary(self.dropped)
 
+    def materials_summary(self, first: int = 3) -> str:
+        """The first ``first`` material warnings joined by '; ' (and how many more), or ''."""
+        shown = self.material_warnings[:first]
+        more = len(self.material_warnings) - len(shown)
+        return "; ".join(shown) + (f" (and {more} more material warnings)" if more > 0 else "")
+
     def warning(self) -> str:
         """The one warning line of this extraction, '' when there is nothing to warn about: that
-        no sphere was found (with the objects skipped as no sphere), and the spheres left out
-        (``dropped_summary``), joined by '; '."""
+        no sphere was found (with the objects skipped as no sphere), the spheres left out
+        (``dropped_summary``) and the materials rendered in part (``materials_summary``),
+        joined by '; '."""
         parts = []
         if self.primitive_count == 0:
             detail = self.skipped_summary()
             parts.append("No spheres found in the scene" + (f": {detail}" if detail else ""))
         if self.dropped:
             parts.append(self.dropped_summary())
+        if self.material_warnings:
+            parts.append(self.materials_summary())
         return "; ".join(parts)

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from .. import colors
 from ..core import scene as core_scene
+from .shader_nodes import NODES_ALWAYS
 
 
 def world_from_blender(world, film_transparent: bool):
@@ -12,7 +12,7 @@ def world_from_blender(world, film_transparent: bool):
     if world is None:
         return core_scene.World(color=(0, 0, 0), strength=1.0, film_transparent=film_transparent)
     color, strength = tuple(world.color[:3]), 1.0
-    tree = world.node_tree if colors.NODES_ALWAYS or world.use_nodes else None
+    tree = world.node_tree if NODES_ALWAYS or world.use_nodes else None
     if tree is not None:
         outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputWorld"]
         active = [n for n in outputs if n.is_active_output] or outputs

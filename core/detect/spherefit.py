@@ -50,11 +50,13 @@ def content_key(m: MeshArrays) -> tuple:
 @dataclass
 class SphereFit:
     """Spheres found in one mesh (local space): centers (K, 3), radii (K,); ``reason`` is empty
-    when the mesh is analytic, else a short explanation why not (then K may be 0)."""
+    when the mesh is analytic, else a short explanation why not (then K may be 0); labels (V,)
+    int: the sphere of each vertex (-1: none), None where not known."""
 
     centers: np.ndarray
     radii: np.ndarray
     reason: str = ""
+    labels: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -189,7 +191,7 @@ def detect_spheres(m: MeshArrays, tolerance: float) -> SphereFit:
             radii,
             f"faces too coarse for a sphere (a face plane at {ratio.min():.2f} x radius)",
         )
-    return SphereFit(centers, radii)
+    return SphereFit(centers, radii, labels=labels)
 
 
 def enclosing_spheres(m: MeshArrays) -> SphereFit:
@@ -211,4 +213,5 @@ def enclosing_spheres(m: MeshArrays) -> SphereFit:
     keep = radii > 0
     if not keep.any():
         return SphereFit(np.zeros((0, 3)), np.zeros(0), "all vertices in one point")
-    return SphereFit(centers[keep], radii[keep])
+    renumber = np.where(keep, np.cumsum(keep) - 1, -1)
+    return SphereFit(centers[keep], radii[keep], labels=renumber[labels])

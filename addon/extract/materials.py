@@ -1,0 +1,290 @@
+"""Which material each element gets, as Cycles resolves it, and the scene's material table.
+
+An element (sphere, ellipsoid, triangle) belongs to an object instance whose *binding* says
+where its materials come from: the object (slots linked to the object, its colour and
+properties), the datablocks holding its elements (their material lists, concatenated: a
+geometry with a mesh and a point cloud) and its instancer. The element's slot (a face's or
+point's ``material_index``, clamped like Blender's) picks one material of that list; the
+material's shader (shader_nodes.read_material) gives each parameter, constant or per element
+(attributes, Object Info). The base colour goes to the primitives; everything else becomes a row
+of core.materials.Materials, identical parameter sets sharing one row (row 0: Cycles' grey
+surface without material).
+
+Without any material (an empty or empty-slot list) an element keeps what the add-on always
+showed: its object's colour when the user changed it from white, a point cloud's first colour
+attribute, else Cycles' grey.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import materials as core_materials
+from . import attribute_values, shader_nodes
+from .shader_nodes import InputSource, ShaderReading
+
+WHITE = (1.0, 1.0, 1.0)
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Cycles' colour -> number conversion (Rec. 709)
+_CONSTANT_KINDS = {"CONSTANT", "OBJECT", "OBJECT_COLOR"}  # one value per binding
+_COLUMNS = 12  # kind, metallic, roughness, ior, specular level, tint (3), emission (3), distr.
+
+
+@dataclass(frozen=True)
+class Binding:
+    """Where an instance's materials come from: obj (the original object), parts (the datablocks
+    whose material lists are concatenated, in the order of the elements' slot offsets),
+    instancer (the original instancer object, or None)."""
+
+    obj: object
+    parts: tuple
+    instancer: object = None
+
+
+def material_list(obj, data) -> list:
+    """The materials of ``data`` as ``obj`` renders them, one per slot (None: empty slot): a
+    slot linked to the object overrides the data's material."""
+    materials = list(getattr(data, "materials", None) or [])
+    slots = getattr(obj, "material_slots", None) or ()
+    for i, slot in enumerate(slots):
+        if i < len(materials) and slot.link == "OBJECT":
+            materials[i] = slot.material
+    return materials
+
+
+def slot_count(data) -> int:
+    """How many slots an element of ``data`` may pick from (at least 1: the empty one)."""
+    return max(len(getattr(data, "materials", None) or ()), 1)
+
+
+def clamped_slots(indices: np.ndarray, data) -> np.ndarray:
+    """material_index values clamped to data's slots, as Blender does."""
+    return np.clip(np.asarray(indices, np.int64), 0, slot_count(data) - 1)
+
+
+def _fallback(obj, data) -> ShaderReading:
+    """The surface of an element without material (see module doc)."""
+    if hasattr(data, "points"):
+        name = attribute_values.first_color_attribute(data)
+        if name:
+            reading = shader_nodes.diffuse_reading()
+            reading.inputs["base_color"] = InputSource("GEOMETRY", (0.8, 0.8, 0.8), name)
+            return reading
+    if obj is not None:
+        rgb = tuple(float(v) for v in obj.color[:3])
+        if rgb != WHITE:
+            return shader_nodes.diffuse_reading(rgb)
+    return shader_nodes.diffuse_reading()
+
+
+def _convert(raw: np.ndarray, source: InputSource) -> np.ndarray:
+    """(m, 3) or (m, 1) parameter values from (m, 4) RGBA rows of an attribute / colour."""
+    if source.output == "Alpha":
+        value = raw[:, 3:4]
+    elif source.output == "Fac":
+        value = raw[:, :3].mean(axis=1, keepdims=True)
+    else:
+        value = raw[:, :3]
+    if source.color:
+        return np.repeat(value, 3, axis=1) if value.shape[1] == 1 else value
+    if value.shape[1] == 3:
+        weights = LUMINANCE if source.output == "Color" else np.full(3, 1.0 / 3.0)
+        return (value @ weights)[:, None]
+    return value
+
+
+def _row(reading: ShaderReading, values: dict) -> np.ndarray:
+    """(m, _COLUMNS) parameter rows of a reading, values: PARAMETERS key -> (m, w) arrays."""
+    m = len(values["metallic"])
+    rows = np.empty((m, _COLUMNS))
+    rows[:, 0] = reading.kind
+    rows[:, 1] = values["metallic"][:, 0]
+    rows[:, 2] = values["roughness"][:, 0]
+    rows[:, 3] = values["ior"][:, 0]
+    rows[:, 4] = values["specular_ior_level"][:, 0]
+    rows[:, 5:8] = values["specular_tint"]
+    rows[:, 8:11] = values["emission_color"] * values["emission_strength"]
+    rows[:, 11] = reading.distribution
+    return rows
+
+
+def _default_row() -> tuple:
+    values = {k: np.array([s.value]) for k, s in shader_nodes.default_inputs().items()}
+    return tuple(_row(shader_nodes.diffuse_reading(), values)[0].tolist())
+
+
+class MaterialResolver:
+    """Bindings, shader readings (cached per material), and the material rows found so far.
+    warnings: one line per material rendered in part (in order of first use)."""
+
+    def __init__(self):
+        self.bindings: list[Binding] = []
+        self._binding_ids: dict[tuple, int] = {}
+        self._readings: dict[int, ShaderReading] = {}
+        self._slot_readings: dict[int, list[ShaderReading]] = {}
+        self._rows: dict[tuple, int] = {_default_row(): 0}
+        self._names: list[str] = [""]
+        self.warnings: list[str] = []
+        self._warned: set[str] = set()
+
+    def binding(self, obj, parts, instancer=None) -> int:
+        """The id of the binding (obj, parts, instancer), made once per distinct triple."""
+        parts = tuple(parts)
+        key = (
+            obj.as_pointer() if obj is not None else 0,
+            tuple(p.as_pointer() for p in parts),
+            instancer.as_pointer() if instancer is not None else 0,
+        )
+        found = self._binding_ids.get(key)
+        if found is None:
+            found = self._binding_ids[key] = len(self.bindings)
+            self.bindings.append(Binding(obj, parts, instancer))
+        return found
+
+    def warn(self, line: str) -> None:
+        if line not in self._warned:
+            self._warned.add(line)
+            self.warnings.append(line)
+
+    def reading(self, material) -> ShaderReading:
+        """The ShaderReading of a material, read once."""
+        key = material.as_pointer()
+        found = self._readings.get(key)
+        if found is None:
+            found = self._readings[key] = shader_nodes.read_material(material)
+        return found
+
+    def slot_readings(self, binding_id: int) -> list[ShaderReading]:
+        """One ShaderReading per slot of a binding (its parts' slots concatenated)."""
+        found = self._slot_readings.get(binding_id)
+        if found is None:
+            binding = self.bindings[binding_id]
+            found = []
+            for part in binding.parts:
+                materials = material_list(binding.obj, part) or [None]
+                found.extend(
+                    self.reading(m) if m is not None else _fallback(binding.obj, part)
+                    for m in materials
+                )
+            self._slot_readings[binding_id] = found = found or [_fallback(binding.obj, None)]
+        return found
+
+    def _values(self, source: InputSource, members, binding: Binding, reading, lookups):
+        """(m, w) values of one input for the elements ``members`` of one binding."""
+        kind = source.kind
+        m = len(members)
+        if kind == "CONSTANT":
+            return np.broadcast_to(np.asarray(source.value, np.float64), (m, len(source.value)))
+        if kind == "OBJECT_COLOR":
+            raw = np.asarray(binding.obj.color[:4], np.float64)[None]
+        elif kind == "OBJECT":
+            raw = attribute_values.object_property(binding.obj, source.name)[None]
+        elif kind == "GEOMETRY":
+            raw = lookups.geometry(source.name)[members]
+        else:  # INSTANCER: the instances' attribute, else the instancer's property
+            raw = lookups.instancer(source.name)[members].copy()
+            missing = np.isnan(raw[:, 0])
+            if missing.any():
+                own = attribute_values.property_rgba(binding.instancer, source.name)
+                if own is None:
+                    self.warn(
+                        f"material '{reading.name}': instancer attribute '{source.name}' not "
+                        "readable here (geometry-nodes instances need Blender 4.5+): zero"
+                    )
+                    own = np.zeros(4)
+                raw[missing] = own
+        width = 3 if source.color else 1
+        return np.broadcast_to(_convert(np.asarray(raw, np.float64), source), (m, width))
+
+    def _register(self, rows: np.ndarray, name: str) -> np.ndarray:
+        """Row ids (m,) of parameter rows (m, _COLUMNS), new rows appended."""
+        unique, inverse = np.unique(rows, axis=0, return_inverse=True)
+        ids = np.empty(len(unique), np.int64)
+        for i, row in enumerate(unique.tolist()):
+            key = tuple(row)
+            found = self._rows.get(key)
+            if found is None:
+                found = self._rows[key] = len(self._names)
+                self._names.append(name)
+            ids[i] = found
+        return ids[inverse.reshape(-1)]
+
+    def resolve(self, bindings, slots, lookups) -> tuple[np.ndarray, np.ndarray]:
+        """(colors (n, 3), material rows (n,)) of n elements: bindings (n,) int, slots (n,)
+        int; lookups: ElementLookups of the same n elements. One pass per (binding, slot)."""
+        bindings = np.asarray(bindings, np.int64)
+        slots = np.asarray(slots, np.int64)
+        n = len(bindings)
+        colors = np.zeros((n, 3))
+        rows = np.zeros(n, np.int64)
+        if n == 0:
+            return colors, rows
+        pairs, group = np.unique(np.stack([bindings, slots], 1), axis=0, return_inverse=True)
+        group = group.reshape(-1)
+        order = np.argsort(group, kind="stable")
+        bounds = np.concatenate([[0], np.cumsum(np.bincount(group, minlength=len(pairs)))])
+        for g, (b, s) in enumerate(pairs.tolist()):
+            members = order[bounds[g] : bounds[g + 1]]
+            readings = self.slot_readings(b)
+            reading = readings[min(max(s, 0), len(readings) - 1)]
+            for line in reading.warnings:
+                self.warn(line)
+            binding = self.bindings[b]
+            values = {
+                key: self._values(source, members, binding, reading, lookups)
+                for key, source in reading.inputs.items()
+            }
+            colors[members] = np.maximum(np.nan_to_num(values["base_color"]), 0.0)
+            varying = any(
+                source.kind not in _CONSTANT_KINDS
+                for key, source in reading.inputs.items()
+                if key != "base_color"
+            )
+            if varying:
+                rows[members] = self._register(_row(reading, values), reading.name)
+            else:
+                first = {key: v[:1] for key, v in values.items()}
+                rows[members] = self._register(_row(reading, first), reading.name)[0]
+        return colors, rows
+
+    def materials(self) -> core_materials.Materials:
+        """The table of every row registered so far (row 0: the default diffuse)."""
+        table = np.array(list(self._rows), np.float64)  # keys in row order
+        return core_materials.Materials(
+            kind=table[:, 0].astype(np.int64),
+            metallic=table[:, 1],
+            roughness=table[:, 2],
+            ior=table[:, 3],
+            specular_ior_level=table[:, 4],
+            specular_tint=table[:, 5:8],
+            emission=table[:, 8:11],
+            distribution=table[:, 11].astype(np.int64),
+            names=self._names,
+        )
+
+
+@dataclass
+class ElementLookups:
+    """Per-element values of n elements, on demand: geometry(name) (n, 4) of the element's
+    own geometry attribute, instancer(name) (n, 4) of its instance (NaN rows: not readable from
+    the instance; the instancer's property then applies). Results are cached per name."""
+
+    geometry_of: Callable
+    instancer_of: Callable
+
+    def __post_init__(self):
+        self._cache: dict[tuple, np.ndarray] = {}
+
+    def geometry(self, name: str) -> np.ndarray:
+        key = ("GEOMETRY", name)
+        if key not in self._cache:
+            self._cache[key] = self.geometry_of(name)
+        return self._cache[key]
+
+    def instancer(self, name: str) -> np.ndarray:
+        key = ("INSTANCER", name)
+        if key not in self._cache:
+            self._cache[key] = self.instancer_of(name)
+        return self._cache[key]

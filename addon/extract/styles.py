@@ -1,0 +1,51 @@
+"""Each element's base colour and material row: the placed spheres and ellipsoids (one per
+local sphere of an instance) and the triangles of the meshes traced by the mesh backend (one per
+loop triangle of an instance), resolved by the collector's materials.MaterialResolver."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import attribute_values
+from .collector import InstanceCollector
+from .materials import ElementLookups, clamped_slots
+from .mesh_source import face_material_indices
+from .records import InstanceTable
+
+
+def primitive_styles(collector: InstanceCollector, table: InstanceTable, components, instances):
+    """(colors (n, 3), material rows (n,)) of n placed primitives: components (n,) their rows in
+    the catalog's local spheres, instances (n,) their rows in ``table``."""
+    components = np.asarray(components, np.int64)
+    instances = np.asarray(instances, np.int64)
+    catalog = collector.catalog
+    lookups = ElementLookups(
+        geometry_of=lambda name: catalog.local_values(name)[components],
+        instancer_of=lambda name: collector.instance_values(
+            name, table.batches[instances], table.batch_rows[instances]
+        ),
+    )
+    slots = catalog.local_slots()[components]
+    return collector.resolver.resolve(table.bindings[instances], slots, lookups)
+
+
+def triangle_slots(mesh) -> np.ndarray:
+    """(T,) int64 the material slot of each loop triangle (its face's, clamped)."""
+    triangles = mesh.loop_triangles
+    faces = np.empty(len(triangles), np.int32)
+    triangles.foreach_get("polygon_index", faces)
+    return clamped_slots(face_material_indices(mesh), mesh)[faces]
+
+
+def triangle_styles(collector: InstanceCollector, mesh, bindings, batches, rows):
+    """(colors (k*T, 3), material rows (k*T,)) of every loop triangle of k instances of
+    ``mesh`` (instance-major): bindings (k,), batches (k,) / rows (k,) their bulk source."""
+    slots = triangle_slots(mesh)
+    t, k = len(slots), len(bindings)
+    lookups = ElementLookups(
+        geometry_of=lambda name: np.tile(attribute_values.mesh_triangle_values(mesh, name), (k, 1)),
+        instancer_of=lambda name: np.repeat(
+            collector.instance_values(name, np.asarray(batches), np.asarray(rows)), t, axis=0
+        ),
+    )
+    return collector.resolver.resolve(np.repeat(bindings, t), np.tile(slots, k), lookups)
