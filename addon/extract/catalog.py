@@ -20,20 +20,25 @@ from .pointcloud_source import pointcloud_spheres
 from .records import SphereEntry
 
 
-def entry_values(entry: SphereEntry, name: str) -> np.ndarray:
-    """(K, 4) an attribute per sphere of an entry (attribute_values): a point cloud's per point,
-    a mesh's mean over each sphere's elements, a combined entry's parts concatenated."""
-    if entry.parts:
-        return np.concatenate([entry_values(part, name) for part in entry.parts])
-    k = len(entry.radii)
-    if entry.mesh is not None:
-        labels = entry.labels
-        if labels is None:
-            labels = np.zeros(len(entry.mesh.vertices), np.int64)
-        return attribute_values.mesh_part_values(entry.mesh, name, labels, k)
-    if entry.data is not None:
-        return attribute_values.point_values(entry.data, name)
-    return np.zeros((k, 4))
+def entry_values(entry: SphereEntry, name: str, data: tuple) -> np.ndarray:
+    """(K, 4) an attribute per sphere of an entry (attribute_values), read from ``data`` (the
+    instance's own datablocks, one per part: entries are shared by meshes of equal geometry):
+    a point cloud's per point, a mesh's mean over each sphere's elements, a combined entry's
+    parts concatenated."""
+    parts = entry.parts or (entry,)
+    found = []
+    for part, datablock in zip(parts, data, strict=False):
+        k = len(part.radii)
+        if part.mesh is not None and hasattr(datablock, "polygons"):
+            labels = part.labels
+            if labels is None:
+                labels = np.zeros(len(datablock.vertices), np.int64)
+            found.append(attribute_values.mesh_part_values(datablock, name, labels, k))
+        elif hasattr(datablock, "points"):
+            found.append(attribute_values.point_values(datablock, name))
+        else:
+            found.append(np.zeros((k, 4)))
+    return np.concatenate(found) if found else np.zeros((len(entry.radii), 4))
 
 
 class EntryCatalog:
@@ -114,7 +119,7 @@ class EntryCatalog:
         rows = [e.slot_rows() for e in self.entries]
         return np.concatenate(rows) if rows else np.zeros(0, np.int64)
 
-    def local_values(self, name: str) -> np.ndarray:
-        """(M, 4) an attribute per local sphere (``entry_values``), rows as in local_spheres."""
-        rows = [entry_values(e, name) for e in self.entries]
-        return np.concatenate(rows) if rows else np.zeros((0, 4))
+    def local_starts(self) -> np.ndarray:
+        """(E,) int64 the first local-sphere row of each entry."""
+        counts = [len(e.radii) for e in self.entries]
+        return np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)

@@ -7,10 +7,25 @@ from __future__ import annotations
 import numpy as np
 
 from . import attribute_values
+from .catalog import entry_values
 from .collector import InstanceCollector
 from .materials import ElementLookups, clamped_slots
 from .mesh_source import face_material_indices
 from .records import InstanceTable
+
+
+def _geometry_values(collector, name, entries, bindings, local) -> np.ndarray:
+    """(n, 4) an attribute of n primitives, read from their instance's own datablocks: entries
+    (n,), bindings (n,), local (n,) their row in the entry; one read per (entry, binding)."""
+    out = np.zeros((len(entries), 4))
+    pairs, group = np.unique(np.stack([entries, bindings], 1), axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    for g, (entry, binding) in enumerate(pairs.tolist()):
+        members = group == g
+        parts = collector.resolver.bindings[binding].parts
+        values = entry_values(collector.catalog.entries[entry], name, parts)
+        out[members] = values[local[members]]
+    return out
 
 
 def primitive_styles(collector: InstanceCollector, table: InstanceTable, components, instances):
@@ -19,14 +34,17 @@ def primitive_styles(collector: InstanceCollector, table: InstanceTable, compone
     components = np.asarray(components, np.int64)
     instances = np.asarray(instances, np.int64)
     catalog = collector.catalog
+    entries = table.entries[instances]
+    bindings = table.bindings[instances]
+    local = components - catalog.local_starts()[entries]
     lookups = ElementLookups(
-        geometry_of=lambda name: catalog.local_values(name)[components],
+        geometry_of=lambda name: _geometry_values(collector, name, entries, bindings, local),
         instancer_of=lambda name: collector.instance_values(
             name, table.batches[instances], table.batch_rows[instances]
         ),
     )
     slots = catalog.local_slots()[components]
-    return collector.resolver.resolve(table.bindings[instances], slots, lookups)
+    return collector.resolver.resolve(bindings, slots, lookups)
 
 
 def triangle_slots(mesh) -> np.ndarray:
@@ -42,8 +60,19 @@ def triangle_styles(collector: InstanceCollector, mesh, bindings, batches, rows)
     ``mesh`` (instance-major): bindings (k,), batches (k,) / rows (k,) their bulk source."""
     slots = triangle_slots(mesh)
     t, k = len(slots), len(bindings)
+    bindings = np.asarray(bindings, np.int64)
+
+    def geometry_of(name):
+        out = np.zeros((k, t, 4))
+        for b in np.unique(bindings).tolist():
+            own = collector.resolver.bindings[b].parts[0]  # the instance's own mesh
+            if not hasattr(own, "loop_triangles") or len(own.loop_triangles) != t:
+                own = mesh
+            out[bindings == b] = attribute_values.mesh_triangle_values(own, name)
+        return out.reshape(k * t, 4)
+
     lookups = ElementLookups(
-        geometry_of=lambda name: np.tile(attribute_values.mesh_triangle_values(mesh, name), (k, 1)),
+        geometry_of=geometry_of,
         instancer_of=lambda name: np.repeat(
             collector.instance_values(name, np.asarray(batches), np.asarray(rows)), t, axis=0
         ),

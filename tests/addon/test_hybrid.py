@@ -114,8 +114,9 @@ def test_plane_and_cube_are_extracted_as_triangles(addon, fresh_scene):
     assert len(extracted.scene.spheres) == 2
     assert extracted.other_names() == ["Ground", "Box"]
     assert set(extracted.skipped) == {"Ground", "Box"}
-    colors = {item[4]: item[2] for item in extracted.others()}
-    assert colors["Ground"] == pytest.approx(PLANE_COLOR)
+    colors = {item.name: item.colors for item in extracted.others()}
+    assert len(colors["Ground"]) == 2  # one row per triangle of the plane's one quad
+    np.testing.assert_allclose(colors["Ground"], np.tile(PLANE_COLOR, (2, 1)), atol=1e-6)
     seg, rng = extracted.sphere_tessellation
     assert seg.tolist() == [32, 32] and rng.tolist() == [16, 16]
 
