@@ -11,6 +11,10 @@ Visibility follows Cycles' render visibility (``visibility.py``), also for a vie
 Mesh objects that are not analytic are kept per instance in ``Extraction.others()`` for hybrid
 renders; the analytic ones' own triangles in ``Extraction.triangles()`` for the mesh backend;
 ``Extraction.tessellations`` holds each primitive's UV-sphere (segments, rings).
+
+Materials follow Cycles (``materials.py``, ``shader_nodes.py``): every sphere, ellipsoid and
+traced triangle gets its own base colour and a row of ``Scene.materials``; what a material asks
+for that is not rendered is listed in ``Extraction.material_warnings``.
 """
 
 from .camera import camera_from_blender, camera_from_projection

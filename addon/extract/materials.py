@@ -221,11 +221,15 @@ class MaterialResolver:
         rows = np.zeros(n, np.int64)
         if n == 0:
             return colors, rows
-        pairs, group = np.unique(np.stack([bindings, slots], 1), axis=0, return_inverse=True)
-        group = group.reshape(-1)
-        order = np.argsort(group, kind="stable")
-        bounds = np.concatenate([[0], np.cumsum(np.bincount(group, minlength=len(pairs)))])
-        for g, (b, s) in enumerate(pairs.tolist()):
+        width = int(slots.max()) + 1
+        keys, group = np.unique(bindings * width + slots, return_inverse=True)
+        if len(keys) == 1:
+            order, bounds = np.arange(n), np.array([0, n])
+        else:
+            order = np.argsort(group, kind="stable")
+            bounds = np.concatenate([[0], np.cumsum(np.bincount(group, minlength=len(keys)))])
+        for g, key in enumerate(keys.tolist()):
+            b, s = divmod(key, width)
             members = order[bounds[g] : bounds[g + 1]]
             readings = self.slot_readings(b)
             reading = readings[min(max(s, 0), len(readings) - 1)]

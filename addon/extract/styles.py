@@ -17,14 +17,22 @@ from .records import InstanceTable
 def _geometry_values(collector, name, entries, bindings, local) -> np.ndarray:
     """(n, 4) an attribute of n primitives, read from their instance's own datablocks: entries
     (n,), bindings (n,), local (n,) their row in the entry; one read per (entry, binding)."""
-    out = np.zeros((len(entries), 4))
-    pairs, group = np.unique(np.stack([entries, bindings], 1), axis=0, return_inverse=True)
-    group = group.reshape(-1)
-    for g, (entry, binding) in enumerate(pairs.tolist()):
-        members = group == g
+    n = len(entries)
+    if n == 0:
+        return np.zeros((0, 4))
+    width = int(bindings.max()) + 1
+    keys = entries * width + bindings
+    if keys.min() == keys.max():  # one (entry, binding): no grouping pass
+        groups, members = keys[:1], [slice(None)]
+    else:
+        groups, group = np.unique(keys, return_inverse=True)
+        members = [group.reshape(-1) == g for g in range(len(groups))]
+    out = np.zeros((n, 4))
+    for key, chosen in zip(groups.tolist(), members, strict=True):
+        entry, binding = divmod(key, width)
         parts = collector.resolver.bindings[binding].parts
         values = entry_values(collector.catalog.entries[entry], name, parts)
-        out[members] = values[local[members]]
+        out[chosen] = values[local[chosen]]
     return out
 
 
