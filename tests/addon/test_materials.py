@@ -285,3 +285,61 @@ def test_no_material_keeps_the_object_colour_and_empty_slots_are_grey(addon, fre
     order = by_x(s)
     np.testing.assert_allclose(s.colors[order], [[0.1, 0.5, 0.3], [0.8, 0.8, 0.8]], atol=1e-6)
     assert s.material.tolist() == [0, 0] and len(found.scene.materials) == 1
+
+
+def test_glossy_and_emission_shaders_and_object_and_float_attributes(addon, fresh_scene):
+    add_camera()
+    glossy, node = node_material("Mirror", "ShaderNodeBsdfGlossy", Color=(0.9, 0.8, 0.7, 1))
+    node.inputs["Roughness"].default_value = 0.3
+    node.distribution = "BECKMANN"
+    add_uv_sphere("A", segments=12, rings=6).data.materials.append(glossy)
+    lamp, _ = node_material("Lamp", "ShaderNodeEmission", Color=(0.5, 1.0, 0.25, 1), Strength=2.0)
+    add_uv_sphere("B", segments=12, rings=6, location=(3, 0, 0)).data.materials.append(lamp)
+    c = add_uv_sphere("C", segments=12, rings=6, location=(6, 0, 0))
+    c["tint"] = (0.1, 0.2, 0.3)
+    rough = c.data.attributes.new("rough", "FLOAT", "POINT")
+    rough.data.foreach_set("value", np.full(len(c.data.vertices), 0.25, np.float32))
+    tinted, shader = node_material("Tinted")
+    link_attribute(tinted, shader, "Base Color", "tint", kind="OBJECT")
+    link_attribute(tinted, shader, "Roughness", "rough", output="Fac")
+    c.data.materials.append(tinted)
+    found = extract(addon)
+    s = found.scene.spheres
+    table = found.scene.materials
+    kinds = addon.module("core.materials")
+    mirror, glow, tint = s.material[by_x(s)]
+    assert table.kind[mirror] == kinds.GLOSSY and table.roughness[mirror] == pytest.approx(0.3)
+    assert kinds.DISTRIBUTIONS[table.distribution[mirror]] == "GGX"
+    np.testing.assert_allclose(s.colors[by_x(s)[0]], (0.9, 0.8, 0.7), atol=1e-6)
+    assert table.kind[glow] == kinds.EMISSION
+    np.testing.assert_allclose(table.emission[glow], (1.0, 2.0, 0.5), atol=1e-6)
+    np.testing.assert_allclose(s.colors[by_x(s)[2]], (0.1, 0.2, 0.3), atol=1e-6)
+    assert table.roughness[tint] == pytest.approx(0.25)
+    (warning,) = found.material_warnings
+    assert "Mirror" in warning and "BECKMANN" in warning
+
+
+def test_collection_instances_keep_their_objects_materials_and_read_the_instancer(
+    addon, fresh_scene
+):
+    add_camera()
+    collection = bpy.data.collections.new("Library")
+    bpy.context.scene.collection.children.link(collection)
+    ball = add_uv_sphere("Ball", segments=12, rings=6)
+    bpy.context.scene.collection.objects.unlink(ball)
+    collection.objects.link(ball)
+    bpy.context.view_layer.layer_collection.children["Library"].exclude = True
+    material, shader = node_material("Shared")
+    link_attribute(material, shader, "Base Color", "shade", kind="INSTANCER")
+    ball.data.materials.append(material)
+    for i, shade in enumerate([(0.9, 0.2, 0.1), (0.1, 0.3, 0.8)]):
+        empty = bpy.data.objects.new(f"Empty{i}", None)
+        empty.instance_type = "COLLECTION"
+        empty.instance_collection = collection
+        empty.location = (3 * i, 0, 0)
+        empty["shade"] = shade
+        bpy.context.scene.collection.objects.link(empty)
+    found = extract(addon)
+    s = found.scene.spheres
+    np.testing.assert_allclose(s.colors[by_x(s)], [(0.9, 0.2, 0.1), (0.1, 0.3, 0.8)], atol=1e-6)
+    assert found.material_warnings == []
