@@ -49,6 +49,8 @@ class InstanceCollector:
         self.bindings: list = []
         self.pass_indices: list[int] = []
         self.name_ids: list[int] = []
+        self.loop_sources: dict[int, tuple[int, int]] = {}  # loop instance -> (source, row)
+        self.host_sources: dict[int, int] = {}  # evaluated host pointer -> instance source id
         self.batches: list[tuple] = []
         self.bulk_instances = 0
         self.style_cache: dict[tuple, tuple] = {}
@@ -87,13 +89,29 @@ class InstanceCollector:
         self.instance_sources.append(instances)
         return len(self.instance_sources) - 1
 
+    def host_source(self, host) -> int:
+        """The instance source id of an evaluated geometry-nodes host's instances (read once;
+        -1 where this Blender cannot read them: before 4.5)."""
+        key = host.as_pointer()
+        found = self.host_sources.get(key)
+        if found is None:
+            found = -1
+            if hasattr(host, "evaluated_geometry"):
+                geometry = host.evaluated_geometry()
+                self.keep_alive.append(geometry)
+                instances = geometry.instances_pointcloud()
+                if instances is not None:
+                    found = self.instance_source(instances)
+            self.host_sources[key] = found
+        return found
+
     def instance_values(self, name: str, batches: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """(n, 4) the instance attribute ``name`` of n instances given by their batch source
         (-1: not read in bulk: NaN rows) and row in it (attribute_values)."""
         out = np.full((len(batches), 4), np.nan)
         for source in np.unique(batches[batches >= 0]).tolist():
-            chosen = batches == source
             instances = self.instance_sources[source]
+            chosen = (batches == source) & (rows >= 0) & (rows < len(instances.points))
             attribute = instances.attributes.get(name)
             values = attribute_values.attribute_rgba(attribute) if attribute is not None else None
             if values is None or len(values) != len(instances.points):
@@ -132,8 +150,11 @@ class InstanceCollector:
         """One instance: matrix (4, 4) (array or mathutils Matrix, copied now)."""
         self.add_resolved(matrix, ResolvedInstance(entry, binding, pass_index, self.name_id(name)))
 
-    def add_resolved(self, matrix, resolved: ResolvedInstance) -> None:
-        """One instance of a resolved entry; matrix (4, 4) copied now."""
+    def add_resolved(self, matrix, resolved: ResolvedInstance, source=None) -> None:
+        """One instance of a resolved entry; matrix (4, 4) copied now; source: (instance
+        source id, its row there) where its instance attributes are known, else None."""
+        if source is not None:
+            self.loop_sources[len(self.entry_ids)] = source
         if self.flat:
             extend = self.flat_rows.extend
             extend(matrix[0])
@@ -174,6 +195,10 @@ class InstanceCollector:
         nam = [np.array(self.name_ids, dtype=np.int64)]
         src = [np.full(n, -1, np.int64)]
         row = [np.zeros(n, np.int64)]
+        if self.loop_sources:
+            known = np.fromiter(self.loop_sources, np.int64, len(self.loop_sources))
+            pairs = np.array(list(self.loop_sources.values()), np.int64).reshape(-1, 2)
+            src[0][known], row[0][known] = pairs[:, 0], pairs[:, 1]
         for matrices, entries, binding, pass_index, name, source, rows in self.batches:
             k = len(entries)
             mats.append(matrices)

@@ -67,7 +67,23 @@ def collect_iterating(
         if isinstance(decision, _OtherMesh):
             collector.add_other(decision.mesh, decision.original, inst.matrix_world, decision.name)
             continue
-        collector.add_resolved(inst.matrix_world, decision)  # copied now: the iterator reuses it
+        source = None
+        if parent is not None and collector.resolver.reads_instancer(decision.binding):
+            source = _instance_row(collector, inst, parent)
+        collector.add_resolved(inst.matrix_world, decision, source)  # copied: the iterator reuses
+
+
+FIRST_LEVEL_END = 2147483647  # persistent_id entries past the instance's own level
+
+
+def _instance_row(collector: InstanceCollector, inst, parent) -> tuple[int, int] | None:
+    """(instance source, row) of a geometry-nodes instance of ``parent`` (its persistent id
+    [0, row, end]: a first-level instance of the host's instances), None for any other."""
+    pid = inst.persistent_id
+    if pid[0] != 0 or pid[2] != FIRST_LEVEL_END:
+        return None
+    source = collector.host_source(parent)
+    return None if source < 0 else (source, int(pid[1]))
 
 
 def _decide(

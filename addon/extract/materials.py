@@ -171,6 +171,15 @@ class MaterialResolver:
             self._slot_readings[binding_id] = found = found or [_fallback(binding.obj, None)]
         return found
 
+    def reads_instancer(self, binding_id: int) -> bool:
+        """Whether a binding's materials read an Instancer attribute (then its instances' rows
+        in their instancer's geometry are worth reading one by one)."""
+        return any(
+            source.kind == "INSTANCER"
+            for reading in self.slot_readings(binding_id)
+            for source in reading.inputs.values()
+        )
+
     def _values(self, source: InputSource, members, binding: Binding, reading, lookups):
         """(m, w) values of one input for the elements ``members`` of one binding."""
         kind = source.kind

@@ -343,3 +343,26 @@ def test_collection_instances_keep_their_objects_materials_and_read_the_instance
     s = found.scene.spheres
     np.testing.assert_allclose(s.colors[by_x(s)], [(0.9, 0.2, 0.1), (0.1, 0.3, 0.8)], atol=1e-6)
     assert found.material_warnings == []
+
+
+def test_molecule_colours_also_through_the_instance_iterator(addon, fresh_scene):
+    """A collection instancer in the scene sends every instance through the depsgraph
+    iterator; the molecule's Instancer attribute is still read per atom (Blender 4.5+)."""
+    add_camera()
+    positions, elements, colors = molecule_atoms(60)
+    material, shader = diffuse_principled("Atom", (0.2, 0.2, 0.2))
+    link_attribute(material, shader, "Base Color", "atom_col", kind="INSTANCER")
+    molecule(positions, elements, colors, [material] * 3)
+    empty = bpy.data.objects.new("Instancer", None)
+    empty.instance_type = "COLLECTION"
+    empty.instance_collection = bpy.data.collections.new("Empty")
+    bpy.context.scene.collection.objects.link(empty)
+    found = extract(addon)
+    assert found.bulk_instances == 0  # the iterator's path
+    s = found.scene.spheres
+    atom = np.argmin(np.linalg.norm(s.centers[:, None] - positions[None], axis=2), axis=1)
+    if INSTANCE_ATTRIBUTES:
+        np.testing.assert_allclose(s.colors, colors[atom], atol=1e-6)
+        assert found.material_warnings == []
+    else:
+        assert "instancer attribute 'atom_col'" in found.warning()
