@@ -116,16 +116,17 @@ def _socket_value(socket, is_color: bool) -> tuple:
 
 
 def _linked_from(socket):
-    """(node, output socket) linked into ``socket``, through reroutes; None when unlinked."""
-    if not socket.is_linked:
+    """(node, output socket) linked into ``socket``, through reroutes; None when unlinked (a
+    muted link counts as none, as in Cycles)."""
+    links = [link for link in socket.links if not link.is_muted] if socket.is_linked else []
+    if not links:
         return None
-    link = socket.links[0]
-    node, out = link.from_node, link.from_socket
+    node, out = links[0].from_node, links[0].from_socket
     while node.bl_idname == "NodeReroute":
-        if not node.inputs[0].is_linked:
+        links = [link for link in node.inputs[0].links if not link.is_muted]
+        if not links:
             return None
-        link = node.inputs[0].links[0]
-        node, out = link.from_node, link.from_socket
+        node, out = links[0].from_node, links[0].from_socket
     return node, out
 
 
