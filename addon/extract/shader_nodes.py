@@ -43,7 +43,7 @@ _PRINCIPLED_SOCKETS = {
     "emission_strength": "Emission Strength",
 }
 
-# Principled features not rendered: (socket, the value at which it is off, test, name).
+# Principled features not rendered: (socket, the value at which it is off, name).
 _PRINCIPLED_UNSUPPORTED = (
     ("Transmission Weight", 0.0, "transmission"),
     ("Coat Weight", 0.0, "coat"),
