@@ -366,3 +366,22 @@ def test_molecule_colours_also_through_the_instance_iterator(addon, fresh_scene)
         assert found.material_warnings == []
     else:
         assert "instancer attribute 'atom_col'" in found.warning()
+
+
+def test_reroutes_are_followed_and_muted_links_feed_nothing(addon, fresh_scene):
+    add_camera()
+    material, shader = node_material("Routed", Roughness=0.4)
+    tree = material.node_tree
+    rgb = tree.nodes.new("ShaderNodeRGB")
+    rgb.outputs[0].default_value = (0.3, 0.2, 0.1, 1.0)
+    reroute = tree.nodes.new("NodeReroute")
+    tree.links.new(rgb.outputs[0], reroute.inputs[0])
+    tree.links.new(reroute.outputs[0], shader.inputs["Base Color"])
+    value = tree.nodes.new("ShaderNodeValue")
+    value.outputs[0].default_value = 0.9
+    tree.links.new(value.outputs[0], shader.inputs["Roughness"]).is_muted = True
+    add_uv_sphere("A", segments=12, rings=6).data.materials.append(material)
+    found = extract(addon)
+    s = found.scene.spheres
+    np.testing.assert_allclose(s.colors[0], (0.3, 0.2, 0.1), atol=1e-6)
+    assert found.scene.materials.roughness[s.material[0]] == pytest.approx(0.4)
