@@ -51,11 +51,14 @@ def collect_iterating(
         if top_level and not visibility.shows_instancer(inst):
             continue
         original = obj.original
-        key = (data.as_pointer(), original.as_pointer(), top_level)
+        parent = None if top_level else inst.parent
+        instancer = parent.original if parent is not None else None
+        key = (data.as_pointer(), original.as_pointer(), top_level,
+               instancer.as_pointer() if instancer is not None else 0)  # fmt: skip
         decision = decisions.get(key)
         if decision is None:
             decision = decisions[key] = _decide(collector, obj, data, original, top_level,
-                                                visibility)  # fmt: skip
+                                                visibility, instancer)  # fmt: skip
         if decision is _Ignored:
             continue
         if decision is _Light:
@@ -64,13 +67,30 @@ def collect_iterating(
         if isinstance(decision, _OtherMesh):
             collector.add_other(decision.mesh, decision.original, inst.matrix_world, decision.name)
             continue
-        collector.add_resolved(inst.matrix_world, decision)  # copied now: the iterator reuses it
+        source = None
+        if parent is not None and collector.resolver.reads_instancer(decision.binding):
+            source = _instance_row(collector, inst, parent)
+        collector.add_resolved(inst.matrix_world, decision, source)  # copied: the iterator reuses
+
+
+FIRST_LEVEL_END = 2147483647  # persistent_id entries past the instance's own level
+
+
+def _instance_row(collector: InstanceCollector, inst, parent) -> tuple[int, int] | None:
+    """(instance source, row) of a geometry-nodes instance of ``parent`` (its persistent id
+    [0, row, end]: a first-level instance of the host's instances), None for any other."""
+    pid = inst.persistent_id
+    if pid[0] != 0 or pid[2] != FIRST_LEVEL_END:
+        return None
+    source = collector.host_source(parent)
+    return None if source < 0 else (source, int(pid[1]))
 
 
 def _decide(
-    collector: InstanceCollector, obj, data, original, top_level: bool, visibility
+    collector: InstanceCollector, obj, data, original, top_level: bool, visibility, instancer
 ) -> type | _OtherMesh | ResolvedInstance:
-    """_Ignored, _Light, an _OtherMesh or the resolved instance of one kind of depsgraph entry."""
+    """_Ignored, _Light, an _OtherMesh or the resolved instance of one kind of depsgraph entry
+    (instancer: the original object instancing it, None at top level)."""
     kind = obj.type
     if kind != "LIGHT" and not is_sphere_source(kind):
         return _Ignored
@@ -80,7 +100,7 @@ def _decide(
         return _Light
     mode = override_mode(original)
     if mode != "NEVER":
-        resolved = resolve_object(collector, obj, data, original, original.name, mode)
+        resolved = resolve_object(collector, obj, data, original, original.name, mode, instancer)
         if resolved is not None:
             return resolved
     if is_other_mesh(collector, kind, data, original.name, mode):
