@@ -63,11 +63,14 @@ def geometry_nodes_points_to_instances(host, instance_object, count, as_points=F
 
 
 def add_material(obj, color):
-    """A Principled BSDF material of base colour ``color`` (linear RGB) on ``obj``."""
+    """A matte Principled BSDF material (Specular IOR Level 0: Lambert, no specular layer) of
+    base colour ``color`` (linear RGB) on ``obj``."""
     material = bpy.data.materials.new(f"{obj.name} material")
     if bpy.app.version < (5, 0, 0):
         material.use_nodes = True
-    material.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*color, 1.0)
+    principled = material.node_tree.nodes["Principled BSDF"]
+    principled.inputs["Base Color"].default_value = (*color, 1.0)
+    principled.inputs["Specular IOR Level"].default_value = 0.0
     obj.data.materials.append(material)
     return material
 
