@@ -2,9 +2,10 @@
 
 A few hundred spheres of every kind the add-on finds: linked duplicates of UV sphere meshes of
 four tessellations, a few non-uniformly scaled ones (ellipsoids), instances of a collection, and a
-point cloud; Principled materials (Roughness 1, Specular IOR Level 0: Lambert, as our renderer
-shades), a camera, a point light, a sun, a world colour and a ground plane (a mesh that is not a
-sphere: drawn by the mesh backend in hybrid renders, skipped by the analytic one).
+point cloud; Principled materials (matte ones, satin dielectrics, gold metal on the instanced
+cluster, and the point cloud's colour read per point through an Attribute node), a camera, a point
+light, a sun, a world colour and a ground plane (a mesh that is not a sphere: drawn by the mesh
+backend in hybrid renders, skipped by the analytic one).
 
     build_demo_scene(seed=0) -> DemoCounts       (in the running Blender / PyPI bpy)
     python blender_scripts/demo_scene.py demo.blend [--seed N] [--resolution WxH] [--animate]
@@ -56,18 +57,26 @@ class DemoCounts:
         return {**asdict(self), "total": self.total}
 
 
-def _lambert_material(bpy, name: str, color) -> object:
-    """A Principled BSDF material that renders as Lambert with this linear RGB base colour."""
+def _principled_material(
+    bpy, name: str, color, roughness=1.0, specular=0.0, metallic=0.0, attribute=None
+) -> object:
+    """A Principled BSDF material of this linear RGB base colour (Roughness 1 and Specular IOR
+    Level 0, the defaults here: Lambert); attribute: the name of a point attribute feeding Base
+    Color through an Attribute node instead."""
     mat = bpy.data.materials.new(name)
     if bpy.app.version < (5, 0, 0):  # always node-based from 5.0 (use_nodes is deprecated)
         mat.use_nodes = True
     rgba = (float(color[0]), float(color[1]), float(color[2]), 1.0)
-    mat.diffuse_color = rgba  # the viewport colour, a fallback for readers of materials
+    mat.diffuse_color = rgba  # the viewport colour
     bsdf = next(n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
     bsdf.inputs["Base Color"].default_value = rgba
-    bsdf.inputs["Roughness"].default_value = 1.0
-    specular = "Specular IOR Level" if "Specular IOR Level" in bsdf.inputs else "Specular"
-    bsdf.inputs[specular].default_value = 0.0
+    bsdf.inputs["Roughness"].default_value = roughness
+    bsdf.inputs["Specular IOR Level"].default_value = specular
+    bsdf.inputs["Metallic"].default_value = metallic
+    if attribute is not None:
+        node = mat.node_tree.nodes.new("ShaderNodeAttribute")
+        node.attribute_type, node.attribute_name = "GEOMETRY", attribute
+        mat.node_tree.links.new(node.outputs["Color"], bsdf.inputs["Base Color"])
     return mat
 
 
@@ -108,7 +117,9 @@ def _point_cloud_object(bpy, scene, name: str, positions, radii, colors, materia
         "value", np.asarray(radii, np.float32)
     )
     rgba = np.concatenate([colors, np.ones((n, 1))], axis=1).astype(np.float32)
-    mesh.attributes.new("color", "FLOAT_COLOR", "POINT").data.foreach_set("color", rgba.ravel())
+    mesh.attributes.new("point_color", "FLOAT_COLOR", "POINT").data.foreach_set(
+        "color", rgba.ravel()
+    )
     mesh.materials.append(material)
     obj = bpy.data.objects.new(name, mesh)
     scene.collection.objects.link(obj)
@@ -178,7 +189,11 @@ def build_demo_scene(
     scene.view_settings.view_transform = "Standard"  # PNGs show linear colours, sRGB-encoded
 
     palette = rng.uniform(0.1, 0.9, size=(6, 3))
-    materials = [_lambert_material(bpy, f"Demo Color {i}", c) for i, c in enumerate(palette)]
+    materials = [  # matte and satin (a dielectric specular layer) in turn
+        _principled_material(bpy, f"Demo Color {i}", c, *((1.0, 0.0) if i % 2 else (0.35, 0.5)))
+        for i, c in enumerate(palette)
+    ]
+    gold = _principled_material(bpy, "Gold", (1.0, 0.71, 0.29), roughness=0.25, metallic=1.0)
     meshes = [
         [
             _uv_sphere_mesh(bpy, f"UVSphere {s}x{r} {m}", s, r, mat, smooth=(m % 2 == 1))
@@ -217,6 +232,8 @@ def build_demo_scene(
     for k in range(CLUSTER_SPHERES):
         angle = 2 * math.pi * k / CLUSTER_SPHERES
         obj = bpy.data.objects.new(f"Cluster Sphere {k}", meshes[2][k % len(materials)])
+        obj.material_slots[0].link = "OBJECT"  # the object's own material: gold
+        obj.material_slots[0].material = gold
         obj.location = (0.9 * math.cos(angle), 0.9 * math.sin(angle), 0.45)
         obj.scale = (0.4,) * 3
         cluster.objects.link(obj)
@@ -236,13 +253,14 @@ def build_demo_scene(
     helix += rng.normal(0.0, 0.05, size=helix.shape)
     point_radii = rng.uniform(0.12, 0.3, size=POINTS)
     point_colors = rng.uniform(0.2, 1.0, size=(POINTS, 3))
-    _point_cloud_object(bpy, scene, "Point Cloud", helix, point_radii, point_colors, materials[0])
+    per_point = _principled_material(bpy, "Point Colors", (0.8, 0.8, 0.8), attribute="point_color")
+    _point_cloud_object(bpy, scene, "Point Cloud", helix, point_radii, point_colors, per_point)
 
     # The ground plane (not a sphere).
     ground_mesh = bpy.data.meshes.new("Ground")
     h = GROUND_SIZE / 2
     ground_mesh.from_pydata([(-h, -h, 0), (h, -h, 0), (h, h, 0), (-h, h, 0)], [], [(0, 1, 2, 3)])
-    ground_mesh.materials.append(_lambert_material(bpy, "Ground", (0.5, 0.5, 0.5)))
+    ground_mesh.materials.append(_principled_material(bpy, "Ground", (0.5, 0.5, 0.5)))
     ground = bpy.data.objects.new("Ground", ground_mesh)
     scene.collection.objects.link(ground)
 
