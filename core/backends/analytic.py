@@ -16,6 +16,8 @@ import threading
 
 import numpy as np
 
+from ..kernels import loader as kernel_loader
+from ..kernels.camera_grid import trace_grid_compiled
 from ..scene import Ellipsoids, Scene, Spheres
 from ..trace.cubemap import CubeMap
 from ..trace.intersect import from_cone, from_point, intersect_spheres, occluded_spheres, trace_grid
@@ -110,7 +112,8 @@ class AnalyticBackend:
         ``lights`` (the lights whose shadow rays are traced from the light: reach 0 for a point
         or spot light without size, else the distance its samples may lie from its position)."""
         maps = [(np.asarray(p, np.float64), float(q)) for p, q in lights] if self.point_maps else []
-        if pinhole and self.m >= CAMERA_MAP_SPHERES:
+        # (the compiled camera kernel needs no map; should it decline, nearest_grid builds one)
+        if pinhole and self.m >= CAMERA_MAP_SPHERES and kernel_loader.kernels() is None:
             maps.append((np.asarray(eye, np.float64), 0.0))
         run_chunks(lambda job: self.point_map(*job), maps, workers)
 
@@ -177,12 +180,17 @@ class AnalyticBackend:
         return self._hits(h, o[h], d[h], t, prim)
 
     def nearest_grid(self, grid: RayGrid, t_min, t_max, workers=None) -> Hits:
-        """Nearest hits of a camera grid, flattened row-major (grid row 0 first)."""
+        """Nearest hits of a camera grid, flattened row-major (grid row 0 first). The compiled
+        kernel (core.kernels.camera_grid) traces the spheres where it is loaded and applies,
+        giving brute force's exact answers; else the numpy paths below."""
         n = grid.width * grid.height
         t = np.full(n, np.inf)
         prim = np.full(n, -1, dtype=np.int64)
         centers, radii, ids = self._spheres()
-        if self.m >= CAMERA_MAP_SPHERES and grid.pinhole and np.min(t_min) >= 0:
+        traced = None
+        if len(centers):  # the compiled kernel where it is loaded and applies
+            traced = trace_grid_compiled(grid, centers, radii, t_min, t_max, workers=workers)
+        if traced is None and self.m >= CAMERA_MAP_SPHERES and grid.pinhole and np.min(t_min) >= 0:
             o, d = grid.rays()
             eye = np.asarray(grid.origin, np.float64)
             tt, prim = from_point(  # grid.rays() of a pinhole grid all start at its origin
@@ -192,8 +200,10 @@ class AnalyticBackend:
             self._merge_ellipsoids(o, d, t, prim, t_min, t_max, workers)
             h = np.flatnonzero(prim >= 0)
             return self._hits(h, o[h], d[h], t, prim)
-        if len(centers):
-            tg, ig = trace_grid(grid, centers, radii, t_min, t_max, workers=workers)
+        if traced is None and len(centers):
+            traced = trace_grid(grid, centers, radii, t_min, t_max, workers=workers)
+        if traced is not None:
+            tg, ig = traced
             t = np.asarray(tg, dtype=np.float64).reshape(-1)
             prim = _globalize(np.asarray(ig, dtype=np.int64).reshape(-1), ids)
         if self.k:

@@ -1,0 +1,97 @@
+"""Loading the compiled kernels: numba imported lazily, numpy as the fallback.
+
+``ANALYTIC_SPHERES_KERNELS`` chooses: ``auto`` (the default) uses the compiled kernels where
+numba imports, ``off`` always takes the numpy reference code. The variable is read on every
+call, so it can change while the process runs; numba's import is tried once per process (or
+after ``reset``), and a failure is kept as the reason that ``status`` reports.
+
+Kernels are compiled with ``cache=True``: numba keeps the machine code in ``NUMBA_CACHE_DIR``
+when that is set (numba reads it itself), else in a folder ``set_cache_dir`` names, which must
+be called before the first kernel is loaded (the add-on's user folder, for example).
+
+Threads: every kernel is a serial ``nogil`` function; callers run one call per chunk of work on
+their own thread pool (core.trace.threads), so no numba threading layer is ever started.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+
+MODE_VARIABLE = "ANALYTIC_SPHERES_KERNELS"
+MODES = ("auto", "off")
+CACHE_VARIABLE = "NUMBA_CACHE_DIR"
+
+_lock = threading.Lock()
+_loaded = {}  # "module": the kernel module, or "reason": why there is none (once tried)
+
+
+def mode() -> str:
+    """The requested mode: ``auto`` or ``off`` (unset or empty: ``auto``; case-insensitive)."""
+    return (os.environ.get(MODE_VARIABLE) or "auto").strip().lower()
+
+
+def kernels():
+    """The compiled kernel module (core.kernels.camera_kernel), or None: take the numpy path.
+
+    Imports numba (and compiles nothing yet: each kernel compiles, or loads from the cache, on
+    its first call). Safe to call from several threads at once.
+    """
+    if mode() != "auto":
+        return None
+    with _lock:
+        if not _loaded:
+            _loaded.update(_load())
+        return _loaded.get("module")
+
+
+def _load() -> dict:
+    """{"module": ...} when numba and the kernels import, else {"reason": ...}."""
+    try:
+        import numba  # noqa: F401  (the import that may fail)
+
+        from . import camera_kernel
+    except Exception as exc:  # any failure (missing, broken LLVM, wrong numpy) means numpy
+        return {"reason": f"numba could not be loaded ({type(exc).__name__}: {exc})"}
+    return {"module": camera_kernel}
+
+
+def disable(reason: str) -> None:
+    """Take the numpy path from now on, for ``reason`` (a kernel failed where it should not)."""
+    with _lock:
+        _loaded.clear()
+        _loaded["reason"] = reason
+
+
+def status() -> str:
+    """One line for a panel: which code traces, and why numpy where it is numpy."""
+    m = mode()
+    if m == "off":
+        return f"numpy ({MODE_VARIABLE}=off)"
+    if m not in MODES:
+        return f"numpy ({MODE_VARIABLE}={m!r} is not one of {', '.join(MODES)})"
+    if kernels() is not None:
+        numba = sys.modules["numba"]
+        return f"compiled (numba {numba.__version__})"
+    return f"numpy: {_loaded.get('reason', 'kernels not loaded')}"
+
+
+def set_cache_dir(path) -> None:
+    """Keep numba's compiled kernels in the folder ``path`` (created if missing), unless
+    ``NUMBA_CACHE_DIR`` is already set by the user. Call it before the first kernel loads:
+    kernels already loaded keep the folder they were loaded with."""
+    if os.environ.get(CACHE_VARIABLE):
+        return
+    path = os.fspath(path)
+    os.makedirs(path, exist_ok=True)
+    os.environ[CACHE_VARIABLE] = path
+    numba = sys.modules.get("numba")
+    if numba is not None:  # imported already: numba read the variable at its import
+        numba.config.CACHE_DIR = path
+
+
+def reset() -> None:
+    """Forget the outcome of the last load, so that the next ``kernels`` call tries again."""
+    with _lock:
+        _loaded.clear()
