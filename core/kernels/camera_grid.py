@@ -181,7 +181,7 @@ def _ortho_boxes(origin, odx, ody, view, w, h, centers, radii):
     corner = np.abs(_corners(origin, odx, ody, w, h)).max()
     scale = np.linalg.norm(origin - centers, axis=1) + corner
     reach = radii * (1 + PAD) + PAD * scale
-    s2 = reach * reach - dot(rest, rest)
+    s2 = reach * reach - np.einsum("mk,mk->m", rest, rest)
     s = np.sqrt(np.maximum(s2, 0))
     x_lo, x_hi = x0 - s * np.sqrt(vv / det), x0 + s * np.sqrt(vv / det)
     y_lo, y_hi = y0 - s * np.sqrt(uu / det), y0 + s * np.sqrt(uu / det)
