@@ -45,10 +45,11 @@ class AnalyticBackend:
     core.trace.cubemap.CubeMap per origin (and reach), built on first use and kept by the backend
     (and its restricted views) for all later calls, such as the other tiles of a frame;
     restricted views then trace all spheres: their restriction is a culling hint that changes
-    no hit. Camera rays of fewer spheres take the tiled pixel-grid
-    path (core.trace.intersect.trace_grid), faster there (measured, full 1920x1080 frame of the
-    render benchmark, 2 threads: 1000 spheres 0.06 s against 0.19 s; 1 M spheres 4.4 s against 1.7
-    s).
+    no hit. Camera grids go through the compiled kernel where it is loaded (core.kernels), which
+    traces a restricted view's spheres only (no map to share). Otherwise camera rays of fewer
+    spheres take the tiled pixel-grid path (core.trace.intersect.trace_grid), faster there
+    (measured, full 1920x1080 frame of the render benchmark, 2 threads: 1000 spheres 0.06 s
+    against 0.19 s; 1 M spheres 4.4 s against 1.7 s).
     """
 
     capabilities = Capabilities(

@@ -64,6 +64,7 @@ def test_rays_off_the_grids_miss_and_other_origins_take_the_usual_path():
 def test_the_backend_keeps_one_map_per_point_and_matches_brute_force(monkeypatch):
     monkeypatch.setattr(analytic, "POINT_MAP_SPHERES", 50)
     monkeypatch.setattr(analytic, "CAMERA_MAP_SPHERES", 50)
+    monkeypatch.setenv("ANALYTIC_SPHERES_KERNELS", "off")  # the numpy camera path keeps a map
     from core.scene import Spheres
 
     rng = np.random.default_rng(5)
