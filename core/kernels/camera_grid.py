@@ -23,7 +23,7 @@ from ..trace.binning import bin_boxes, key_order
 from ..trace.footprint import PAD, bin_spheres
 from ..trace.products import cross, dot
 from ..trace.raygrid import RayGrid, pixel_table
-from ..trace.roots import safe_range
+from ..trace.roots import safe_range, sphere_c_term
 from ..trace.threads import default_workers, run_chunks
 from . import loader
 
@@ -82,10 +82,17 @@ def trace_grid_compiled(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, 
     edges = np.unique(np.linspace(0, tiles_y, CHUNKS_PER_WORKER * n_workers + 1).astype(np.int64))
     chunks = [np.array([a, b], dtype=np.int64) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
+    miss_l2 = r * r * (1 + kern.MISS_SLACK)
+    if view.any():  # parallel rays: C varies with the origin, the kernel computes it
+        c_terms = np.full(len(r), np.nan)
+    else:  # one origin (pixel (0, 0)'s, as the kernel computes it): C per sphere, as numpy
+        f = (rays[0] + 0.0 * rays[1] + 0.0 * rays[2]) - c
+        c_terms = sphere_c_term(f[:, 0], f[:, 1], f[:, 2], r)
+
     def run(rows):
         kern.trace_tile_rows(
-            rows, tiles_x, TILE_W, TILE_H, rays, c, r, start, items, key, always, view,
-            lo, hi, out_t, out_i,
+            rows, tiles_x, TILE_W, TILE_H, rays, c, r, miss_l2, c_terms, start, items, key,
+            always, view, lo, hi, out_t, out_i,
         )  # fmt: skip
 
     run_chunks(run, chunks, n_workers)

@@ -35,20 +35,34 @@ def norm3(x, y, z):
     return math.sqrt(x * x + y * y + z * z) / inv
 
 
+MISS_SLACK = 1e-12  # l² above r²·(1 + MISS_SLACK): l > r after rounding, a sure miss
+
+
 @numba.njit(**JIT)
-def sphere_root(fx, fy, fz, ux, uy, uz, radius, length, t_min, t_max):
+def sphere_c_term(fx, fy, fz, radius):
+    """C = (|f| - r)·(|f| + r) as core.trace.roots.sphere_c_term computes it."""
+    fl = math.sqrt(fx * fx + fy * fy + fz * fz)
+    return (fl - radius) * (fl + radius)
+
+
+@numba.njit(**JIT)
+def sphere_root(fx, fy, fz, ux, uy, uz, radius, miss_l2, c_term, length, t_min, t_max):
     """core.trace.roots.nearest_root_xyz (unscaled) for one pair: the nearest root in
     (t_min, t_max), in units of a direction of ``length``, else inf. f = origin - centre,
-    u the unit direction."""
+    u the unit direction; miss_l2 = r²·(1 + MISS_SLACK); c_term: C (``sphere_c_term``), or
+    NaN to compute it here (only for rays that pass the miss test)."""
     b = fx * ux + fy * uy + fz * uz
     px, py, pz = fx - b * ux, fy - b * uy, fz - b * uz
-    l = math.sqrt(px * px + py * py + pz * pz)
+    l2 = px * px + py * py + pz * pz
+    if l2 > miss_l2:  # then Δ < 0 below as well: skip its square roots
+        return np.inf
+    l = math.sqrt(l2)
     disc = (radius - l) * (radius + l)  # Δ = r² - l², Hearn-Baker
     if not disc >= 0:
         return np.inf
     q = -(b + math.copysign(math.sqrt(disc), b))
-    fl = math.sqrt(fx * fx + fy * fy + fz * fz)
-    c_term = (fl - radius) * (fl + radius)
+    if c_term != c_term:
+        c_term = sphere_c_term(fx, fy, fz, radius)
     t0 = 0.0 if q == 0 else c_term / q  # q = 0: the origin is the tangent point
     t0 = t0 / length
     t1 = q / length
@@ -69,6 +83,8 @@ def trace_tile_rows(
     rays,
     centers,
     radii,
+    miss_l2,
+    c_terms,
     start,
     items,
     key,
@@ -82,10 +98,12 @@ def trace_tile_rows(
     """Nearest (t, index) of every pixel of the tile rows [tile_rows[0], tile_rows[1]).
 
     rays (6, 3): origin, origin_dx, origin_dy, direction, direction_dx, direction_dy of the
-    grid (core.trace.raygrid.RayGrid). centers (M, 3), radii (M,). start (tiles + 1,), items
-    (K,), key (K,): each tile's candidates (CSR, tile = row · tiles_x + column), sorted by key,
-    a lower bound (rounding slack included) of o·view + distance to a hit (view (3,) is 0 for a
-    pinhole grid: the distance from the eye). always (A,): spheres every pixel tests.
+    grid (core.trace.raygrid.RayGrid). centers (M, 3), radii (M,), miss_l2 (M,) (r²·(1 +
+    MISS_SLACK)), c_terms (M,): each sphere's C for a pinhole grid (one origin), NaN else.
+    start (tiles + 1,), items (K,), key (K,): each tile's candidates (CSR, tile = row ·
+    tiles_x + column), sorted by key, a lower bound (rounding slack included) of o·view +
+    distance to a hit (view (3,) is 0 for a pinhole grid: the distance from the eye).
+    always (A,): spheres every pixel tests.
     t_min, t_max: (H, W) tables or (1, 1) for a scalar. out_t (H, W) float64, out_i (H, W)
     int64: written for these rows only (inf, -1 for a miss).
     """
@@ -97,6 +115,12 @@ def trace_tile_rows(
         for tx in range(tiles_x):
             tile = ty * tiles_x + tx
             s0, s1 = start[tile], start[tile + 1]
+            if s0 == s1 and len(always) == 0:  # no candidates: every pixel misses
+                for y in range(ty * tile_h, min((ty + 1) * tile_h, height)):
+                    for x in range(tx * tile_w, min((tx + 1) * tile_w, width)):
+                        out_t[y, x] = np.inf
+                        out_i[y, x] = -1
+                continue
             for y in range(ty * tile_h, min((ty + 1) * tile_h, height)):
                 fy_ = float(y)
                 for x in range(tx * tile_w, min((tx + 1) * tile_w, width)):
@@ -145,6 +169,8 @@ def trace_tile_rows(
                             uy,
                             uz,
                             radii[j],
+                            miss_l2[j],
+                            c_terms[j],
                             length,
                             lo,
                             hi,
@@ -164,6 +190,8 @@ def trace_tile_rows(
                             uy,
                             uz,
                             radii[j],
+                            miss_l2[j],
+                            c_terms[j],
                             length,
                             lo,
                             hi,
