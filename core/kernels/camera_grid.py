@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..trace.binning import bin_boxes, key_order
-from ..trace.footprint import PAD, bin_spheres
+from ..trace.footprint import PAD
 from ..trace.products import cross, dot
 from ..trace.raygrid import RayGrid, pixel_table
 from ..trace.roots import safe_range, sphere_c_term
@@ -68,7 +68,7 @@ def trace_grid_compiled(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, 
         return None
     if _leaves_safe_range(rays, w, h, centers, radii):
         return None
-    bins = _bins(rays, w, h, centers, radii)
+    bins = _bins(rays, w, h, centers, radii, kern.binning)
     if bins is None:
         return None
     start, items, key, always, view, tiles_x, tiles_y = bins
@@ -82,7 +82,7 @@ def trace_grid_compiled(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, 
     edges = np.unique(np.linspace(0, tiles_y, CHUNKS_PER_WORKER * n_workers + 1).astype(np.int64))
     chunks = [np.array([a, b], dtype=np.int64) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
-    miss_l2 = r * r * (1 + kern.MISS_SLACK)
+    miss_l2 = r * r * (1 + kern.camera.MISS_SLACK)
     if view.any():  # parallel rays: C varies with the origin, the kernel computes it
         c_terms = np.full(len(r), np.nan)
     else:  # one origin (pixel (0, 0)'s, as the kernel computes it): C per sphere, as numpy
@@ -90,7 +90,7 @@ def trace_grid_compiled(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, 
         c_terms = sphere_c_term(f[:, 0], f[:, 1], f[:, 2], r)
 
     def run(rows):
-        kern.trace_tile_rows(
+        kern.camera.trace_tile_rows(
             rows, tiles_x, TILE_W, TILE_H, rays, c, r, miss_l2, c_terms, start, items, key,
             always, view, lo, hi, out_t, out_i,
         )  # fmt: skip
@@ -124,9 +124,10 @@ def _lowered(key, slack):
     return key - (slack + KEY_REL * np.abs(key))
 
 
-def _bins(rays, w, h, centers, radii):
+def _bins(rays, w, h, centers, radii, binner):
     """(start, items, key, always, view, tiles_x, tiles_y) for the kernel, or None for grids
-    the kernel does not bin (neither pinhole nor orthographic, degenerate)."""
+    the kernel does not bin (neither pinhole nor orthographic, degenerate). binner: the
+    compiled core.kernels.binning_kernel (pinhole grids)."""
     origin, odx, ody, d0, ddx, ddy = rays
     pinhole = not (odx.any() or ody.any())
     ortho = not (ddx.any() or ddy.any())
@@ -134,13 +135,11 @@ def _bins(rays, w, h, centers, radii):
     if pinhole:
         dist = np.linalg.norm(centers - origin, axis=1)
         key = _lowered(dist - radii, slack)  # a hit lies at least |c - eye| - r from the eye
-        order = key_order(key)[0]
-        bins = bin_spheres(origin, d0, ddx, ddy, w, h, TILE_W, TILE_H, centers[order], radii[order])
-        items = order[bins.items]
-        always = np.sort(order[bins.always])
+        start, items, always = binner.bin_pinhole(
+            origin, d0, ddx, ddy, w, h, TILE_W, TILE_H, centers, radii, key, PAD
+        )
         view = np.zeros(3)
-        tiles_x, tiles_y = bins.tiles_x, bins.tiles_y
-        start = bins.start
+        tiles_x, tiles_y = -(-w // TILE_W), -(-h // TILE_H)
     elif ortho:
         view = d0 / np.linalg.norm(d0)
         key = _lowered(dot(centers, view) - radii, slack)  # along the ray, from o·view on

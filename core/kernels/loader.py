@@ -18,13 +18,24 @@ from __future__ import annotations
 import os
 import sys
 import threading
+from dataclasses import dataclass
+from types import ModuleType
 
 MODE_VARIABLE = "ANALYTIC_SPHERES_KERNELS"
 MODES = ("auto", "off")
 CACHE_VARIABLE = "NUMBA_CACHE_DIR"
 
 _lock = threading.Lock()
-_loaded = {}  # "module": the kernel module, or "reason": why there is none (once tried)
+_loaded = {}  # "module": the Kernels, or "reason": why there are none (once tried)
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """The compiled kernel modules: the camera pixel kernel (core.kernels.camera_kernel) and
+    the pinhole binning (core.kernels.binning_kernel)."""
+
+    camera: ModuleType
+    binning: ModuleType
 
 
 def mode() -> str:
@@ -33,7 +44,7 @@ def mode() -> str:
 
 
 def kernels():
-    """The compiled kernel module (core.kernels.camera_kernel), or None: take the numpy path.
+    """The compiled kernels (``Kernels``), or None: take the numpy path.
 
     Imports numba (and compiles nothing yet: each kernel compiles, or loads from the cache, on
     its first call). Safe to call from several threads at once.
@@ -51,10 +62,10 @@ def _load() -> dict:
     try:
         import numba  # noqa: F401  (the import that may fail)
 
-        from . import camera_kernel
+        from . import binning_kernel, camera_kernel
     except Exception as exc:  # any failure (missing, broken LLVM, wrong numpy) means numpy
         return {"reason": f"numba could not be loaded ({type(exc).__name__}: {exc})"}
-    return {"module": camera_kernel}
+    return {"module": Kernels(camera_kernel, binning_kernel)}
 
 
 def disable(reason: str) -> None:

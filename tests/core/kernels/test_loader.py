@@ -51,8 +51,9 @@ def test_off_takes_the_numpy_path(monkeypatch):
 
 def test_a_failing_numba_import_falls_back_with_its_reason(monkeypatch):
     monkeypatch.setitem(sys.modules, "numba", None)  # "import numba" now raises ImportError
-    monkeypatch.delitem(sys.modules, "core.kernels.camera_kernel", raising=False)
-    monkeypatch.delattr(core.kernels, "camera_kernel", raising=False)  # as if never imported
+    for name in ("camera_kernel", "binning_kernel"):  # as if never imported
+        monkeypatch.delitem(sys.modules, f"core.kernels.{name}", raising=False)
+        monkeypatch.delattr(core.kernels, name, raising=False)
     loader.reset()
     try:
         assert loader.kernels() is None
