@@ -68,16 +68,25 @@ def trace_grid_compiled(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, 
         return None
     if _leaves_safe_range(rays, w, h, centers, radii):
         return None
-    bins = _bins(rays, w, h, centers, radii, kern.binning)
+    lo = np.full((1, 1), float(t_min)) if lo is None else np.ascontiguousarray(lo)
+    hi = np.full((1, 1), float(t_max)) if hi is None else np.ascontiguousarray(hi)
+    c = np.ascontiguousarray(centers)
+    r = np.ascontiguousarray(radii)
+    try:
+        return _trace(kern, rays, w, h, c, r, lo, hi, workers)
+    except Exception as exc:  # a kernel that fails to compile or run: numpy from now on
+        loader.disable(f"a kernel failed ({type(exc).__name__}: {exc})")
+        return None
+
+
+def _trace(kern, rays, w, h, c, r, lo, hi, workers):
+    """trace_grid_compiled past its checks: lo, hi the (H, W) or (1, 1) interval tables."""
+    bins = _bins(rays, w, h, c, r, kern.binning)
     if bins is None:
         return None
     start, items, key, always, view, tiles_x, tiles_y = bins
-    lo = np.full((1, 1), float(t_min)) if lo is None else np.ascontiguousarray(lo)
-    hi = np.full((1, 1), float(t_max)) if hi is None else np.ascontiguousarray(hi)
     out_t = np.empty((h, w))
     out_i = np.empty((h, w), dtype=np.int64)
-    c = np.ascontiguousarray(centers)
-    r = np.ascontiguousarray(radii)
     n_workers = default_workers() if workers is None else int(workers)
     edges = np.unique(np.linspace(0, tiles_y, CHUNKS_PER_WORKER * n_workers + 1).astype(np.int64))
     chunks = [np.array([a, b], dtype=np.int64) for a, b in zip(edges[:-1], edges[1:], strict=True)]

@@ -115,3 +115,22 @@ def test_compiled_status_and_the_cache_folder(tmp_path):
         NUMBA_CACHE_DIR=str(mine),
     )
     assert out.strip() == str(mine)
+
+
+@needs_numba
+def test_a_failing_kernel_falls_back_to_numpy_with_its_reason(monkeypatch):
+    import core.kernels.camera_kernel as camera_kernel
+
+    def broken(*args):
+        raise RuntimeError("no machine code")
+
+    monkeypatch.setattr(camera_kernel, "trace_tile_rows", broken)
+    loader.reset()
+    try:
+        assert trace_grid_compiled(small_grid(), np.zeros((1, 3)), np.ones(1)) is None
+        assert loader.status() == "numpy: a kernel failed (RuntimeError: no machine code)"
+        assert loader.kernels() is None  # and it stays numpy
+    finally:
+        monkeypatch.undo()
+        loader.reset()
+    assert trace_grid_compiled(small_grid(), np.zeros((1, 3)), np.ones(1)) is not None
