@@ -6,7 +6,9 @@
 The frames of bench_render.py (same spheres and camera); each call is
 AnalyticBackend.nearest_grid on the full 1920×1080 pixel grid, on a fresh backend (the numpy
 path's camera cube map, used from 20 000 spheres, is built per frame as a render builds it),
-ANALYTIC_SPHERES_KERNELS=off and auto alternating, after one warm-up call each; medians. Also:
+ANALYTIC_SPHERES_KERNELS=off and auto alternating, after one warm-up call each; medians; then
+the sphere trace alone, without the hit record (positions, normals: the same numpy code on both
+paths). Also:
 the kernel's first call in a fresh process with an empty numba cache (compile) and with the
 cache that call left (load), each in its own process, against a second call there.
 """
@@ -51,6 +53,29 @@ def trace(make, grid, lo, hi, mode: str, workers):
     return time.perf_counter() - t0, hits
 
 
+def spheres_only(make, grid, lo, hi, mode: str, workers) -> float:
+    """Seconds of the sphere trace alone, without the hit record: the kernel (auto), or the
+    numpy function nearest_grid calls (off): trace_grid, or from 20 000 spheres the camera
+    cube map (built, as per frame) and its query."""
+    from core.backends import analytic
+    from core.kernels.camera_grid import trace_grid_compiled
+    from core.trace.intersect import from_point, trace_grid
+
+    os.environ[MODE] = mode
+    backend = make()
+    c, r = backend.spheres.centers, backend.spheres.radii
+    t0 = time.perf_counter()
+    if mode == "auto":
+        assert trace_grid_compiled(grid, c, r, lo, hi, workers=workers) is not None
+    elif len(r) < analytic.CAMERA_MAP_SPHERES:
+        trace_grid(grid, c, r, lo, hi, workers=workers)
+    else:
+        o, d = grid.rays()
+        cube = backend.point_map(grid.origin)
+        from_point(cube, o, d, lo, hi, occlusion=False, workers=workers, same=True)
+    return time.perf_counter() - t0
+
+
 def compare(count: int, repeat: int, workers) -> dict:
     from core.kernels import loader
 
@@ -63,7 +88,12 @@ def compare(count: int, repeat: int, workers) -> dict:
         for mode in ("off", "auto"):
             seconds, hits[mode] = trace(make, grid, lo, hi, mode, workers)
             times[mode].append(seconds)
+    alone = {"off": [], "auto": []}
+    for _ in range(repeat):
+        for mode in ("off", "auto"):
+            alone[mode].append(spheres_only(make, grid, lo, hi, mode, workers))
     off, auto = (float(np.median(times[m])) for m in ("off", "auto"))
+    off_alone, auto_alone = (float(np.median(alone[m])) for m in ("off", "auto"))
     differ = float((hits["off"].primitive != hits["auto"].primitive).mean())
     os.environ[MODE] = "auto"
     return {
@@ -71,6 +101,9 @@ def compare(count: int, repeat: int, workers) -> dict:
         "numpy_s": off,
         "compiled_s": auto,
         "ratio_compiled_over_numpy": auto / off,
+        "spheres_only_numpy_s": off_alone,
+        "spheres_only_compiled_s": auto_alone,
+        "spheres_only_ratio": auto_alone / off_alone,
         "pixels_differing": differ,
         "coverage": float((hits["auto"].primitive >= 0).mean()),
         "status": loader.status(),
@@ -140,6 +173,11 @@ def main() -> None:
             f"{res['ratio_compiled_over_numpy']:.3f}"
             f" (pixels differing {res['pixels_differing']:.2e}, coverage {res['coverage']:.3f};"
             f" {res['status']})"
+        )
+        print(
+            f"{'':>9} spheres only (no hit record): numpy {res['spheres_only_numpy_s']:.3f} s, "
+            f"compiled {res['spheres_only_compiled_s']:.3f} s, ratio compiled/numpy "
+            f"{res['spheres_only_ratio']:.3f}"
         )
 
 
