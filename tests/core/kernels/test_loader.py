@@ -131,6 +131,7 @@ def test_a_failing_kernel_falls_back_to_numpy_with_its_reason(monkeypatch):
         assert loader.status() == "numpy: a kernel failed (RuntimeError: no machine code)"
         assert loader.kernels() is None  # and it stays numpy
     finally:
-        monkeypatch.undo()
+        monkeypatch.undo()  # (this also undoes the fixture's "auto")
         loader.reset()
+    monkeypatch.setenv(loader.MODE_VARIABLE, "auto")
     assert trace_grid_compiled(small_grid(), np.zeros((1, 3)), np.ones(1)) is not None
