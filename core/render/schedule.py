@@ -20,10 +20,16 @@ so every caller renders the same pixels through the one scheduler.
   border); the frame's tile grid is cut to it and the rest of the frame stays background.
 * Pixels are identical for any worker count, executor or region: every sample is seeded by its
   global pixel index and the settings' seed, never by the tile or thread.
-* ``progress(fraction)`` is called (in the caller's thread) after each finished tile, fraction in
-  (0, 1]. ``cancel()`` is polled before tiles are handed out and after each step; when it
-  returns True, no further tile starts, unstarted tiles are dropped and ``RenderCancelled`` is
-  raised once running tiles return (a few tiles at most) — no partial frame escapes.
+* Rendered on this machine (no ``executor``), a tile whose work would take longer than
+  ``core.render.pieces.PIECE_SECONDS`` is rendered in pieces of whole rows sized by their
+  measured cost (core.render.pieces), so every ``step()`` returns within a fraction of a
+  second at any resolution and sample count; cheap tiles stay whole. An executor's tasks are
+  whole tiles (each carries the scene). The first step only builds what all tiles share.
+* ``progress(fraction)`` is called (in the caller's thread) after each finished piece, fraction
+  (of the pixels) in (0, 1]. ``cancel()`` is polled before pieces are handed out and after
+  each step; when it returns True, no further piece starts, unstarted ones are dropped and
+  ``RenderCancelled`` is raised once running pieces return (a few at most) — no partial frame
+  escapes.
 * ``backend``: any core.backends.protocol.Backend (``nearest``, ``occluded``, ``surface``, and the
   optional methods its ``capabilities`` declare). None: the analytic spheres + ellipsoids of the
   scene.
@@ -36,6 +42,7 @@ so every caller renders the same pixels through the one scheduler.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, Executor, ThreadPoolExecutor, wait
@@ -50,8 +57,13 @@ from ..trace.binning import bin_boxes, cell_range
 from ..trace.threads import default_workers
 from .camera import View, ray_grid, screen_bounds, view
 from .lens import blur_margin, camera_lens, lens_reach
+from .pieces import PieceSizer
 from .sampling import filter_support
 from .tile import Tile, TileResult, render_tile
+
+#: The longest a threaded ``RenderJob.step()`` waits for a piece before it returns (the caller
+#: then shows progress and can cancel).
+STEP_SECONDS = 0.2
 
 
 class RenderCancelled(Exception):
@@ -84,12 +96,15 @@ def region_tiles(width: int, height: int, size: int, region) -> list[Tile]:
 
 
 class RenderJob:
-    """A frame's render as short steps (see the module docstring for the arguments): each
-    ``step()`` keeps up to 2 × workers tiles in flight and returns once at least one finished
-    (one tile in the caller's thread with workers = 1 and no executor), calling ``on_tile`` and
-    ``progress`` for each; ``frame`` holds the finished tiles (None with store=False). Call
-    ``close()`` when abandoning a job (a finished job closes itself); ``cancel()`` drops the
-    tiles not yet started."""
+    """A frame's render as short steps (see the module docstring for the arguments): the first
+    ``step()`` builds what the tiles share; each later one keeps up to 2 × workers pieces of
+    tiles in flight and returns once one finished or after ``STEP_SECONDS`` (one piece in the
+    caller's thread with workers = 1 and no executor), calling ``on_tile`` and ``progress`` for
+    each finished piece; ``fraction`` also counts the samples done of running pieces. ``frame``
+    holds the finished pieces (None with store=False). ``finished`` counts the pieces done,
+    ``total`` the pieces done, running and waiting (it grows as tiles are cut). Call ``close()``
+    when abandoning a job (a finished job closes itself); ``cancel()`` drops the pieces not yet
+    started and stops the running ones of this machine's threads after their current sample."""
 
     def __init__(
         self,
@@ -131,7 +146,6 @@ class RenderJob:
         )
         self.on_tile, self.progress = on_tile, progress
         self._executor = executor
-        self._local = executor is None and self.workers == 1
         if backend is None and executor is None:
             backend = AnalyticBackend.from_scene(scene)  # this thread's or the pool's threads'
         self.backend = backend
@@ -139,11 +153,18 @@ class RenderJob:
         restrictable = backend is None or backend.capabilities.restrictable
         culled = tile_spheres(scene, settings, todo) if restrictable else None
         self.pending = deque(zip(todo, culled or [None] * len(todo), strict=True))
-        self.total = len(self.pending)
+        self.pixels = sum(t.width * t.height for t in todo)
         self.finished = 0
+        self.finished_pixels = 0
+        # pieces are sized by their work where this job times them: not on an executor's workers
+        self._local = executor is None and self.workers == 1
+        # a piece: all its samples in one step here, one sample per step's wait on threads
+        per_step = settings.samples if self._local else 1
+        self.sizer = PieceSizer(scene, settings, per_step) if executor is None else None
         self.seconds = 0.0  # time spent inside step()
         self._window = 2 * self.workers if executor is None else max(2 * self.workers, 8)
-        self._running = set()
+        self._running: dict = {}  # future → its PieceProgress (None on an executor)
+        self._stop = threading.Event()
         self._pool = None
         self._prepared = executor is not None  # tasks elsewhere rebuild their own backend
 
@@ -152,8 +173,19 @@ class RenderJob:
         return not self.pending and not self._running
 
     @property
+    def total(self) -> int:
+        """Pieces finished, running and waiting (a waiting tile counts once until it is cut)."""
+        return self.finished + len(self._running) + len(self.pending)
+
+    @property
     def fraction(self) -> float:
-        return self.finished / self.total if self.total else 1.0
+        """The fraction of the region's pixel samples rendered (finished pieces, and the samples
+        done of running ones)."""
+        if not self.pixels:
+            return 1.0
+        running = sum(p.pixels * p.done for p in self._running.values() if p is not None)
+        done = self.finished_pixels + running / self.settings.samples
+        return min(done / self.pixels, 1.0)
 
     @property
     def camera_rays(self) -> int:
@@ -177,17 +209,20 @@ class RenderJob:
                 workers = 1 if self._local else self.workers
                 prepare_backend(self.backend, self.scene, self.settings, self.view, workers)
                 self._prepared = True
-            if self._local:
+            elif self._local:
                 if self.pending:
-                    tile, spheres = self.pending.popleft()
+                    tile, spheres = self._next_piece()
                     args = (self.scene, self.settings, tile, self.backend, 1, spheres)
-                    self._deliver(render_tile(*args))
+                    self._deliver(*timed_render_tile(*args))
             else:
                 self._fill()
                 if self._running:
-                    finished, self._running = wait(self._running, return_when=FIRST_COMPLETED)
+                    finished, _ = wait(
+                        self._running, timeout=STEP_SECONDS, return_when=FIRST_COMPLETED
+                    )
                     for future in finished:
-                        self._deliver(future.result())
+                        del self._running[future]
+                        self._deliver(*future.result())
         except BaseException:
             self.close()
             raise
@@ -198,36 +233,78 @@ class RenderJob:
         return not self.done
 
     def cancel(self) -> None:
-        """Start no further tile; wait for the running ones and drop them. Idempotent."""
+        """Start no further piece; stop the running ones and drop them. Idempotent."""
         self.pending.clear()
         self.close()
 
     def close(self) -> None:
-        """Drop unstarted work and stop this job's worker threads. Idempotent."""
+        """Drop unstarted work, stop the running pieces of this job's threads after their
+        current sample and the threads with them. Idempotent."""
+        if self._running:
+            self._stop.set()  # running pieces raise RenderCancelled before their next sample
         for future in self._running:
             future.cancel()
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
-        self._running = set()
+        self._running = {}
+
+    def _next_piece(self):
+        """(tile, its culled spheres) to render next: the first pending tile, or where that
+        is too much work for one step, a piece cut off it (the rest waits first in line)."""
+        tile, spheres = self.pending.popleft()
+        if self.sizer is not None:
+            first, *rest = self.sizer.cut(tile)
+            self.pending.extendleft((piece, spheres) for piece in reversed(rest))
+            tile = first
+        return tile, spheres
 
     def _fill(self) -> None:
         if self._executor is None and self._pool is None and self.pending:
             self._pool = ThreadPoolExecutor(max_workers=self.workers)
         pool = self._executor or self._pool
         while self.pending and len(self._running) < self._window:
-            tile, spheres = self.pending.popleft()
+            tile, spheres = self._next_piece()
             args = (self.scene, self.settings, tile, self.backend, 1, spheres)
-            self._running.add(pool.submit(render_tile, *args))
+            if self._executor is None:  # this job's threads: progress and stop per sample
+                watch = PieceProgress(tile.width * tile.height, self._stop)
+                self._running[pool.submit(timed_render_tile, *args, on_sample=watch)] = watch
+            else:  # elsewhere: whole tiles, the task as picklable as render_tile
+                self._running[pool.submit(timed_render_tile, *args)] = None
 
-    def _deliver(self, result: TileResult) -> None:
+    def _deliver(self, result: TileResult, seconds: float) -> None:
         if self.frame is not None:
             place(self.frame, result)
         if self.on_tile is not None:
             self.on_tile(result)
+        pixels = result.tile.width * result.tile.height
+        if self.sizer is not None:
+            self.sizer.timed(pixels, seconds)
         self.finished += 1
+        self.finished_pixels += pixels
         if self.progress is not None:
             self.progress(self.fraction)
+
+
+class PieceProgress:
+    """``on_sample`` of a piece rendered on a job's thread: keeps the samples done (read by
+    ``RenderJob.fraction``) and raises RenderCancelled once the job's ``stop`` is set."""
+
+    def __init__(self, pixels: int, stop: threading.Event):
+        self.pixels, self.done, self._stop = pixels, 0, stop
+
+    def __call__(self, done: int) -> None:
+        if self._stop.is_set():
+            raise RenderCancelled("render cancelled")
+        self.done = done
+
+
+def timed_render_tile(*args, **kwargs) -> tuple[TileResult, float]:
+    """``render_tile(*args, **kwargs)`` and the seconds it took (top-level: executors pickle
+    it)."""
+    start = time.perf_counter()
+    result = render_tile(*args, **kwargs)
+    return result, time.perf_counter() - start
 
 
 def render(

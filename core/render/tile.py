@@ -58,11 +58,18 @@ class TileResult(PassImages):
 
 
 def render_tile(
-    scene: Scene, settings: RenderSettings, tile: Tile, backend=None, workers=1, spheres=None
+    scene: Scene,
+    settings: RenderSettings,
+    tile: Tile,
+    backend=None,
+    workers=1,
+    spheres=None,
+    on_sample=None,
 ):
     """Render one tile (a top-level function, so executors can pickle it) → TileResult.
     spheres: the tile's candidate sphere indices (``tile_spheres``) for camera-ray culling with an
-    analytic backend; None traces all."""
+    analytic backend; None traces all. on_sample(done), if given, is called before each sample
+    with the number of samples done (the scheduler's progress; it may raise to stop the tile)."""
     backend = AnalyticBackend.from_scene(scene) if backend is None else backend
     camera_backend = backend
     if spheres is not None and backend.capabilities.restrictable:
@@ -99,6 +106,8 @@ def render_tile(
     ao = np.zeros(n) if "ao" in settings.passes else None  # sums over the samples
     sampled = lights_surfaces(scene.world, settings) or not all(is_delta(li) for li in scene.lights)
     for s, offset in enumerate(offsets):
+        if on_sample is not None:
+            on_sample(s)
         if lens is None:
             grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
             hits = camera_hits(camera_backend, grid, v, workers)
