@@ -16,7 +16,11 @@ from .core.frame import to_blender
 from .core.render import RenderJob
 from .extract import ExtractionError, camera_from_projection, extract
 from .hybrid import scene_backend
+from .render_report import OncePerChange, left_out_line
 from .render_settings import settings_from_scene
+
+#: Whether F12 says what it left out (per scene: once per still, once per animation and change).
+LEFT_OUT_SAID = OncePerChange()
 
 
 def blender_name(spec) -> str:
@@ -93,11 +97,13 @@ class AnalyticSpheresRenderEngine(bpy.types.RenderEngine):
         summary = f"{extraction.primitive_count} spheres"
         if found.traced:
             summary += f", {found.traced} other mesh objects traced"
-        elif extraction.skipped and extraction.primitive_count:
-            summary += f"; {extraction.skipped_summary()}"
-        warnings = [t for t in (extraction.warning(), found.left_out, *extraction.notes) if t]
-        if warnings:
-            self.report({"WARNING"}, "; ".join([summary, *warnings]))
+        left_out = left_out_line(extraction, found)
+        # an animation says it on its first frame and when it changes, not on every frame
+        fresh = not self.is_animation or scene.frame_current == scene.frame_start
+        if LEFT_OUT_SAID(scene.name, left_out, fresh):
+            self.report({"WARNING"}, f"{summary}; {left_out}")
+            if not bpy.app.background:  # headless Blender prints reports itself
+                print(f"Analytic Spheres: {scene.name}, frame {scene.frame_current}: {left_out}")
         else:
             self.report({"INFO"}, summary)
 

@@ -16,6 +16,7 @@ from .core.render import RenderJob
 from .extract import ExtractionError, extract, viewport_hidden_names, viewport_hidden_summary
 from .hybrid import scene_backend
 from .image import IMAGE_NAME, frame_to_image, restore_image, show_image, snapshot_image
+from .render_report import left_out_line
 from .render_settings import settings_from_scene
 
 STEP_SECONDS = 0.1  # render tiles for this long per timer event
@@ -106,6 +107,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         left_out = (found.left_out, self._hidden, *extraction.notes)
         props.last_left_out = "; ".join(t for t in left_out if t)
         props.last_warning = extraction.warning()
+        report_line = left_out_line(extraction, found, self._hidden)
         summary = f"{extraction.primitive_count} spheres, {seconds:.2f} s"
         if found.traced:
             summary += f", {found.traced} other mesh objects traced"
@@ -113,11 +115,8 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         if len(jobs) == 2:
             summary += "; " + self._compare(props, extraction, jobs)
         show_image(context, image)
-        if extraction.skipped and not found.traced and extraction.primitive_count:
-            summary += f"; {extraction.skipped_summary()}"
-        warnings = [text for text in (props.last_warning, props.last_left_out) if text]
-        if warnings:
-            self.report({"WARNING"}, "; ".join([summary, *warnings]))
+        if report_line:
+            self.report({"WARNING"}, f"{summary}; {report_line}")
         else:
             self.report({"INFO"}, summary)
         self._job = None

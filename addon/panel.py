@@ -21,6 +21,7 @@ class VIEW3D_PT_analytic_spheres(bpy.types.Panel):
         if props.resolution_mode == "PERCENTAGE":
             layout.prop(props, "resolution_percentage")
         layout.prop(props, "samples")
+        layout.prop(props, "light_samples")
         layout.prop(props, "shading")
         layout.prop(props, "shadows")
         layout.prop(props, "world_samples")
@@ -88,16 +89,48 @@ class _EnginePanel:
 
 
 class RENDER_PT_analytic_spheres(_EnginePanel, bpy.types.Panel):
+    """Render Properties of the engine: the same scene settings the sidebar shows, and the
+    pixel filter and seed of Cycles' settings, which every render path reads."""
+
     bl_context = "render"
     bl_label = "Analytic Spheres"
 
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
+        layout.use_property_decorate = False
         props = context.scene.analytic_spheres
-        names = ("samples", "shading", "shadows", "world_samples", "backend", "trace_meshes")
-        for name in (*names, "tolerance"):
-            layout.prop(props, name)
+        column = layout.column(heading="Sampling")
+        for name in ("samples", "light_samples", "world_samples"):
+            column.prop(props, name)
+        draw_pixel_filter(layout.column(heading="Pixel Filter"), context.scene)
+        column = layout.column(heading="Shading")
+        column.prop(props, "shading")
+        column.prop(props, "shadows")
+        column = layout.column(heading="Geometry")
+        has_embreex = embreex_available()
+        for name in ("backend", "trace_meshes"):
+            row = column.row()
+            row.enabled = has_embreex
+            row.prop(props, name)
+        if not has_embreex:
+            column.label(text="Mesh / Compare need embreex (not installed)", icon="INFO")
+        column.prop(props, "tolerance")
+
+
+def draw_pixel_filter(column, scene) -> None:
+    """Cycles' pixel filter and seed (``scene.cycles``), which our renders follow; without
+    Cycles' settings, the defaults they fall back to."""
+    cycles = getattr(scene, "cycles", None)
+    if cycles is None:
+        column.label(text="Blackman-Harris, 1.50 px, seed 0 (Cycles' defaults)")
+        return
+    column.prop(cycles, "pixel_filter_type", text="Type")
+    if cycles.pixel_filter_type != "BOX":
+        column.prop(cycles, "filter_width", text="Width")
+    row = column.row(align=True)
+    row.prop(cycles, "seed")
+    row.prop(cycles, "use_animated_seed", text="", icon="TIME")
 
 
 class VIEWLAYER_PT_analytic_spheres_passes(_EnginePanel, bpy.types.Panel):

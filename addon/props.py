@@ -41,7 +41,29 @@ class AnalyticSpheresSettings(bpy.types.PropertyGroup):
     resolution_percentage: IntProperty(
         name="Percentage", default=50, min=1, max=1000, soft_max=100, subtype="PERCENTAGE"
     )
-    samples: IntProperty(name="Samples", default=1, min=1, max=4096, soft_max=64)
+    # 16 anti-aliasing samples: smooth edges through the pixel filter (as Cycles' renders with
+    # 16 samples look), at 16x the one-sample time; there is no path-tracing noise to average
+    # out (the only noise is soft shadows and world occlusion), so far fewer samples than
+    # Cycles' defaults (1024 viewport, 4096 render, denoised) give a clean image.
+    samples: IntProperty(
+        name="Samples",
+        description="Anti-aliasing samples per pixel, spread by the pixel filter (Cycles' "
+        "Filter Type and Width); the depth of field and soft shadows are sampled with them",
+        default=16,
+        min=1,
+        max=4096,
+        soft_max=64,
+    )
+    # 4 shadow rays per sample and soft light: 64 per pixel at 16 samples, a clean penumbra.
+    light_samples: IntProperty(
+        name="Light Samples",
+        description="Shadow rays per sample towards each light with a size (point, spot and "
+        "area lights with a radius or size, the sun with an angle): soft shadows",
+        default=4,
+        min=1,
+        max=1024,
+        soft_max=64,
+    )
     shading: EnumProperty(
         name="Shading",
         items=(

@@ -14,13 +14,13 @@ DEFAULT_SEED = 0
 
 def settings_from_scene(scene, tile_size=None, passes=None, props=None) -> RenderSettings:
     """core RenderSettings for a Blender scene: the add-on's settings (``props``, by default
-    ``scene.analytic_spheres``; without them the core defaults) for samples, shading, shadows
-    and world samples, the World's AO distance (``world.light_settings.distance``) for the AO
-    pass, and Cycles' anti-aliasing from ``scene.cycles`` when Cycles is there: the pixel
-    filter (pixel_filter_type, filter_width) and the seed of the scene's current frame
-    (seed, use_animated_seed); without ``scene.cycles``, Cycles' defaults. Every place that
-    renders a Blender scene (operators, the engine, the scripts) builds its settings here.
-    tile_size None: the core's default."""
+    ``scene.analytic_spheres``; without them the core defaults) for samples, light samples,
+    shading, shadows and world samples, the World's AO distance
+    (``world.light_settings.distance``) for the AO pass, and Cycles' anti-aliasing from
+    ``scene.cycles`` when Cycles is there: the pixel filter (pixel_filter_type, filter_width)
+    and the seed of the scene's current frame (seed, use_animated_seed); without
+    ``scene.cycles``, Cycles' defaults. Every place that renders a Blender scene (operators,
+    the engine, the scripts) builds its settings here. tile_size None: the core's default."""
     if props is None:
         props = getattr(scene, "analytic_spheres", None)
     values = {} if tile_size is None else {"tile_size": tile_size}  # None: core's default
@@ -29,6 +29,7 @@ def settings_from_scene(scene, tile_size=None, passes=None, props=None) -> Rende
     if props is not None:
         values.update(
             samples=props.samples,
+            light_samples=props.light_samples,
             shading=props.shading,
             shadows=props.shadows,
             world_samples=props.world_samples,

@@ -126,6 +126,34 @@ def test_cancel_leaves_previous_image_and_figures(addon, fresh_scene):
     assert scene.analytic_spheres.last_seconds == figures
 
 
+def test_cancel_of_a_first_render_leaves_no_image(addon, fresh_scene):
+    """Esc (here: cancel after the first piece) during a first render with many samples: the
+    running pieces stop, no half-rendered "Analytic Spheres" image is made."""
+    scene = small_scene()
+    scene.analytic_spheres.samples = 64
+    scene.render.resolution_x, scene.render.resolution_y = 400, 40  # pieces of two tiles
+    assert "Analytic Spheres" not in bpy.data.images
+    assert bpy.ops.analytic_spheres.render(cancel_after_tiles=1) == {"CANCELLED"}
+    assert "Analytic Spheres" not in bpy.data.images
+    assert scene.analytic_spheres.last_spheres == -1  # no figures of a render that did not end
+
+
+def test_engine_says_what_it_left_out_once_per_animation(addon, fresh_scene, tmp_path, capfd):
+    """F12 reports what the render leaves out (motion blur here) as a warning once per
+    animation, not once per frame; a still says it again."""
+    scene = small_scene()
+    scene.render.use_motion_blur = True
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.render.engine = "ANALYTIC_SPHERES"
+    scene.render.filepath = str(tmp_path / "anim_")
+    capfd.readouterr()
+    assert bpy.ops.render.render(animation=True) == {"FINISHED"}
+    assert len(sorted(tmp_path.glob("anim_*"))) == 3
+    assert capfd.readouterr().out.count("motion blur is not rendered") == 1
+    assert bpy.ops.render.render() == {"FINISHED"}
+    assert capfd.readouterr().out.count("motion blur is not rendered") == 1
+
+
 def _snapshot():
     """Everything the user's .blend holds except our image and settings."""
     bpy.context.view_layer.update()
@@ -570,9 +598,10 @@ def test_render_job_steps_give_core_render_pixels_for_threads_and_regions(
         finished.append(job.finished)
     finished.append(job.finished)
     assert job.done and job.fraction == 1.0 and job._pool is None
-    # every step finishes a tile or more, never more than it keeps in flight (2 per worker)
+    # the first step builds the shared maps; a step finishes at most the pieces it keeps in
+    # flight (2 per worker), none when it returns while they run
     steps = np.diff(finished)
-    assert np.all(steps >= 1) and np.all(steps <= 2 * workers) and finished[-1] == job.total
+    assert steps[0] == 0 and np.all(steps <= 2 * workers) and finished[-1] == job.total
     x0, y0, width, height = job.region
     for name in passes:
         expected = getattr(reference, name)[y0 : y0 + height, x0 : x0 + width]

@@ -2,6 +2,8 @@
 anti-aliasing: pixel filter type and width, seed and animated seed, so a scene set up for Cycles
 renders with the same filter here; the operator and the F12 engine render with it."""
 
+from types import SimpleNamespace
+
 import bpy
 import numpy as np
 import pytest
@@ -29,6 +31,67 @@ def test_defaults_are_cycles_defaults(addon, fresh_scene):
         0,
     )
     assert settings.samples == fresh_scene.analytic_spheres.samples
+
+
+def test_f12_and_the_panel_anti_alias_by_default(addon, fresh_scene):
+    """A new scene renders 16 anti-aliasing samples, 4 light samples each; the light samples
+    are the scene's setting."""
+    render_settings = addon.module("render_settings")
+    settings = render_settings.settings_from_scene(fresh_scene)
+    assert (settings.samples, settings.light_samples) == (16, 4)
+    fresh_scene.analytic_spheres.light_samples = 9
+    assert render_settings.settings_from_scene(fresh_scene).light_samples == 9
+
+
+class LayoutRecorder:
+    """A stand-in for a panel's UILayout: records which properties of which data it drew."""
+
+    def __init__(self):
+        self.drawn = []
+
+    def prop(self, data, name, **_):
+        self.drawn.append((data, name))
+
+    def column(self, **_):
+        return self
+
+    row = column
+
+    def label(self, **_):
+        pass
+
+    def operator(self, *_, **__):
+        pass
+
+    def box(self):
+        return self
+
+
+def drawn_by(panel, scene, engine="ANALYTIC_SPHERES"):
+    """What ``panel`` draws for ``scene``: [(data, property name)]."""
+    layout = LayoutRecorder()
+    context = SimpleNamespace(scene=scene, engine=engine, object=None, view_layer=None)
+    panel.draw(SimpleNamespace(layout=layout), context)
+    return layout.drawn
+
+
+def test_render_properties_panel_shows_the_sidebars_settings_and_cycles_filter(addon, fresh_scene):
+    panel = bpy.types.RENDER_PT_analytic_spheres
+    assert (panel.bl_space_type, panel.bl_region_type, panel.bl_context) == (
+        "PROPERTIES",
+        "WINDOW",
+        "render",
+    )
+    assert panel.poll(SimpleNamespace(engine="ANALYTIC_SPHERES"))
+    assert not panel.poll(SimpleNamespace(engine="CYCLES"))
+    props = fresh_scene.analytic_spheres
+    drawn = drawn_by(panel, fresh_scene)
+    names = ("samples", "light_samples", "world_samples", "shading", "shadows")
+    assert all((props, name) in drawn for name in names)
+    cycles = fresh_scene.cycles
+    assert (cycles, "pixel_filter_type") in drawn and (cycles, "filter_width") in drawn
+    sidebar = drawn_by(bpy.types.VIEW3D_PT_analytic_spheres, fresh_scene)
+    assert all((props, name) in sidebar for name in names)  # one set of settings
 
 
 @pytest.mark.parametrize("filter_type", ["BOX", "GAUSSIAN", "BLACKMAN_HARRIS"])
