@@ -142,7 +142,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
             frame_to_image(comparison.heatmaps[key], name)
         report = comparison.report
         silhouette, depth = report["silhouette"], report["depth_error"]["rel_radius"]
-        normal, ratio = report["normal_error_deg"], report["timings"]["speed_ratio"]
+        normal, ratio = report["normal_error_deg"], report["timings"]["total_time_ratio"]
         props.last_compare_spheres = comparison.spheres
         left = comparison.total - comparison.spheres
         props.last_compare_note = (
@@ -158,7 +158,7 @@ class ANALYTIC_SPHERES_OT_render(bpy.types.Operator):
         return (
             f"IoU {silhouette['iou']:.4f}, depth error / r p95 {props.last_depth_p95:.2e} "
             f"max {props.last_depth_max:.2e}, normal p95 {props.last_normal_p95:.2f} deg, "
-            f"mesh/analytic time {props.last_speed_ratio:.2f}x"
+            f"total time ratio mesh/analytic {props.last_speed_ratio:.2f}"
         )
 
     def _close_jobs(self) -> None:

@@ -75,7 +75,7 @@ def draw_comparison(box, props) -> None:
         text=f"Depth error / r: p95 {props.last_depth_p95:.2e}, max {props.last_depth_max:.2e}"
     )
     box.label(text=f"Normal error p95: {props.last_normal_p95:.2f} deg")
-    box.label(text=f"Time mesh / analytic: {props.last_speed_ratio:.2f}x")
+    box.label(text=f"Total time ratio mesh / analytic: {props.last_speed_ratio:.2f}")
 
 
 class _EnginePanel:

@@ -128,7 +128,7 @@ class AnalyticSpheresSettings(bpy.types.PropertyGroup):
     last_depth_p95: FloatProperty(name="Depth Error p95 / r", default=0.0)
     last_depth_max: FloatProperty(name="Depth Error max / r", default=0.0)
     last_normal_p95: FloatProperty(name="Normal Error p95 (deg)", default=0.0)
-    last_speed_ratio: FloatProperty(name="Mesh / Analytic Time", default=0.0)
+    last_speed_ratio: FloatProperty(name="Total Time Ratio Mesh / Analytic", default=0.0)
 
 
 CLASSES = (AnalyticSpheresSettings,)

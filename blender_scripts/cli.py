@@ -262,6 +262,29 @@ def warn(prog: str, line: str) -> None:
         print(f"{prog}: warning: {line}", file=sys.stderr, flush=True)
 
 
+def per_second(count: float, seconds: float, unit: str) -> str:
+    """A rate with a unit prefix that keeps its digits: '12.3 M camera rays/s', '456 k ...',
+    '7.5 ...'."""
+    rate = count / max(seconds, 1e-9)
+    prefixes = ((1e9, "G "), (1e6, "M "), (1e3, "k "))
+    scale, prefix = next(((s, p) for s, p in prefixes if rate >= s), (1.0, ""))
+    value = rate / scale
+    return f"{value:.{1 if value < 100 else 0}f} {prefix}{unit}/s"
+
+
+class OnceUnchanged:
+    """``said(line)``: True the first time a non-empty line comes and whenever it changes (a
+    warning that holds for every frame of an animation is printed once)."""
+
+    def __init__(self):
+        self._last = None
+
+    def __call__(self, line: str) -> bool:
+        said = bool(line) and line != self._last
+        self._last = line
+        return said
+
+
 def run_main(main, prog: str) -> None:
     """Run ``main()`` and exit: 0 on success, 1 with one ``prog: error: ...`` line on failure.
 

@@ -73,18 +73,19 @@ def main(argv=None) -> int:
     out = outputs.check_output_folder(args.output_dir)
     if args.report is not None:
         outputs.check_output_path(args.report, {".json": "JSON"})
+    # the add-on first: a .blend saved with its engine then opens without Blender's error line
+    package = project.load_project(args.extension)
     scene, source = scene_io.load_blender_scene(args)
     if args.frame is not None:
         scene.frame_set(args.frame)
     width, height = scene_io.render_size(scene)
-    package = project.load_project(args.extension)
     every_pass = [spec for spec in package.core.passes.PASSES if spec.option is not None]
     cli.check_memory(width, height, every_pass, copies=3)
     if not package.core.backends.mesh.embreex_available():
         raise cli.ScriptError(package.core.backends.mesh.INSTALL_HINT)
     cli.say(f"{PROG}: {source}, {width}x{height}, {args.samples} sample(s)", quiet=args.quiet)
     extracted = scene_io.extract(package, scene, stand_ins=True)
-    cli.warn(PROG, extracted.warning)
+    cli.warn(PROG, extracted.left_out)
     settings = render_settings(package, args, scene)
     result = run_comparison(package, extracted, settings, args)
     report = {

@@ -95,15 +95,16 @@ def summary_lines(report: dict, extracted, width: int, height: int) -> list[str]
     def fmt(x, spec=".3g"):
         return "n/a" if x is None else format(x, spec)
 
-    ratio = None
-    if t["analytic"].get("render") and t["mesh"].get("render"):
-        ratio = t["mesh"]["render"] / t["analytic"]["render"]
+    skipped = f"{len(extracted.skipped)}" + (
+        f": {', '.join(extracted.skipped)}" if extracted.skipped else ""
+    )
     return [
-        f"spheres found: {extracted.spheres} (skipped objects: {len(extracted.skipped)})",
+        f"spheres found: {extracted.spheres} (skipped objects {skipped})",
         f"image: {width}x{height}; extraction {extracted.seconds:.2f} s",
         f"analytic render {t['analytic']['render']:.2f} s, mesh render "
         f"{t['mesh']['render']:.2f} s (+ mesh build {t['mesh']['build']:.2f} s); "
-        f"speed ratio mesh/analytic render time {fmt(ratio, '.2f')}",
+        f"render time ratio mesh/analytic {fmt(t['render_time_ratio'], '.2f')}, total time "
+        f"ratio {fmt(t['total_time_ratio'], '.2f')}",
         f"silhouette IoU {fmt(sil['iou'], '.4f')} ({sil['analytic_only']} px analytic only, "
         f"{sil['mesh_only']} px mesh only)",
         f"depth error / radius: mean {fmt(depth['rel_radius']['mean'])}, p95 "

@@ -2,12 +2,14 @@
 
 Scripts run ``analytic_spheres`` with ``core`` vendored inside (``analytic_spheres.core``), so
 extraction, rendering and comparison all use one copy of ``core``. :func:`load_project` takes, in
-this order: (1) the Analytic Spheres extension when it is already enabled in the running Blender
-(a user's ``blender -b`` with the extension installed); (2) the zip given with ``--extension``
-(unpacked into a temporary folder, the user's Blender profile is not touched); (3) the checkout:
-``addon/`` plus ``core/`` staged into a temporary folder the same way
-``blender_scripts/build_extension.py`` stages the zip. Only (2) and (3) add a temporary folder to
-``sys.path``, in the script's process; the add-on itself never edits ``sys.path``.
+this order: (1) the Analytic Spheres extension when it is enabled in the running Blender (a
+user's ``blender -b`` with the extension installed), or installed but not enabled, as PyPI
+bpy starts every process: the scripts then enable it (``bpy.ops.preferences.addon_enable``);
+(2) the zip given with ``--extension`` (unpacked into a temporary folder, the user's Blender
+profile is not touched); (3) the checkout: ``addon/`` plus ``core/`` staged into a temporary
+folder the same way ``blender_scripts/build_extension.py`` stages the zip. Only (2) and (3)
+add a temporary folder to ``sys.path``, in the script's process; the add-on itself never edits
+``sys.path``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,35 @@ def enabled_extension_module() -> str | None:
         if name == PACKAGE or name.endswith("." + PACKAGE):
             return name
     return None
+
+
+def installed_extension_module() -> str | None:
+    """The module name (``bl_ext.<repo>.analytic_spheres``) of an Analytic Spheres extension
+    installed in this Blender's extension repositories, else None."""
+    try:
+        import addon_utils
+    except ImportError:
+        return None
+    for module in addon_utils.modules():
+        name = module.__name__
+        if name.startswith("bl_ext.") and name.endswith("." + PACKAGE):
+            return name
+    return None
+
+
+def enable_installed_extension() -> str | None:
+    """Enable an installed but disabled Analytic Spheres extension (PyPI bpy starts every
+    process with it disabled); its module name, or None where there is none or it fails."""
+    import bpy
+
+    name = installed_extension_module()
+    if name is None:
+        return None
+    try:
+        bpy.ops.preferences.addon_enable(module=name)
+    except RuntimeError:
+        return None
+    return name if name in bpy.context.preferences.addons else None
 
 
 #: The package's modules the scripts use, imported by :func:`load_project` (extract may be absent
@@ -116,8 +147,12 @@ def load_project(extension_zip: Path | None = None):
     import tempfile
     import zipfile
 
-    name = enabled_extension_module()
-    if name is not None and extension_zip is None:
+    name = None
+    if extension_zip is None:
+        name = enabled_extension_module()
+        if name is None and PACKAGE not in sys.modules:  # none staged in this process yet
+            name = enable_installed_extension()
+    if name is not None:
         module = importlib.import_module(name)
         module.SCRIPT_SOURCE = f"enabled extension {name}"
         import_submodules(module)

@@ -114,9 +114,10 @@ def main(argv=None) -> int:
     if args.report is not None:
         outputs.check_output_path(args.report, {".json": "JSON"})
 
+    # the add-on first: a .blend saved with its engine then opens without Blender's error line
+    package = project.load_project(args.extension)
     scene, source = scene_io.load_blender_scene(args, animate_demo=args.animate_demo)
     width, height = scene_io.render_size(scene)
-    package = project.load_project(args.extension)
     passes = cli.pass_specs(parser, args.passes, package.core.passes)
     # compare: the analytic and the mesh frames plus the comparison's images (as compare.py)
     cli.check_memory(width, height, passes, copies=3 if args.backend == "compare" else 1)
@@ -139,6 +140,7 @@ def main(argv=None) -> int:
         return compare_job(package, scene, args, passes, output, report)
     stand_ins = args.backend == "mesh" and args.tessellation is not None
     # All frames (and the report) appear together at the end, or none on a failure.
+    said = cli.OnceUnchanged()
     with outputs.staged_outputs(output.parent) as stage:
         for frame_number in frames:
             scene.frame_set(frame_number)
@@ -149,8 +151,8 @@ def main(argv=None) -> int:
                 backend=None if stand_ins else args.backend.upper(),
                 stand_ins=stand_ins,
             )
-            if extracted.warning:
-                cli.warn(PROG, f"frame {frame_number}: {extracted.warning}")
+            if said(extracted.left_out):  # once, and again when it changes
+                cli.warn(PROG, f"frame {frame_number}: {extracted.left_out}")
             backend = make_backend(package, extracted, args.backend, args.tessellation)
             frame, seconds = render_frame(
                 package, extracted.scene, settings, backend, args, f"render frame {frame_number}"
@@ -164,7 +166,7 @@ def main(argv=None) -> int:
             cli.say(
                 f"frame {frame_number}: {extracted.spheres} spheres, extract "
                 f"{extracted.seconds:.2f} s, render {seconds:.2f} s "
-                f"({rays / max(seconds, 1e-9) / 1e6:.1f} M camera rays/s) -> {path}",
+                f"({cli.per_second(rays, seconds, 'camera rays')}) -> {path}",
                 quiet=args.quiet,
             )
             report["frames"].append(
@@ -192,7 +194,7 @@ def compare_job(package, scene, args, passes, output: Path, report: dict) -> int
         scene.frame_set(args.frame)
     settings = render_settings(package, args, scene)
     extracted = scene_io.extract(package, scene, stand_ins=True)
-    cli.warn(PROG, extracted.warning)
+    cli.warn(PROG, extracted.left_out)
     result = compare_scene.run_comparison(package, extracted, settings, args)
     region = scene_io.border_region(package, scene)
     analytic, mesh = result.frames

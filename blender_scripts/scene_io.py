@@ -87,8 +87,10 @@ def frames_to_render(scene, args) -> list[int]:
 @dataclass
 class Extracted:
     """What extraction found: the core scene, the primitive count, skipped object names, time,
-    the warning line (no spheres, spheres left out: the add-on's ``Extraction.warning``) and the
-    spheres left out (dropped: dicts of reason, object, count, spheres).
+    the warning line (no spheres, spheres left out: the add-on's ``Extraction.warning``), the
+    spheres left out (dropped: dicts of reason, object, count, spheres) and the line of all
+    the render leaves out or approximates (left_out: the add-on's ``render_report``, as F12
+    reports it; the warning line with a build that has none).
 
     details: "extraction" (the add-on's Extraction); with a backend kind, "backend" (what renders
     it: the add-on's ``hybrid.scene_backend``, the exact spheres where that gives none); with
@@ -104,6 +106,7 @@ class Extracted:
     details: dict = field(default_factory=dict)
     warning: str = ""
     dropped: list = field(default_factory=list)
+    left_out: str = ""
 
 
 def extract(
@@ -134,9 +137,11 @@ def extract(
         result = project.extract.extract(depsgraph, tolerance)
         details = {"extraction": result}
         if backend is not None:
-            found = hybrid.scene_backend(result, backend, trace_meshes=True).backend
-            details["backend"] = found or project.core.backends.analytic.AnalyticBackend.from_scene(
-                result.scene
+            scene_backend = hybrid.scene_backend(result, backend, trace_meshes=True)
+            details["scene_backend"] = scene_backend
+            details["backend"] = (
+                scene_backend.backend
+                or project.core.backends.analytic.AnalyticBackend.from_scene(result.scene)
             )
         if stand_ins:
             details["tessellations"] = result.tessellations
@@ -145,6 +150,11 @@ def extract(
         return result, details
 
     result, details = in_render_depsgraph(bpy_scene, run)
+    try:
+        report = importlib.import_module(f"{project.__name__}.render_report")
+        left_out = report.left_out_line(result, details.get("scene_backend"))
+    except ModuleNotFoundError:  # an older build of the add-on
+        left_out = result.warning()
     return Extracted(
         scene=result.scene,
         spheres=result.primitive_count,
@@ -153,6 +163,7 @@ def extract(
         details=details,
         warning=result.warning(),
         dropped=[item._asdict() for item in result.dropped],
+        left_out=left_out,
     )
 
 

@@ -57,7 +57,7 @@ COLUMNS = [
     "mesh_generate_s",
     "mesh_build_s",
     "mesh_trace_s",
-    "speed_ratio",
+    "total_time_ratio",
 ]
 
 
@@ -129,7 +129,7 @@ def row_of(segments: int, rings: int, report: dict, core) -> dict:
         "mesh_generate_s": t["mesh"]["mesh"],
         "mesh_build_s": t["mesh"]["build"],
         "mesh_trace_s": t["mesh"]["trace"],
-        "speed_ratio": t["speed_ratio"],
+        "total_time_ratio": t["total_time_ratio"],
     }
 
 

@@ -13,7 +13,8 @@ JSON-serialisable report:
 * ``normal_error_deg``: angle between the two normals (mean, p95, max);
 * ``radial``: per sphere, the largest radial error r - |p_mesh - c| seen, against the bound
   1 - cos(pi/n_s) cos(pi/(2 n_r)) for its segments x rings; violations (must be 0);
-* ``timings``: seconds per stage per backend, totals and the speed ratio.
+* ``timings``: seconds per stage per backend, totals and the mesh / analytic time ratios
+  (total, render, trace).
 
 core.compare.comparison builds both backends of a set of spheres and traces them into these views.
 """
@@ -306,10 +307,12 @@ def _tessellation(seg, rng) -> dict:
 
 
 def timing_report(timings: dict | None) -> dict:
-    """{"analytic": {...}, "mesh": {...}, "total_analytic", "total_mesh", "speed_ratio"}.
+    """{"analytic": {...}, "mesh": {...}, "total_analytic", "total_mesh", "total_time_ratio",
+    "render_time_ratio", "trace_ratio"}.
 
-    speed_ratio = total mesh time / total analytic time (> 1: the analytic path is faster);
-    trace_ratio likewise for the "trace" stage alone. None where a time is missing.
+    total_time_ratio = total mesh time / total analytic time, all stages (> 1: the analytic
+    path is faster); render_time_ratio and trace_ratio likewise for the "render" and the
+    "trace" stage alone. None where a time is missing.
     """
     timings = timings or {}
     a = {k: float(v) for k, v in timings.get("analytic", {}).items()}
@@ -324,7 +327,8 @@ def timing_report(timings: dict | None) -> dict:
         "mesh": m,
         "total_analytic": ta,
         "total_mesh": tm,
-        "speed_ratio": ratio(tm, ta),
+        "total_time_ratio": ratio(tm, ta),
+        "render_time_ratio": ratio(m.get("render"), a.get("render")),
         "trace_ratio": ratio(m.get("trace"), a.get("trace")),
     }
 
@@ -349,10 +353,10 @@ def summary_lines(report: dict) -> list[str]:
         f"{num(radial['bound_rel'], '.2e')}; {radial['violations'] + depth['bound_violations']} "
         "violations",
     ]
-    if t["speed_ratio"] is not None:
+    if t["total_time_ratio"] is not None:
         lines.append(
-            f"time: analytic {t['total_analytic']:.3f} s, mesh {t['total_mesh']:.3f} s "
-            f"(x{t['speed_ratio']:.1f})"
+            f"total time: analytic {t['total_analytic']:.3f} s, mesh {t['total_mesh']:.3f} s "
+            f"(total time ratio mesh/analytic {t['total_time_ratio']:.1f})"
         )
     return lines
 
@@ -382,5 +386,13 @@ REPORT_FIELDS = {
     ),
     "normal_error_deg": ("mean", "p95", "max", "count", "flat_bound_deg"),
     "radial": ("max_rel", "bound_rel", "max_ratio_to_bound", "violations", "spheres"),
-    "timings": ("analytic", "mesh", "total_analytic", "total_mesh", "speed_ratio", "trace_ratio"),
+    "timings": (
+        "analytic",
+        "mesh",
+        "total_analytic",
+        "total_mesh",
+        "total_time_ratio",
+        "render_time_ratio",
+        "trace_ratio",
+    ),
 }

@@ -23,6 +23,8 @@ def small_scene():
     add_light("POINT", location=(2.0, -4.0, 4.0), energy=800.0)
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = 40, 30
+    # one sample: depth and coverage at the pixel centres, where the tests compute them
+    scene.analytic_spheres.samples = 1
     return scene
 
 
@@ -199,6 +201,7 @@ def test_ellipsoid_renders_as_its_exact_silhouette(addon, fresh_scene):
     ball.scale = (3.0, 1.0, 1.0)
     scene.render.resolution_x, scene.render.resolution_y = 80, 80
     scene.analytic_spheres.shading = "NORMAL"
+    scene.analytic_spheres.samples = 1  # depth at the pixel centre
     reference, extracted = core_reference(addon, scene)
     assert len(extracted.scene.ellipsoids) == 1
     covered = reference.depth < 1e9

@@ -74,7 +74,7 @@ def test_report_has_every_field_and_is_json(fine):
     assert {len(v) for v in spheres.values()} == {3}
     t = report["timings"]
     assert set(t["analytic"]) == {"build", "trace"} and set(t["mesh"]) == {"mesh", "build", "trace"}
-    assert t["speed_ratio"] == pytest.approx(t["total_mesh"] / t["total_analytic"])
+    assert t["total_time_ratio"] == pytest.approx(t["total_mesh"] / t["total_analytic"])
     assert report["tessellation"]["segments_rings"] == [[256, 128]]
 
 
@@ -146,7 +146,7 @@ def test_mismatched_views_and_bad_spheres_raise(fine):
     empty = compare_views(b, b, CENTERS, RADII, 8, 4)
     assert empty["silhouette"]["iou"] == 1.0 and empty["depth_error"]["abs"]["max"] is None
     json.dumps(empty)
-    assert timing_report(None)["speed_ratio"] is None
+    assert timing_report(None)["total_time_ratio"] is None
 
 
 def test_colormap_is_viridis():
