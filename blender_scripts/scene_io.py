@@ -36,6 +36,13 @@ def scene_tolerance(scene, default: float = 1e-4) -> float:
     return float(getattr(settings, "tolerance", default))
 
 
+def blend_already_open() -> bool:
+    """Whether Blender was started with a .blend (``blender -b scene.blend -P script``)."""
+    import bpy
+
+    return cli.in_blender_binary() and bool(bpy.data.filepath)
+
+
 def load_blender_scene(args, *, animate_demo: bool = False):
     """The bpy scene to render: ``args.blend``, the file Blender was started with, or the demo.
 
@@ -51,7 +58,7 @@ def load_blender_scene(args, *, animate_demo: bool = False):
         except RuntimeError as error:
             raise cli.ScriptError(f"Blender could not open {path}: {cli.one_line(error)}") from None
         source = path.name
-    elif cli.in_blender_binary() and bpy.data.filepath:
+    elif blend_already_open():
         source = Path(bpy.data.filepath).name
     else:
         from blender_scripts.demo_scene import build_demo_scene

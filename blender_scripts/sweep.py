@@ -1,7 +1,7 @@
 """Tessellation sweep: how wrong, and how fast, Blender's UV spheres are against exact spheres.
 
-    python blender_scripts/sweep.py -o sweep/ [options]                     (PyPI bpy / python)
-    blender -b -P blender_scripts/sweep.py -- -o sweep/ [options]
+    python blender_scripts/sweep.py [scene.blend] -o sweep/ [options]       (PyPI bpy / python)
+    blender -b [scene.blend] -P blender_scripts/sweep.py -- -o sweep/ [options]
 
 For segments x rings from 8x4 to 256x128 (rings = segments / 2, doubling), the same view of the
 same spheres is traced twice: analytically (core.backends.analytic) and as Blender UV-sphere meshes
@@ -13,8 +13,10 @@ through embreex (core.backends.mesh); core.compare.comparison measures the diffe
   segments (matplotlib, headless Agg backend);
 * ``sweep.json``: every comparison report.
 
-The scene: ``--spheres`` random spheres (radius 0.5-1.5, seeded) in a 10-unit box, seen from
-outside by a 50 mm camera at ``--resolution``. Needs embreex (pip install embreex==4.4.0.post1).
+The scene: the spheres of a .blend seen by its camera (the add-on's extraction, at the scene's
+resolution or ``--resolution``; ellipsoids are not swept), or without one ``--spheres`` random
+spheres (radius 0.5-1.5, seeded) in a 10-unit box, seen from outside by a 50 mm camera at
+``--resolution`` (default 480x270). Needs embreex (pip install embreex==4.4.0.post1).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import numpy as np
 if __package__ in (None, ""):  # run as a script: make `blender_scripts` importable
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from blender_scripts import cli, outputs, project  # noqa: E402
+from blender_scripts import cli, outputs, project, scene_io  # noqa: E402
 
 PROG = "sweep.py"
 COLUMNS = [
@@ -220,38 +222,72 @@ def plot(rows: list[dict], path: Path, title: str) -> None:
 
 def make_parser() -> argparse.ArgumentParser:
     parser = cli.Parser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "blend", nargs="?", type=Path, help="the .blend whose spheres to sweep (default: random)"
+    )
     parser.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     parser.add_argument(
         "--spheres", type=cli.positive_int, default=20, help="sphere count (default 20)"
     )
-    parser.add_argument("--resolution", type=cli.resolution, default=(480, 270), metavar="WxH")
+    parser.add_argument(
+        "--resolution",
+        type=cli.resolution,
+        metavar="WxH",
+        help="image size (default: the .blend's, 480x270 for the random spheres)",
+    )
     parser.add_argument("--min-segments", type=cli.positive_int, default=8)
     parser.add_argument("--max-segments", type=cli.positive_int, default=256)
     parser.add_argument("--smooth", action="store_true", help="smooth-shaded meshes")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random spheres")
     parser.add_argument("--workers", type=cli.positive_int, help="threads (default: all cores)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.set_defaults(percentage=None)  # scene_io.load_blender_scene reads it
     return parser
+
+
+DEFAULT_RESOLUTION = (480, 270)
+
+
+def blend_spheres(package, args):
+    """(core.scene.Spheres, core.scene.Camera, description) of the .blend ``args.blend``: the
+    add-on's extraction of its render depsgraph. ScriptError without spheres."""
+    scene, source = scene_io.load_blender_scene(args)
+    extracted = scene_io.extract(package, scene)
+    cli.warn(PROG, extracted.left_out)
+    spheres = extracted.scene.spheres
+    if len(spheres) == 0:
+        raise cli.ScriptError(f"{source} has no spheres to sweep (ellipsoids are not swept)")
+    return spheres, extracted.scene.camera, source
 
 
 def main(argv=None) -> int:
     args = make_parser().parse_args(argv)
     quiet = args.quiet
-    width, height = args.resolution
     pairs = tessellations(args.min_segments, args.max_segments)
-    check_mesh_memory(args.spheres, *pairs[-1])
+    from_blend = args.blend is not None or scene_io.blend_already_open()
+    if args.blend is not None:
+        scene_io.check_blend_path(args.blend)
+    if not from_blend:
+        check_mesh_memory(args.spheres, *pairs[-1])
     require_matplotlib()  # before anything is written or computed
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise cli.ScriptError(f"--output {out} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
     package = project.load_project()
     for name in ("scene", "compare.comparison", "compare.uvsphere", "backends.mesh"):
         importlib.import_module(f"{package.__name__}.core.{name}")
     core = importlib.import_module(f"{package.__name__}.core")
     if not core.backends.mesh.embreex_available():
         raise cli.ScriptError(core.backends.mesh.INSTALL_HINT)
-    spheres, camera = sweep_scene(core, args.spheres, width, height, args.seed)
+    if from_blend:
+        spheres, camera, source = blend_spheres(package, args)
+        check_mesh_memory(len(spheres), *pairs[-1])
+        width, height = camera.width, camera.height
+    else:
+        width, height = args.resolution or DEFAULT_RESOLUTION
+        spheres, camera = sweep_scene(core, args.spheres, width, height, args.seed)
+        source = f"{args.spheres} random spheres, seed {args.seed}"
+    out.mkdir(parents=True, exist_ok=True)
     normals = "blender" if args.smooth else None
     rows, reports = [], []
     warm = sweep_scene(core, 2, 16, 9, args.seed)  # first calls pay one-off costs: not timed
@@ -277,11 +313,11 @@ def main(argv=None) -> int:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
-    info = scene_info(args, width, height)
+    info = scene_info(args, width, height, source, len(spheres))
     with outputs.atomic_output(out / "sweep.json") as temp:
         temp.write_text(json.dumps({"scene": info, "runs": reports}))
     shading = "smooth" if args.smooth else "flat"
-    title = f"{args.spheres} spheres, {width}x{height} px, {shading} shading, seed {args.seed}"
+    title = f"{source}: {len(spheres)} spheres, {width}x{height} px, {shading} shading"
     plot(rows, out / "sweep.png", title)
     bad = sum(r["radial_violations"] + r["depth_violations"] for r in rows)
     if not quiet:
@@ -291,9 +327,11 @@ def main(argv=None) -> int:
     return 0
 
 
-def scene_info(args, width, height) -> dict:
+def scene_info(args, width, height, source: str, spheres: int) -> dict:
+    """The sweep's scene for sweep.json."""
     return {
-        "spheres": args.spheres,
+        "source": source,
+        "spheres": spheres,
         "resolution": [width, height],
         "seed": args.seed,
         "smooth": bool(args.smooth),
