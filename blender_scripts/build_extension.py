@@ -6,12 +6,16 @@ module ever lands in Blender's Python), then runs ``blender_ext.py build`` and `
 CLI shipped inside PyPI bpy (``<site-packages>/bpy/<ver>/scripts/addons_core/bl_pkg/cli``).
 
     python blender_scripts/build_extension.py                 # dist/analytic_spheres-<ver>.zip
-    python blender_scripts/build_extension.py --with-embreex  # + embreex wheel for linux-x64
-    python blender_scripts/build_extension.py --with-embreex --platforms all
+    python blender_scripts/build_extension.py --with-embreex  # a zip per platform with embreex
+    python blender_scripts/build_extension.py --with-embreex --platforms linux-x64
 
-With ``--with-embreex`` the embreex wheels are downloaded with ``pip download`` (into
-``--wheel-cache``), listed in the manifest's ``wheels`` and built per platform
-(``--split-platforms``): ``dist/analytic_spheres-<ver>-embreex-<platform>.zip``.
+With ``--with-embreex`` the embreex wheels of every platform they exist for on PyPI (linux-x64,
+windows-x64, macos-arm64, macos-x64; or those of ``--platforms``) are downloaded with ``pip
+download --only-binary=:all: --platform ... --python-version 3.11`` (into ``--wheel-cache``),
+listed in the manifest's ``platforms`` and ``wheels`` and built per platform as Blender's
+``extension build --split-platforms`` does: ``dist/analytic_spheres-<ver>-embreex-<platform>.zip``,
+each with its own platform and wheel only. A platform whose wheel cannot be fetched is named
+in a warning line and left out; the others are built. Every zip is validated by Blender's CLI.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import subprocess
 import sys
 import tempfile
 import tomllib
+import zipfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -106,24 +111,54 @@ def stage(staging: Path, wheels: list[Path], platforms: list[str]) -> Path:
     return package
 
 
-def download_embreex(platforms: list[str], cache: Path) -> list[Path]:
-    """One embreex cp311 wheel per Blender platform (pip download, cached)."""
+def download_embreex(platforms: list[str], cache: Path) -> tuple[dict, list[str]]:
+    """({platform: its embreex cp311 wheel}, [platforms whose wheel could not be fetched]):
+    pip download per Blender platform, cached in ``cache``."""
     cache.mkdir(parents=True, exist_ok=True)
-    wheels = []
+    wheels, missing = {}, []
     for platform in platforms:
         tag, pattern = EMBREEX_PLATFORMS[platform]
         found = sorted(cache.glob(f"embreex-4.4.0.post1-cp311-cp311-{pattern}"))
         if not found:
-            command = [
-                sys.executable, "-m", "pip", "download", EMBREEX, "--only-binary=:all:",
-                "--platform", tag, "--python-version", "3.11", "--no-deps", "-d", str(cache),
-            ]  # fmt: skip
-            result = subprocess.run(command, capture_output=True, text=True)
+            fetched = pip_download(tag, cache)
             found = sorted(cache.glob(f"embreex-4.4.0.post1-cp311-cp311-{pattern}"))
-            if result.returncode != 0 or not found:
-                raise BuildError(f"could not download the embreex wheel for {platform} ({tag})")
-        wheels.append(found[-1])
-    return wheels
+            if not fetched or not found:
+                missing.append(platform)
+                continue
+        wheels[platform] = found[-1]
+    return wheels, missing
+
+
+def pip_download(tag: str, cache: Path) -> bool:
+    """``pip download`` the embreex cp311 wheel of pip platform ``tag`` into ``cache``; whether
+    pip succeeded."""
+    command = [
+        sys.executable, "-m", "pip", "download", EMBREEX, "--only-binary=:all:",
+        "--platform", tag, "--python-version", "3.11", "--no-deps", "-d", str(cache),
+    ]  # fmt: skip
+    return subprocess.run(command, capture_output=True, text=True).returncode == 0
+
+
+def warn(line: str) -> None:
+    """One ``warning: ...`` line on stderr (the build goes on)."""
+    print(f"warning: {line}", file=sys.stderr, flush=True)
+
+
+def check_split_zip(path: Path, platform: str, wheel: Path) -> None:
+    """BuildError unless the zip of ``platform`` declares that platform only, lists its own
+    wheel only and bundles it only (Blender's --split-platforms writes the zip's own platforms
+    and wheels into the manifest's [build.generated] table, which Blender reads first)."""
+    with zipfile.ZipFile(path) as archive:
+        names = [n for n in archive.namelist() if n.startswith("wheels/")]
+        manifest = tomllib.loads(archive.read("blender_manifest.toml").decode("utf-8"))
+    own = {**manifest, **manifest.get("build", {}).get("generated", {})}
+    declared, listed = own.get("platforms"), own.get("wheels")
+    expected = f"wheels/{wheel.name}"
+    if declared != [platform] or listed != [f"./{expected}"] or names != [expected]:
+        raise BuildError(
+            f"{path.name}: expected platform {platform} with {wheel.name} only; got platforms "
+            f"{declared}, wheels {listed}, files {names}"
+        )
 
 
 def run_cli(cli: Path, *args: str) -> str:
@@ -144,9 +179,17 @@ def build(
     manifest = read_manifest()
     version = manifest["version"]
     output_dir.mkdir(parents=True, exist_ok=True)
-    wheels = download_embreex(platforms, wheel_cache) if with_embreex else []
+    wheels = {}
+    if with_embreex:
+        wheels, missing = download_embreex(platforms, wheel_cache)
+        for platform in missing:
+            tag = EMBREEX_PLATFORMS[platform][0]
+            warn(f"no embreex wheel could be fetched for {platform} ({tag}): its zip is not built")
+        if not wheels:
+            raise BuildError("no embreex wheel could be fetched for any platform asked for")
+        platforms = list(wheels)
     with tempfile.TemporaryDirectory(prefix="analytic_spheres_build_") as tmp:
-        package = stage(Path(tmp), wheels, platforms if with_embreex else [])
+        package = stage(Path(tmp), list(wheels.values()), platforms if with_embreex else [])
         if with_embreex:
             # --split-platforms appends "-<platform>" (with "_" for "-") to the file name.
             target = Path(tmp) / "out"
@@ -156,9 +199,13 @@ def build(
                 "--split-platforms",
             )  # fmt: skip
             zips = []
-            for built in sorted(target.glob("*.zip")):
-                suffix = built.stem.removeprefix(f"{manifest['id']}-{version}")
-                final = output_dir / f"{manifest['id']}-{version}-embreex{suffix}.zip"
+            for platform, wheel in wheels.items():
+                tag = platform.replace("-", "_")  # as --split-platforms names its zips
+                built = target / f"{manifest['id']}-{version}-{tag}.zip"
+                if not built.is_file():
+                    raise BuildError(f"blender_ext build wrote no zip for {platform}")
+                check_split_zip(built, platform, wheel)
+                final = output_dir / f"{manifest['id']}-{version}-embreex-{tag}.zip"
                 shutil.move(built, final)
                 zips.append(final)
         else:
@@ -178,8 +225,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--platforms",
-        default="linux-x64",
-        help=f"comma-separated, or 'all' ({', '.join(EMBREEX_PLATFORMS)}); with --with-embreex",
+        default="all",
+        help=f"with --with-embreex: comma-separated, or 'all' (the default: "
+        f"{', '.join(EMBREEX_PLATFORMS)})",
     )
     parser.add_argument("--wheel-cache", type=Path, default=REPO / "build" / "wheels")
     args = parser.parse_args(argv)
