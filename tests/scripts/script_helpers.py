@@ -78,6 +78,7 @@ ANIMATE = textwrap.dedent(
     bpy.ops.wm.open_mainfile(filepath={blend!r})
     scene = bpy.context.scene
     scene.render.engine = "ANALYTIC_SPHERES"
+    scene.analytic_spheres.samples = 1  # depth at the pixel centres, as expected_mask has it
     bpy.context.view_layer.use_pass_z = True
     settings = scene.render.image_settings
     if hasattr(settings, "media_type"):
