@@ -1,6 +1,7 @@
-"""How much of a tile one render step takes: pieces sized by their work, so that a step of
-``core.render.RenderJob`` lasts about ``PIECE_SECONDS`` whatever the resolution, samples and
-lights (progress and cancel stay responsive), while cheap tiles stay whole (no overhead added).
+"""How much of a tile one render step takes: pieces sized by their work, so that the steps of
+``core.render.RenderJob`` stay short (``SAMPLE_SECONDS``, ``PIECE_SECONDS``) whatever the
+resolution, samples and lights (progress and cancel stay responsive), while cheap tiles stay
+whole (no overhead added).
 
 A tile's pixels do not depend on how it is cut (every sample is seeded by its global pixel
 index), so a piece is rendered as a tile of its own with its parent tile's culled spheres.
@@ -13,10 +14,11 @@ from ..scene import RenderSettings, Scene
 from .tile import Tile
 from .world_light import lights_surfaces
 
-#: What one step's work should take, in seconds: one sample of a piece on a worker thread
-#: (the job then reports progress and stops on cancel between samples), or a whole piece
-#: rendered in the caller's thread.
-PIECE_SECONDS = 0.2
+#: What one sample of a piece should take on a job's thread, in seconds: a cancel stops running
+#: pieces between samples, so within about this; larger pieces share per-sample overheads.
+SAMPLE_SECONDS = 0.4
+#: What a whole piece should take where the caller's thread renders it (one step), in seconds.
+PIECE_SECONDS = 0.25
 #: Seconds per traced ray (camera, shadow, world or AO) before the job has timed a piece: on the
 #: slow side of what a 2-core machine measures (0.1-0.3 us), so the first pieces are not too big.
 FIRST_SECONDS_PER_RAY = 3e-7
@@ -43,15 +45,17 @@ def rays_per_sample(scene: Scene, settings: RenderSettings) -> float:
 
 
 class PieceSizer:
-    """Pixels per piece for one job, so that ``samples_per_step`` samples of a piece take about
-    ``PIECE_SECONDS``: the rays of a pixel's sample (``rays_per_sample``) times the seconds per
-    ray, first guessed, then the mean measured by ``timed(pixels, seconds)`` over the finished
-    pieces."""
+    """Pixels per piece for one job: on threads (``whole=False``) one sample of a piece takes
+    about ``SAMPLE_SECONDS``, in the caller's thread (``whole=True``) a whole piece about
+    ``PIECE_SECONDS``; from the rays of a pixel's sample (``rays_per_sample``) times the seconds
+    per ray, first guessed, then the mean measured by ``timed(pixels, seconds)`` over the
+    finished pieces."""
 
-    def __init__(self, scene: Scene, settings: RenderSettings, samples_per_step: int):
+    def __init__(self, scene: Scene, settings: RenderSettings, whole: bool):
         self.rays = rays_per_sample(scene, settings)
         self.samples = settings.samples
-        self.samples_per_step = samples_per_step
+        self.samples_per_step = settings.samples if whole else 1
+        self.budget = PIECE_SECONDS if whole else SAMPLE_SECONDS
         self.seconds_per_ray = FIRST_SECONDS_PER_RAY
         self._rays_timed = 0.0
         self._seconds_timed = 0.0
@@ -73,7 +77,7 @@ class PieceSizer:
     @property
     def pixels(self) -> int:
         """How many pixels the next piece should have (at least ``MIN_PIECE_PIXELS``)."""
-        budget = PIECE_SECONDS / (self.rays * self.samples_per_step * self.seconds_per_ray)
+        budget = self.budget / (self.rays * self.samples_per_step * self.seconds_per_ray)
         return max(MIN_PIECE_PIXELS, int(budget))
 
 

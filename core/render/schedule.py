@@ -21,9 +21,11 @@ so every caller renders the same pixels through the one scheduler.
 * Pixels are identical for any worker count, executor or region: every sample is seeded by its
   global pixel index and the settings' seed, never by the tile or thread.
 * Rendered on this machine (no ``executor``), a tile whose work would take longer than
-  ``core.render.pieces.PIECE_SECONDS`` is rendered in pieces of whole rows sized by their
-  measured cost (core.render.pieces), so every ``step()`` returns within a fraction of a
-  second at any resolution and sample count; cheap tiles stay whole. An executor's tasks are
+  ``core.render.pieces.SAMPLE_SECONDS`` a sample on threads (``PIECE_SECONDS`` in all in the
+  caller's thread) is rendered in pieces of whole rows sized by their measured cost
+  (core.render.pieces); a threaded ``step()`` waits at most ``STEP_SECONDS``, so progress and
+  cancel respond within a fraction of a second at any resolution and sample count; cheap tiles
+  stay whole. An executor's tasks are
   whole tiles (each carries the scene). The first step only builds what all tiles share.
 * ``progress(fraction)`` is called (in the caller's thread) after each finished piece, fraction
   (of the pixels) in (0, 1]. ``cancel()`` is polled before pieces are handed out and after
@@ -158,9 +160,8 @@ class RenderJob:
         self.finished_pixels = 0
         # pieces are sized by their work where this job times them: not on an executor's workers
         self._local = executor is None and self.workers == 1
-        # a piece: all its samples in one step here, one sample per step's wait on threads
-        per_step = settings.samples if self._local else 1
-        self.sizer = PieceSizer(scene, settings, per_step) if executor is None else None
+        # a piece: all its samples in one step here; on threads, a cancel waits for one sample
+        self.sizer = PieceSizer(scene, settings, whole=self._local) if executor is None else None
         self.seconds = 0.0  # time spent inside step()
         self._window = 2 * self.workers if executor is None else max(2 * self.workers, 8)
         self._running: dict = {}  # future → its PieceProgress (None on an executor)

@@ -65,11 +65,11 @@ def test_many_samples_on_a_small_frame_step_in_bounded_pieces_with_the_same_pixe
 
 def test_a_slow_piece_shrinks_the_next_ones_and_a_cheap_tile_stays_whole():
     scene = soft_scene()
-    sizer = PieceSizer(scene, RenderSettings(samples=4, light_samples=16), samples_per_step=4)
+    sizer = PieceSizer(scene, RenderSettings(samples=4, light_samples=16), whole=True)
     first = sizer.pixels
     sizer.timed(first, 10.0)  # far slower than guessed
     assert sizer.pixels == MIN_PIECE_PIXELS < first
-    cheap = PieceSizer(scene, RenderSettings(samples=1, shadows=False, shading="NORMAL"), 1)
+    cheap = PieceSizer(scene, RenderSettings(samples=1, shadows=False, shading="NORMAL"), False)
     assert cheap.cut(Tile(0, 0, 384, 384)) == [Tile(0, 0, 384, 384)]
 
 
