@@ -16,7 +16,7 @@ from .world_light import lights_surfaces
 
 #: What one sample of a piece should take on a job's thread, in seconds: a cancel stops running
 #: pieces between samples, so within about this; larger pieces share per-sample overheads.
-SAMPLE_SECONDS = 0.4
+SAMPLE_SECONDS = 0.3
 #: What a whole piece should take where the caller's thread renders it (one step), in seconds.
 PIECE_SECONDS = 0.25
 #: Seconds per traced ray (camera, shadow, world or AO) before the job has timed a piece: on the
