@@ -52,6 +52,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, ThreadPoolExecutor, wa
 import numpy as np
 
 from ..backends.analytic import AnalyticBackend
+from ..emitters import scene_with_emitters
 from ..frame import Frame
 from ..lights import sample_ball
 from ..scene import RenderSettings, Scene
@@ -133,7 +134,7 @@ class RenderJob:
         self.workers = default_workers() if workers is None else int(workers)
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1; got {self.workers}")
-        self.scene, self.settings = scene, settings
+        self.scene, self.settings = scene_with_emitters(scene), settings  # emissive spheres light
         v = self.view = view(scene.camera)
         self.region = (0, 0, v.width, v.height) if region is None else tuple(region)
         if region is None:

@@ -51,6 +51,22 @@ def _engine_listed() -> bool:
     return True
 
 
+def test_enabling_keeps_the_kernel_cache_in_the_user_folder_without_importing_numba(
+    addon, monkeypatch
+):
+    """Registering points numba's cache at the extension's user folder (unless the user set
+    NUMBA_CACHE_DIR) and imports no numba: that waits for the first render."""
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    bpy.ops.preferences.addon_disable(module=addon.package)
+    addon.ensure()
+    folder = bpy.utils.extension_path_user(addon.package, path="kernel_cache")
+    assert os.environ["NUMBA_CACHE_DIR"] == folder and os.path.isdir(folder)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/elsewhere/by/the/user")
+    bpy.ops.preferences.addon_disable(module=addon.package)
+    addon.ensure()
+    assert os.environ["NUMBA_CACHE_DIR"] == "/elsewhere/by/the/user"
+
+
 def test_blender_panels_show_for_the_engine(addon):
     addon.ensure()
     for name in ("RENDER_PT_format", "RENDER_PT_frame_range", "RENDER_PT_output"):
@@ -67,6 +83,7 @@ import analytic_spheres
 from analytic_spheres.core.scene import Scene
 from analytic_spheres.core.render import render
 assert "bpy" not in sys.modules, sorted(m for m in sys.modules if m.startswith("bpy"))
+assert "numba" not in sys.modules  # compiled kernels load on the first render only
 assert callable(analytic_spheres.register) and callable(render)
 print("ok")
 """

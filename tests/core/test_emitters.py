@@ -212,3 +212,22 @@ def test_points_inside_an_emissive_sphere_see_its_inner_side():
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     got = shade(emitter_scene([[0, 0, 0]], [1.0], [1]), p, n, samples=16)
     assert np.allclose(got, RADIANCE, rtol=1e-12)
+
+
+def test_core_render_lights_the_scene_with_its_emissive_spheres():
+    """core.render itself turns emissive spheres into lights: a frame of the raw scene equals the
+    frame of the scene lit beforehand, and the ground it lights is not black."""
+    ring = ring_of_emitters(3, height=1.5)
+    ground = Spheres(
+        np.r_[[[0.0, 0, -100]], ring.spheres.centers],
+        np.r_[100.0, ring.spheres.radii],
+        material=np.r_[0, ring.spheres.material],
+    )
+    camera = Camera(look_at((0, -9, 6), (0, 0, 0)), resolution_x=24, resolution_y=16)
+    scene = replace(ring, spheres=ground, camera=camera, lights=())
+    settings = RenderSettings(light_samples=4)
+    raw = render(scene, settings, workers=1)
+    lit = render(scene_with_emitters(scene), settings, workers=1)
+    floor = raw.sphere_id == 0
+    assert floor.sum() > 50 and raw.combined[..., :3][floor].mean() > 0
+    np.testing.assert_array_equal(raw.combined, lit.combined)
