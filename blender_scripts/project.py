@@ -180,7 +180,46 @@ def load_project(extension_zip: Path | None = None):
         if not (package / "__init__.py").exists():
             raise ScriptError(f"{extension_zip} does not hold the {PACKAGE} add-on")
         return _import_staged(folder, f"extension zip {extension_zip.name}")
+    kept = kept_checkout_stage()
+    if kept is not None:
+        return _import_staged(kept, "checkout")
+    stage_checkout(package)
+    return _import_staged(folder, "checkout")
+
+
+def stage_checkout(package: Path) -> None:
+    """Copy the checkout's ``addon/`` with ``core/`` inside into the folder ``package``."""
+    import shutil
+
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     shutil.copytree(REPO_ROOT / "addon", package, ignore=ignore)
     shutil.copytree(REPO_ROOT / "core", package / "core", ignore=ignore, dirs_exist_ok=True)
-    return _import_staged(folder, "checkout")
+
+
+def kept_checkout_stage() -> Path | None:
+    """A folder holding the checkout staged as a package, kept under ``build/staged/`` by the
+    digest of its sources and reused while they are unchanged, so that what is compiled on first
+    use (numba caches its kernels beside their source) is compiled once, not on every run.
+    None where the checkout is not writable (a temporary stage is used then)."""
+    import hashlib
+    import os
+    import shutil
+
+    digest = hashlib.sha256()
+    for root in ("addon", "core"):
+        for path in sorted((REPO_ROOT / root).rglob("*")):
+            if path.is_file() and "__pycache__" not in path.parts and path.suffix != ".pyc":
+                digest.update(str(path.relative_to(REPO_ROOT)).encode() + b"\0")
+                digest.update(path.read_bytes())
+    folder = REPO_ROOT / "build" / "staged" / digest.hexdigest()[:16]
+    if (folder / PACKAGE / "__init__.py").exists():
+        return folder
+    partial = folder.with_name(f"{folder.name}.{os.getpid()}.partial")
+    try:
+        shutil.rmtree(partial, ignore_errors=True)
+        stage_checkout(partial / PACKAGE)
+        os.replace(partial, folder)  # whole or not at all, also against a concurrent run
+    except OSError:
+        shutil.rmtree(partial, ignore_errors=True)
+        return folder if (folder / PACKAGE / "__init__.py").exists() else None
+    return folder
