@@ -98,13 +98,15 @@ def scene_backends(spheres, ellipsoids, stand_ins: StandIns, others=None, timing
     """(analytic, mesh): full-scene backends of the primitives, exact and as their stand-ins,
     each with the ``others`` backend (core.backends.combined.CombinedBackend) when given.
 
-    The stand-ins carry their primitive's instance id, colour and pass index. timings: a
+    The stand-ins carry their primitive's instance id, colour, material row and pass index, so
+    both render the same materials and differ in geometry only. timings: a
     {"analytic": {}, "mesh": {}} dict that gets each backend's "build" seconds.
     """
     timings = timings if timings is not None else {"analytic": {}, "mesh": {}}
     colors = np.concatenate([spheres.colors, ellipsoids.colors]).reshape(-1, 3)
     pass_index = np.concatenate([spheres.pass_index, ellipsoids.pass_index])
     object_id = np.concatenate([spheres.object_id, ellipsoids.object_id])
+    material = np.concatenate([spheres.material, ellipsoids.material])
     primitive = stand_ins.primitive
     start = time.perf_counter()
     mesh = MeshBackend(
@@ -114,6 +116,7 @@ def scene_backends(spheres, ellipsoids, stand_ins: StandIns, others=None, timing
         corner_normals=stand_ins.corner_normals,
         colors=colors[primitive],
         pass_index=pass_index[primitive],
+        materials=material[primitive],
     )
     timings["mesh"]["build"] = time.perf_counter() - start
     start = time.perf_counter()

@@ -245,3 +245,31 @@ def test_summary_lines_quote_the_report(coarse):
     assert f"{report['silhouette']['iou']:.4f}" in lines[0]
     assert f"{report['depth_error']['rel_radius']['max']:.2e}" in lines[1]
     assert "0 violations" in lines[3]
+
+
+def test_scene_backends_give_the_stand_ins_their_primitives_materials():
+    """The full-scene mesh backend shades each stand-in triangle with its primitive's colour and
+    material row, so the two renders differ in geometry only."""
+    from core.backends.hits import Hits
+    from core.compare.comparison import StandIns, scene_backends
+    from core.scene import Ellipsoids, Spheres
+
+    spheres = Spheres(
+        CENTERS, RADII, colors=np.eye(3)[: len(RADII)], material=[1, 0, 2][: len(RADII)]
+    )
+    ellipsoids = Ellipsoids([np.diag([0.3, 0.2, 0.1, 1.0])], material=[2])
+    stand_ins = StandIns.uv_spheres(spheres, ellipsoids, 12, 6)
+    _, mesh = scene_backends(spheres, ellipsoids, stand_ins)
+    rows = np.arange(len(stand_ins.triangles))
+    hits = Hits(
+        t=np.ones(len(rows)),
+        primitive=rows,
+        object=rows,
+        position=np.zeros((len(rows), 3)),
+        normal=np.tile([0.0, 0, 1], (len(rows), 1)),
+    )
+    surface = mesh.surface(hits)
+    owner = stand_ins.primitive
+    expected = np.r_[spheres.material, ellipsoids.material][owner]
+    np.testing.assert_array_equal(surface.materials(), expected)
+    np.testing.assert_array_equal(surface.color, np.r_[spheres.colors, ellipsoids.colors][owner])
