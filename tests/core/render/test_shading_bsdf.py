@@ -84,15 +84,17 @@ def test_point_light_highlight_is_the_bsdf_times_the_irradiance():
 
 
 def test_emission_is_added_to_combined_with_one_and_many_samples():
-    m = Materials(
-        kind=[DIFFUSE, EMISSION, PRINCIPLED], emission=[(0, 0, 0), (2, 1, 0.5), (0.5, 0.25, 1)]
+    m = Materials(  # black and without specular: the spheres' light on each other adds nothing
+        kind=[DIFFUSE, EMISSION, PRINCIPLED],
+        emission=[(0, 0, 0), (2, 1, 0.5), (0.5, 0.25, 1)],
+        specular_ior_level=0.0,
     )
     camera = Camera(
         np.array([[1.0, 0, 0, 0], [0, 0, -1, -6], [0, 1, 0, 0], [0, 0, 0, 1]]),
         resolution_x=40,
         resolution_y=30,
     )
-    spheres = Spheres([[-1.2, 0, 0], [1.2, 0, 0]], [1.0, 1.0], material=[1, 2])
+    spheres = Spheres([[-1.2, 0, 0], [1.2, 0, 0]], [1.0, 1.0], np.zeros((2, 3)), material=[1, 2])
     scene = Scene(camera, spheres, world=World((0, 0, 0), 0.0), materials=m)
     for samples in (1, 4):
         frame = render(scene, RenderSettings(samples=samples), workers=1)
