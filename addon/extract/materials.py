@@ -10,9 +10,9 @@ material's shader (shader_nodes.read_material) gives each parameter, constant or
 of core.materials.Materials, identical parameter sets sharing one row (row 0: Cycles' grey
 surface without material).
 
-Without any material (an empty or empty-slot list) an element keeps what the add-on always
-showed: its object's colour when the user changed it from white, a point cloud's first colour
-attribute, else Cycles' grey.
+Without any material (an empty or empty-slot list) an element is what Cycles shows there: its
+default grey diffuse surface (the object's viewport colour and a point cloud's colour attributes
+do not count, as in Cycles).
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ from ..core import materials as core_materials
 from . import attribute_values, shader_nodes
 from .shader_nodes import InputSource, ShaderReading
 
-WHITE = (1.0, 1.0, 1.0)
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Cycles' colour -> number conversion (Rec. 709)
 _CONSTANT_KINDS = {"CONSTANT", "OBJECT", "OBJECT_COLOR"}  # one value per binding
 _COLUMNS = 12  # kind, metallic, roughness, ior, specular level, tint (3), emission (3), distr.
@@ -65,17 +64,7 @@ def clamped_slots(indices: np.ndarray, data) -> np.ndarray:
 
 
 def _fallback(obj, data) -> ShaderReading:
-    """The surface of an element without material (see module doc)."""
-    if hasattr(data, "points"):
-        name = attribute_values.first_color_attribute(data)
-        if name:
-            reading = shader_nodes.diffuse_reading()
-            reading.inputs["base_color"] = InputSource("GEOMETRY", (0.8, 0.8, 0.8), name)
-            return reading
-    if obj is not None:
-        rgb = tuple(float(v) for v in obj.color[:3])
-        if rgb != WHITE:
-            return shader_nodes.diffuse_reading(rgb)
+    """The surface of an element without material: Cycles' grey diffuse (see module doc)."""
     return shader_nodes.diffuse_reading()
 
 

@@ -285,7 +285,7 @@ def test_colors_and_pass_index(addon, fresh_scene):
     s = extract(addon).scene.spheres
     order = np.argsort(s.centers[:, 0])
     np.testing.assert_allclose(
-        s.colors[order], [[0.9, 0.1, 0.2], [0.1, 0.5, 0.3], [0.8, 0.8, 0.8]], atol=1e-6
+        s.colors[order], [[0.9, 0.1, 0.2], [0.8, 0.8, 0.8], [0.8, 0.8, 0.8]], atol=1e-6
     )
     np.testing.assert_array_equal(s.pass_index[order], [7, 0, 0])
 
@@ -399,7 +399,9 @@ def test_two_geometry_nodes_hosts_keep_their_own_spheres(addon, fresh_scene):
 
 
 def test_point_cloud_radius_and_colour_attributes(addon, fresh_scene):
-    """Per-point radius (the `radius` attribute) and a point colour attribute."""
+    """Per-point radius (the `radius` attribute); a point colour attribute without a material
+    reading it leaves the points Cycles' grey (tests/addon/test_materials.py reads it through an
+    Attribute node)."""
     add_camera()
     host = bpy.data.objects.new("Cloud", bpy.data.meshes.new("Cloud"))
     bpy.context.scene.collection.objects.link(host)
@@ -426,7 +428,7 @@ def test_point_cloud_radius_and_colour_attributes(addon, fresh_scene):
     s = extract(addon).scene.spheres
     order = np.argsort(s.centers[:, 0])
     np.testing.assert_allclose(s.radii[order], [0.1, 0.2, 0.3, 0.4], rtol=1e-6)
-    np.testing.assert_allclose(s.colors, np.tile([0.2, 0.4, 0.6], (4, 1)), atol=1e-6)
+    np.testing.assert_allclose(s.colors, np.tile([0.8, 0.8, 0.8], (4, 1)), atol=1e-6)
 
 
 def test_bulk_geometry_nodes_instances_of_a_cube_go_to_the_hybrid_meshes(addon, fresh_scene):

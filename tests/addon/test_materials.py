@@ -274,7 +274,7 @@ def test_sphere_mesh_triangles_follow_the_spheres_materials(addon, fresh_scene):
     np.testing.assert_allclose(item.colors, expected, atol=1e-6)
 
 
-def test_no_material_keeps_the_object_colour_and_empty_slots_are_grey(addon, fresh_scene):
+def test_no_material_and_empty_slots_are_cycles_grey_whatever_the_object_colour(addon, fresh_scene):
     add_camera()
     a = add_uv_sphere("A", segments=12, rings=6)
     a.color = (0.1, 0.5, 0.3, 1.0)
@@ -283,7 +283,7 @@ def test_no_material_keeps_the_object_colour_and_empty_slots_are_grey(addon, fre
     found = extract(addon)
     s = found.scene.spheres
     order = by_x(s)
-    np.testing.assert_allclose(s.colors[order], [[0.1, 0.5, 0.3], [0.8, 0.8, 0.8]], atol=1e-6)
+    np.testing.assert_allclose(s.colors[order], [[0.8, 0.8, 0.8], [0.8, 0.8, 0.8]], atol=1e-6)
     assert s.material.tolist() == [0, 0] and len(found.scene.materials) == 1
 
 
