@@ -5,7 +5,13 @@ import bpy
 import numpy as np
 import pytest
 from exr import read_exr
-from helpers import add_camera, add_uv_sphere, geometry_nodes_points_to_instances, render_engine_exr
+from helpers import (
+    add_camera,
+    add_uv_sphere,
+    geometry_nodes_points_to_instances,
+    render_engine_exr,
+    use_float_exr,
+)
 
 pytestmark = pytest.mark.bpy
 
@@ -173,3 +179,27 @@ def test_engine_reports_the_skipped_spheres(addon, fresh_scene, tmp_path, capfd)
     render_engine_exr(tmp_path, scene)
     out = capfd.readouterr().out
     assert "Warning: 15 spheres; 5 spheres skipped: zero scale (Atoms: 5 instances)" in out, out
+
+
+def test_an_animation_whose_first_frame_has_every_instance_at_scale_zero_renders_all_frames(
+    addon, fresh_scene, tmp_path
+):
+    """Instances that grow in from scale 0: frame 1 (every instance at scale 0) renders the world
+    with a warning, and the animation goes on to the frames where they show."""
+    host = atoms_scene(12, 0)  # the host's scale puts every instance at scale 0 on frame 1
+    host.scale = (0.0,) * 3
+    host.keyframe_insert("scale", frame=1)
+    host.scale = (1.0,) * 3
+    host.keyframe_insert("scale", frame=3)
+    scene = bpy.context.scene
+    scene.render.engine = "ANALYTIC_SPHERES"
+    scene.render.resolution_x, scene.render.resolution_y = 24, 16
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.view_layers[0].use_pass_z = True
+    use_float_exr(scene)
+    scene.render.filepath = str(tmp_path / "frame_###")
+    assert bpy.ops.render.render(animation=True) == {"FINISHED"}
+    frames = sorted(tmp_path.glob("frame_*.exr"))
+    assert [p.name for p in frames] == ["frame_001.exr", "frame_002.exr", "frame_003.exr"]
+    seen = [bool((read_exr(p)[scene.view_layers[0].name + ".Depth.Z"] < 1e9).any()) for p in frames]
+    assert seen == [False, True, True]
