@@ -8,7 +8,7 @@ unpickling ``core.scene.Scene``) can import ``analytic_spheres.core``.
 import importlib
 
 # Registration order; unregister runs it backwards.
-MODULE_NAMES = ("props", "operators", "panel", "engine")
+MODULE_NAMES = ("preferences", "props", "operators", "panel", "engine")
 
 
 def _modules():

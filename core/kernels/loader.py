@@ -1,8 +1,9 @@
 """Loading the compiled kernels: numba imported lazily, numpy as the fallback.
 
 ``ANALYTIC_SPHERES_KERNELS`` chooses: ``auto`` (the default) uses the compiled kernels where
-numba imports, ``off`` always takes the numpy reference code. The variable is read on every
-call, so it can change while the process runs; numba's import is tried once per process (or
+numba imports, ``off`` always takes the numpy reference code; ``switch_off(True)`` (the add-on's
+preference) takes numpy whatever the variable says. Both are read on every call, so they can
+change while the process runs; numba's import is tried once per process (or
 after ``reset``), and a failure is kept as the reason that ``status`` reports.
 
 Kernels are compiled with ``cache=True``: numba keeps the machine code in ``NUMBA_CACHE_DIR``
@@ -27,6 +28,7 @@ CACHE_VARIABLE = "NUMBA_CACHE_DIR"
 
 _lock = threading.Lock()
 _loaded = {}  # "module": the Kernels, or "reason": why there are none (once tried)
+_switched_off = []  # non-empty: numpy, whatever the variable says (the add-on's preference)
 
 
 @dataclass(frozen=True)
@@ -39,8 +41,19 @@ class Kernels:
 
 
 def mode() -> str:
-    """The requested mode: ``auto`` or ``off`` (unset or empty: ``auto``; case-insensitive)."""
+    """The requested mode: ``off`` when switched off, else the variable's ``auto`` or ``off``
+    (unset or empty: ``auto``; case-insensitive)."""
+    if _switched_off:
+        return "off"
     return (os.environ.get(MODE_VARIABLE) or "auto").strip().lower()
+
+
+def switch_off(off: bool) -> None:
+    """Take the numpy path whatever ``ANALYTIC_SPHERES_KERNELS`` says (True), or let the variable
+    decide again (False)."""
+    _switched_off.clear()
+    if off:
+        _switched_off.append(True)
 
 
 def kernels():
@@ -75,13 +88,18 @@ def disable(reason: str) -> None:
         _loaded["reason"] = reason
 
 
-def status() -> str:
-    """One line for a panel: which code traces, and why numpy where it is numpy."""
+def status(load: bool = True) -> str:
+    """One line for a panel: which code traces, and why numpy where it is numpy. load False:
+    do not import numba to find out (before the first render, say so instead)."""
     m = mode()
+    if _switched_off:
+        return "numpy (compiled kernels switched off)"
     if m == "off":
         return f"numpy ({MODE_VARIABLE}=off)"
     if m not in MODES:
         return f"numpy ({MODE_VARIABLE}={m!r} is not one of {', '.join(MODES)})"
+    if not load and not _loaded:
+        return "compiled kernels load on the first render"
     if kernels() is not None:
         numba = sys.modules["numba"]
         return f"compiled (numba {numba.__version__})"

@@ -127,3 +127,19 @@ def test_panel_tries_the_embreex_import_once(addon, monkeypatch):
     finally:
         monkeypatch.undo()
         addon.module("props").embreex_available.cache_clear()
+
+
+def test_the_compiled_kernels_preference_switches_the_numpy_path_on_and_off(addon):
+    """Preferences ▸ Compiled Kernels: Off takes the numpy code whatever the environment says,
+    Auto lets it decide again; the status line is drawn without importing numba."""
+    addon.ensure()
+    loader = addon.module("core.kernels.loader")
+    preferences = bpy.context.preferences.addons[addon.package].preferences
+    assert preferences.compiled_kernels == "AUTO"
+    try:
+        preferences.compiled_kernels = "OFF"
+        assert loader.mode() == "off" and loader.kernels() is None
+        assert loader.status(load=False) == "numpy (compiled kernels switched off)"
+    finally:
+        preferences.compiled_kernels = "AUTO"
+    assert loader.mode() == os.environ.get("ANALYTIC_SPHERES_KERNELS", "auto").strip().lower()

@@ -135,3 +135,16 @@ def test_a_failing_kernel_falls_back_to_numpy_with_its_reason(monkeypatch):
         loader.reset()
     monkeypatch.setenv(loader.MODE_VARIABLE, "auto")
     assert trace_grid_compiled(small_grid(), np.zeros((1, 3)), np.ones(1)) is not None
+
+
+def test_switch_off_wins_over_the_variable_until_switched_back(monkeypatch):
+    from core.kernels import loader
+
+    monkeypatch.setenv(loader.MODE_VARIABLE, "auto")
+    loader.switch_off(True)
+    try:
+        assert loader.mode() == "off" and loader.kernels() is None
+        assert loader.status(load=False) == "numpy (compiled kernels switched off)"
+    finally:
+        loader.switch_off(False)
+    assert loader.mode() == "auto"
