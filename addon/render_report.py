@@ -5,14 +5,16 @@ embreex, and the effects and material features the scene asks for that the rende
 
 from __future__ import annotations
 
+from .core.emitters import left_out_note
+
 
 def left_out_line(extraction, found=None, *extra: str) -> str:
     """What the render left out or approximated, the parts joined by '; ' ('' for nothing):
     objects skipped as no sphere (where they were not traced as meshes), the extraction's
     warning (no spheres, spheres that cannot be rendered), other meshes left out, the
-    extraction's notes (effects, material features). extraction: the add-on's Extraction;
-    found: the render's hybrid.SceneBackend (None: none built); extra: further parts (e.g.
-    objects hidden only in the viewport)."""
+    extraction's notes (effects, material features), emission that lights nothing.
+    extraction: the add-on's Extraction; found: the render's hybrid.SceneBackend (None: none
+    built); extra: further parts (e.g. objects hidden only in the viewport)."""
     parts = []
     traced = found is not None and found.traced
     if extraction.skipped and extraction.primitive_count and not traced:
@@ -21,6 +23,7 @@ def left_out_line(extraction, found=None, *extra: str) -> str:
     if found is not None:
         parts.append(found.left_out)
     parts.extend(extraction.notes)
+    parts.append(left_out_note(extraction.scene))
     parts.extend(extra)
     return "; ".join(dict.fromkeys(part for part in parts if part))
 

@@ -42,11 +42,9 @@ def emitter_lights(scene: Scene) -> tuple:
     4π² r² max(L) W, radius r, no soft falloff); more, one SphereLights per emissive material."""
     materials, spheres = scene.materials, scene.spheres
     emissive = materials.emissive()
-    if np.any(emissive[scene.ellipsoids.material]):
-        count = int(np.count_nonzero(emissive[scene.ellipsoids.material]))
-        warnings.warn(
-            f"{count} emissive ellipsoids light nothing (only emissive spheres do)", stacklevel=2
-        )
+    note = left_out_note(scene)
+    if note:
+        warnings.warn(note, stacklevel=2)
     rows = np.flatnonzero(emissive[spheres.material])
     if len(rows) > SEPARATE_EMITTERS:
         return tuple(
@@ -72,6 +70,13 @@ def emitter_lights(scene: Scene) -> tuple:
             )
         )
     return tuple(lights)
+
+
+def left_out_note(scene: Scene) -> str:
+    """What of the scene's emission lights nothing: '' or e.g. '2 emissive ellipsoids light
+    nothing (only emissive spheres do)'."""
+    count = int(np.count_nonzero(scene.materials.emissive()[scene.ellipsoids.material]))
+    return f"{count} emissive ellipsoids light nothing (only emissive spheres do)" if count else ""
 
 
 def sphere_set(centers, radii, radiance) -> SphereLights:

@@ -639,3 +639,19 @@ def test_engine_depth_of_field_matches_core(addon, fresh_scene, tmp_path, capfd)
     blurred = np.abs(reference.combined - sharp.combined).max(axis=2) > 0.05
     assert blurred.sum() > 20
     assert "motion blur is not rendered" in capfd.readouterr().out
+
+
+def test_the_left_out_line_names_emissive_ellipsoids(addon, fresh_scene):
+    """An emissive sphere under a non-uniform scale is an ellipsoid: it shows its emission but
+    lights nothing, and the render's left-out line says so."""
+    from material_scenes import node_material
+
+    add_camera()
+    blob = add_uv_sphere("Blob", segments=16, rings=8)
+    blob.scale = (1.0, 2.0, 1.0)
+    material, _ = node_material("Glow", "ShaderNodeEmission", Strength=5.0)
+    blob.data.materials.append(material)
+    extraction = addon.module("extract").extract(bpy.context.evaluated_depsgraph_get())
+    assert len(extraction.scene.ellipsoids) == 1
+    line = addon.module("render_report").left_out_line(extraction)
+    assert "1 emissive ellipsoids light nothing" in line, line

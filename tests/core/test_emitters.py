@@ -73,9 +73,11 @@ def test_emissive_ellipsoids_are_left_out_with_a_warning():
     scene = emitter_scene(np.zeros((0, 3)), np.zeros(0), np.zeros(0, int), ellipsoids)
     with pytest.warns(UserWarning, match="1 emissive ellipsoids"):
         assert emitter_lights(scene) == ()
+    assert emitters.left_out_note(scene).startswith("1 emissive ellipsoids light nothing")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert emitter_lights(emitter_scene([[0, 0, 0]], [1.0], [1])) != ()
+    assert emitters.left_out_note(emitter_scene([[0, 0, 0]], [1.0], [1])) == ""
 
 
 @pytest.mark.parametrize(
