@@ -18,6 +18,7 @@ import numpy as np
 
 from ..kernels import loader as kernel_loader
 from ..kernels.camera_grid import trace_grid_compiled
+from ..kernels.grid_hit_rows import grid_hit_rows_compiled
 from ..scene import Ellipsoids, Scene, Spheres
 from ..trace.cubemap import CubeMap
 from ..trace.intersect import from_cone, from_point, intersect_spheres, occluded_spheres, trace_grid
@@ -183,7 +184,9 @@ class AnalyticBackend:
     def nearest_grid(self, grid: RayGrid, t_min, t_max, workers=None) -> Hits:
         """Nearest hits of a camera grid, flattened row-major (grid row 0 first). The compiled
         kernel (core.kernels.camera_grid) traces the spheres where it is loaded and applies,
-        giving brute force's exact answers; else the numpy paths below."""
+        giving brute force's exact answers; else the numpy paths below. Without ellipsoids the
+        hits' positions and normals come from the compiled core.kernels.grid_hit_rows where it
+        is loaded, bit for bit those of ``_hits``."""
         n = grid.width * grid.height
         t = np.full(n, np.inf)
         prim = np.full(n, -1, dtype=np.int64)
@@ -213,6 +216,12 @@ class AnalyticBackend:
             h = np.flatnonzero(prim >= 0)
             return self._hits(h, o[h], d[h], t, prim)
         h = np.flatnonzero(prim >= 0)
+        rows = grid_hit_rows_compiled(
+            grid, h, t, prim, self.spheres.centers, self.spheres.radii, workers=workers
+        )
+        if rows is not None:  # the compiled hit record: _hits' arithmetic, bit for bit
+            obj = np.take(self._object_or_none, prim)
+            return Hits(t=t, primitive=prim, object=obj, rows=(h, *rows))
         o, d = grid_rays(grid, h)
         return self._hits(h, o, d, t, prim)
 

@@ -33,11 +33,13 @@ _switched_off = []  # non-empty: numpy, whatever the variable says (the add-on's
 
 @dataclass(frozen=True)
 class Kernels:
-    """The compiled kernel modules: the camera pixel kernel (core.kernels.camera_kernel) and
-    the pinhole binning (core.kernels.binning_kernel)."""
+    """The compiled kernel modules: the camera pixel kernel (core.kernels.camera_kernel), the
+    pinhole binning (core.kernels.binning_kernel) and the hit record's positions and normals
+    (core.kernels.hit_rows_kernel)."""
 
     camera: ModuleType
     binning: ModuleType
+    hit_rows: ModuleType
 
 
 def mode() -> str:
@@ -75,10 +77,10 @@ def _load() -> dict:
     try:
         import numba  # noqa: F401  (the import that may fail)
 
-        from . import binning_kernel, camera_kernel
+        from . import binning_kernel, camera_kernel, hit_rows_kernel
     except Exception as exc:  # any failure (missing, broken LLVM, wrong numpy) means numpy
         return {"reason": f"numba could not be loaded ({type(exc).__name__}: {exc})"}
-    return {"module": Kernels(camera_kernel, binning_kernel)}
+    return {"module": Kernels(camera_kernel, binning_kernel, hit_rows_kernel)}
 
 
 def disable(reason: str) -> None:
