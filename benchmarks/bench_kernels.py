@@ -7,8 +7,8 @@ The frames of bench_render.py (same spheres and camera); each call is
 AnalyticBackend.nearest_grid on the full 1920×1080 pixel grid, on a fresh backend (the numpy
 path's camera cube map, used from 20 000 spheres, is built per frame as a render builds it),
 ANALYTIC_SPHERES_KERNELS=off and auto alternating, after one warm-up call each; medians; then
-the sphere trace alone, without the hit record (positions, normals: the same numpy code on both
-paths). Also:
+the sphere trace alone, without the hit record (positions, normals: numpy on the numpy path,
+the compiled core.kernels.grid_hit_rows on the compiled one). Also:
 the kernel's first call in a fresh process with an empty numba cache (compile) and with the
 cache that call left (load), each in its own process, against a second call there.
 """
