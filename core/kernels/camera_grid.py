@@ -49,17 +49,7 @@ def trace_grid_compiled(grid: RayGrid, centers, radii, t_min=0.0, t_max=np.inf, 
     h, w = int(grid.height), int(grid.width)
     if h * w == 0:
         return None
-    rays = np.array(
-        [
-            grid.origin,
-            grid.origin_dx,
-            grid.origin_dy,
-            grid.direction,
-            grid.direction_dx,
-            grid.direction_dy,
-        ],
-        dtype=np.float64,
-    )
+    rays = grid.vectors()
     if not np.isfinite(rays).all():
         return None
     lo = pixel_table(t_min, h, w, np.float64)

@@ -29,18 +29,8 @@ def grid_hit_rows_compiled(grid: RayGrid, index, t, prim, centers, radii, *, wor
     arrays = (t, centers, radii)
     if any(np.asarray(a).dtype != np.float64 for a in arrays):
         return None
-    rays = np.array(
-        [
-            grid.origin,
-            grid.origin_dx,
-            grid.origin_dy,
-            grid.direction,
-            grid.direction_dx,
-            grid.direction_dy,
-        ],
-        dtype=np.float64,
-    )
-    pinhole = not (np.any(grid.origin_dx) or np.any(grid.origin_dy))
+    rays = grid.vectors()
+    pinhole = grid.pinhole
     index = np.ascontiguousarray(index, dtype=np.int64)
     prim = np.ascontiguousarray(prim, dtype=np.int64)
     t, c, r = (np.ascontiguousarray(a) for a in arrays)

@@ -32,6 +32,21 @@ class RayGrid:
     def pinhole(self) -> bool:
         return not (np.any(self.origin_dx) or np.any(self.origin_dy))
 
+    def vectors(self) -> np.ndarray:
+        """(6, 3) float64: origin, origin_dx, origin_dy, direction, direction_dx, direction_dy
+        (what compiled kernels take in place of the record)."""
+        return np.array(
+            [
+                self.origin,
+                self.origin_dx,
+                self.origin_dy,
+                self.direction,
+                self.direction_dx,
+                self.direction_dy,
+            ],
+            dtype=np.float64,
+        )
+
     def rays(self, rows: slice = slice(None)):
         """Materialised (origins (K, 3), directions (K, 3)) of the given rows, row-major."""
         ys = np.arange(self.height, dtype=np.float64)[rows]
