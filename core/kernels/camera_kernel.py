@@ -75,6 +75,32 @@ def sphere_root(fx, fy, fz, ux, uy, uz, radius, miss_l2, c_term, length, t_min, 
 
 
 @numba.njit(**JIT)
+def nearer(
+    j, best_t, best_i, ox, oy, oz, ux, uy, uz, length, lo, hi, centers, radii, miss_l2, c_terms
+):
+    """(t, index) of the nearer of the best hit so far (best_t, best_i) and sphere j's root on
+    the ray from (ox, oy, oz) along the unit (ux, uy, uz) (direction length ``length``, interval
+    (lo, hi)): ties go to the smaller sphere index, as brute force."""
+    t = sphere_root(
+        ox - centers[j, 0],
+        oy - centers[j, 1],
+        oz - centers[j, 2],
+        ux,
+        uy,
+        uz,
+        radii[j],
+        miss_l2[j],
+        c_terms[j],
+        length,
+        lo,
+        hi,
+    )
+    if t < best_t or (t == best_t and j < best_i and t < np.inf):
+        return t, j
+    return best_t, best_i
+
+
+@numba.njit(**JIT)
 def trace_tile_rows(
     tile_rows,
     tiles_x,
@@ -161,43 +187,47 @@ def trace_tile_rows(
                     best_i = -1
                     for a in range(len(always)):
                         j = always[a]
-                        t = sphere_root(
-                            ox - centers[j, 0],
-                            oy - centers[j, 1],
-                            oz - centers[j, 2],
+                        best_t, best_i = nearer(
+                            j,
+                            best_t,
+                            best_i,
+                            ox,
+                            oy,
+                            oz,
                             ux,
                             uy,
                             uz,
-                            radii[j],
-                            miss_l2[j],
-                            c_terms[j],
                             length,
                             lo,
                             hi,
+                            centers,
+                            radii,
+                            miss_l2,
+                            c_terms,
                         )
-                        if t < best_t or (t == best_t and j < best_i and t < np.inf):
-                            best_t, best_i = t, j
                     for s in range(s0, s1):
                         bound = key[s]
                         if bound > reach or best_t * length + offset < bound:
                             break  # no later candidate can be nearer, nor tie
                         j = items[s]
-                        t = sphere_root(
-                            ox - centers[j, 0],
-                            oy - centers[j, 1],
-                            oz - centers[j, 2],
+                        best_t, best_i = nearer(
+                            j,
+                            best_t,
+                            best_i,
+                            ox,
+                            oy,
+                            oz,
                             ux,
                             uy,
                             uz,
-                            radii[j],
-                            miss_l2[j],
-                            c_terms[j],
                             length,
                             lo,
                             hi,
+                            centers,
+                            radii,
+                            miss_l2,
+                            c_terms,
                         )
-                        if t < best_t or (t == best_t and j < best_i and t < np.inf):
-                            best_t, best_i = t, j
                     if best_i >= 0:
                         out_t[y, x] = best_t
                         out_i[y, x] = best_i
