@@ -2,6 +2,7 @@
 
 import bpy
 import numpy as np
+from exr import read_exr
 
 
 def add_camera(location=(0.0, -10.0, 0.0), rotation=(np.pi / 2, 0.0, 0.0), **data):
@@ -83,6 +84,18 @@ def use_float_exr(scene):
     settings.file_format = "OPEN_EXR_MULTILAYER"
     settings.color_depth = "32"
     settings.exr_codec = "NONE"
+
+
+def render_channels(tmp_path, scene, engine, name):
+    """F12 of ``scene`` through ``engine`` into a multilayer float EXR ``name``*.exr (the passes
+    its view layer has on); returns its channels {"Combined.R": (H, W), ...} by pass name."""
+    scene.render.engine = engine
+    use_float_exr(scene)
+    scene.render.filepath = str(tmp_path / name)
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    (path,) = tmp_path.glob(f"{name}*.exr")
+    prefix = scene.view_layers[0].name + "."
+    return {key[len(prefix) :]: value for key, value in read_exr(path).items()}
 
 
 def render_engine_exr(tmp_path, scene):

@@ -5,21 +5,14 @@ depsgraph, so camera framing and depth must agree to within edge pixels."""
 import bpy
 import numpy as np
 import pytest
-from exr import read_exr
-from helpers import add_camera, geometry_nodes_points_to_instances, use_float_exr
+from helpers import add_camera, geometry_nodes_points_to_instances, render_channels
 
 pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
 
 
 def _render(scene, engine, tmp_path, name):
-    scene.render.engine = engine
-    use_float_exr(scene)
-    scene.render.filepath = str(tmp_path / name)
-    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
-    (path,) = tmp_path.glob(f"{name}*.exr")
-    channels = read_exr(path)
-    layer = scene.view_layers[0].name
-    return channels[f"{layer}.Depth.Z"], channels[f"{layer}.Combined.A"]
+    channels = render_channels(tmp_path, scene, engine, name)
+    return channels["Depth.Z"], channels["Combined.A"]
 
 
 def test_silhouette_and_depth_match_cycles(addon, fresh_scene, tmp_path):

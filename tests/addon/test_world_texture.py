@@ -4,8 +4,7 @@ the Mapping node as a world → texture matrix, and a note for what is not rende
 import bpy
 import numpy as np
 import pytest
-from exr import read_exr
-from helpers import add_camera, add_uv_sphere, use_float_exr
+from helpers import add_camera, add_uv_sphere, render_channels
 from mathutils import Color, Euler
 
 pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
@@ -114,14 +113,8 @@ def test_other_colour_sources_and_missing_images_render_the_default_with_a_note(
 
 
 def _render_combined(scene, engine, tmp_path, name):
-    scene.render.engine = engine
-    use_float_exr(scene)
-    scene.render.filepath = str(tmp_path / name)
-    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
-    (path,) = tmp_path.glob(f"{name}*.exr")
-    channels = read_exr(path)
-    layer = scene.view_layers[0].name
-    return np.stack([channels[f"{layer}.Combined.{c}"] for c in "RGB"], axis=-1)
+    channels = render_channels(tmp_path, scene, engine, name)
+    return np.stack([channels[f"Combined.{c}"] for c in "RGB"], axis=-1)
 
 
 @pytest.mark.cycles
