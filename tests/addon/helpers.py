@@ -110,3 +110,18 @@ def render_engine_exr(tmp_path, scene):
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
     (path,) = tmp_path.glob("frame*.exr")
     return path
+
+
+def bmesh_object(name, build):
+    """A mesh object ``name`` linked to the scene, its mesh made by ``build(bm)`` on a new
+    bmesh."""
+    import bmesh
+
+    bm = bmesh.new()
+    build(bm)
+    mesh = bpy.data.meshes.new(name)
+    bm.to_mesh(mesh)
+    bm.free()
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj

@@ -4,6 +4,7 @@ geometry-nodes point cloud with per-point materials and a Molecular-Nodes-like m
 import bmesh
 import bpy
 import numpy as np
+from helpers import bmesh_object
 from mathutils import Matrix
 
 # Instance attributes of geometry-nodes instances are readable from Python from Blender 4.5.
@@ -46,19 +47,20 @@ def link_attribute(material, node, socket, name, kind="GEOMETRY", output="Color"
 
 def spheres_mesh_object(name, centers, radius=0.4, segments=16, rings=8):
     """One mesh object holding a UV sphere per centre (vertex order: sphere by sphere)."""
-    bm = bmesh.new()
-    for center in centers:
-        matrix = np.eye(4)
-        matrix[:3, 3] = center
-        bmesh.ops.create_uvsphere(
-            bm, u_segments=segments, v_segments=rings, radius=radius, matrix=Matrix(matrix.tolist())
-        )
-    mesh = bpy.data.meshes.new(name)
-    bm.to_mesh(mesh)
-    bm.free()
-    obj = bpy.data.objects.new(name, mesh)
-    bpy.context.scene.collection.objects.link(obj)
-    return obj
+
+    def build(bm):
+        for center in centers:
+            matrix = np.eye(4)
+            matrix[:3, 3] = center
+            bmesh.ops.create_uvsphere(
+                bm,
+                u_segments=segments,
+                v_segments=rings,
+                radius=radius,
+                matrix=Matrix(matrix.tolist()),
+            )
+
+    return bmesh_object(name, build)
 
 
 def face_sphere(mesh, faces_per_sphere):

@@ -3,7 +3,7 @@
 import bpy
 import numpy as np
 import pytest
-from helpers import add_camera, add_uv_sphere, geometry_nodes_points_to_instances
+from helpers import add_camera, add_uv_sphere, bmesh_object, geometry_nodes_points_to_instances
 from mathutils import Matrix
 
 pytestmark = [pytest.mark.bpy, pytest.mark.embreex]
@@ -167,19 +167,6 @@ def test_point_cloud_from_geometry_nodes(addon, fresh_scene):
     np.testing.assert_allclose(s.radii, 0.5, rtol=1e-6)  # 0.25 x scale 2
 
 
-def _mesh_object(name, build):
-    import bmesh
-
-    bm = bmesh.new()
-    build(bm)
-    mesh = bpy.data.meshes.new(name)
-    bm.to_mesh(mesh)
-    bm.free()
-    obj = bpy.data.objects.new(name, mesh)
-    bpy.context.scene.collection.objects.link(obj)
-    return obj
-
-
 def _hemisphere(bm):
     import bmesh
 
@@ -220,7 +207,7 @@ def _cube(bm):
 def test_not_spheres_are_skipped_by_name(addon, fresh_scene, build):
     add_camera()
     add_uv_sphere(name="Real", radius=0.5, location=(0, 0, 3))
-    _mesh_object("NotASphere", build)
+    bmesh_object("NotASphere", build)
     found = extract(addon)
     assert len(found.scene.spheres) == 1
     assert found.skipped == ["NotASphere"]
