@@ -30,6 +30,20 @@ def diffuse_shader(nt, color):
     return bsdf.outputs[0]
 
 
+def surface_material(name, surface):
+    """A node material ``name`` whose output's Surface is the socket ``surface(node_tree)``
+    returns (its other nodes removed)."""
+    mat = bpy.data.materials.new(name)
+    with warnings.catch_warnings():  # use_nodes is deprecated in 5.0, needed in 4.2
+        warnings.simplefilter("ignore", DeprecationWarning)
+        mat.use_nodes = True
+    nt = mat.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    nt.links.new(surface(nt), out.inputs["Surface"])
+    return mat
+
+
 def _spheres_object(spheres, shader=diffuse_shader):
     mesh = bpy.data.meshes.new("spheres")
     mesh.from_pydata([tuple(c) for c in spheres.centers], [], [])
@@ -41,16 +55,13 @@ def _spheres_object(spheres, shader=diffuse_shader):
         "color", rgba.astype(np.float32).ravel()
     )
     obj = bpy.data.objects.new("spheres", mesh)
-    mat = bpy.data.materials.new("lambert")
-    with warnings.catch_warnings():  # use_nodes is deprecated in 5.0, needed in 4.2
-        warnings.simplefilter("ignore", DeprecationWarning)
-        mat.use_nodes = True
-    nt = mat.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    attr = nt.nodes.new("ShaderNodeAttribute")
-    attr.attribute_name, attr.attribute_type = "col", "GEOMETRY"
-    nt.links.new(shader(nt, attr.outputs["Color"]), out.inputs["Surface"])
+
+    def surface(nt):
+        attr = nt.nodes.new("ShaderNodeAttribute")
+        attr.attribute_name, attr.attribute_type = "col", "GEOMETRY"
+        return shader(nt, attr.outputs["Color"])
+
+    mat = surface_material("lambert", surface)
     ng = bpy.data.node_groups.new("to_points", "GeometryNodeTree")
     ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
     ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")

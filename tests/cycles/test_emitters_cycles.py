@@ -11,8 +11,6 @@ ring of twelve small emitters of two colours checks the sphere sets core.emitter
 many emitters the same way.
 """
 
-import warnings
-
 import numpy as np
 import pytest
 
@@ -21,7 +19,12 @@ pytestmark = [pytest.mark.bpy, pytest.mark.cycles]
 bpy = pytest.importorskip("bpy")
 
 from camera_matrices import look_at  # noqa: E402
-from cycles_harness import blender_scene, interior, rendered_rgba  # noqa: E402
+from cycles_harness import (  # noqa: E402
+    blender_scene,
+    interior,
+    rendered_rgba,
+    surface_material,
+)
 
 from core.emitters import scene_with_emitters  # noqa: E402
 from core.materials import DIFFUSE, EMISSION, Materials  # noqa: E402
@@ -44,18 +47,14 @@ def emitter_object(center, radius, color, strength):
     )
     obj = bpy.context.view_layer.objects.active
     assert np.allclose(obj.matrix_world.translation, center)
-    mat = bpy.data.materials.new("emission")
-    with warnings.catch_warnings():  # use_nodes is deprecated in 5.0, needed in 4.2
-        warnings.simplefilter("ignore", DeprecationWarning)
-        mat.use_nodes = True
-    nt = mat.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    emission = nt.nodes.new("ShaderNodeEmission")
-    emission.inputs["Color"].default_value = (*color, 1.0)
-    emission.inputs["Strength"].default_value = strength
-    nt.links.new(emission.outputs[0], out.inputs["Surface"])
-    obj.data.materials.append(mat)
+
+    def surface(nt):
+        emission = nt.nodes.new("ShaderNodeEmission")
+        emission.inputs["Color"].default_value = (*color, 1.0)
+        emission.inputs["Strength"].default_value = strength
+        return emission.outputs[0]
+
+    obj.data.materials.append(surface_material("emission", surface))
     return obj
 
 
