@@ -145,6 +145,19 @@ def ring_of_emitters(k, radius=0.1, height=5.0):
     return Scene(Camera(), spheres, world=World((0, 0, 0)), materials=materials)
 
 
+def ring_over_ground(k, width, height):
+    """ring_of_emitters(k) at z = 1.5 over a diffuse ground sphere (sphere 0, radius 100, top at
+    z = 0), seen from above by a width × height camera."""
+    ring = ring_of_emitters(k, height=1.5)
+    ground = Spheres(
+        np.r_[[[0.0, 0, -100]], ring.spheres.centers],
+        np.r_[100.0, ring.spheres.radii],
+        material=np.r_[0, ring.spheres.material],
+    )
+    camera = Camera(look_at((0, -9, 6), (0, 0, 0)), resolution_x=width, resolution_y=height)
+    return replace(ring, spheres=ground, camera=camera)
+
+
 def test_many_emitters_become_one_sphere_set_per_material_of_their_power():
     few, many = ring_of_emitters(SEPARATE_EMITTERS), ring_of_emitters(SEPARATE_EMITTERS + 1)
     assert all(isinstance(light, PointLight) for light in emitter_lights(few))
@@ -186,14 +199,7 @@ def test_a_sphere_set_sums_its_spheres_light_without_shadowing_it():
 def test_a_frame_lit_by_a_sphere_set_matches_one_lit_by_separate_lights(monkeypatch):
     """The same ring over a ground sphere, rendered through core.render: its sphere sets and
     its separate sphere lights agree on the lit ground (the sets only add the pick's noise)."""
-    ring = ring_of_emitters(12, height=1.5)
-    ground = Spheres(
-        np.r_[[[0.0, 0, -100]], ring.spheres.centers],
-        np.r_[100.0, ring.spheres.radii],
-        material=np.r_[0, ring.spheres.material],
-    )
-    camera = Camera(look_at((0, -9, 6), (0, 0, 0)), resolution_x=32, resolution_y=24)
-    scene = replace(ring, spheres=ground, camera=camera)
+    scene = ring_over_ground(12, 32, 24)
     settings = RenderSettings(samples=2, light_samples=32)
     sets = render(scene_with_emitters(scene), settings, workers=1)
     monkeypatch.setattr(emitters, "SEPARATE_EMITTERS", 100)
@@ -219,14 +225,7 @@ def test_points_inside_an_emissive_sphere_see_its_inner_side():
 def test_core_render_lights_the_scene_with_its_emissive_spheres():
     """core.render itself turns emissive spheres into lights: a frame of the raw scene equals the
     frame of the scene lit beforehand, and the ground it lights is not black."""
-    ring = ring_of_emitters(3, height=1.5)
-    ground = Spheres(
-        np.r_[[[0.0, 0, -100]], ring.spheres.centers],
-        np.r_[100.0, ring.spheres.radii],
-        material=np.r_[0, ring.spheres.material],
-    )
-    camera = Camera(look_at((0, -9, 6), (0, 0, 0)), resolution_x=24, resolution_y=16)
-    scene = replace(ring, spheres=ground, camera=camera, lights=())
+    scene = ring_over_ground(3, 24, 16)
     settings = RenderSettings(light_samples=4)
     raw = render(scene, settings, workers=1)
     lit = render(scene_with_emitters(scene), settings, workers=1)
