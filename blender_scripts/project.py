@@ -159,6 +159,9 @@ def load_project(extension_zip: Path | None = None):
         return module
     if PACKAGE in sys.modules:
         return sys.modules[PACKAGE]
+    kept = None if extension_zip is not None else kept_checkout_stage()
+    if kept is not None:
+        return _import_staged(kept, "checkout")
     temp = tempfile.TemporaryDirectory(prefix="analytic_spheres_")
     _staged.append(temp)
     folder = Path(temp.name)
@@ -180,10 +183,7 @@ def load_project(extension_zip: Path | None = None):
         if not (package / "__init__.py").exists():
             raise ScriptError(f"{extension_zip} does not hold the {PACKAGE} add-on")
         return _import_staged(folder, f"extension zip {extension_zip.name}")
-    kept = kept_checkout_stage()
-    if kept is not None:
-        return _import_staged(kept, "checkout")
-    stage_checkout(package)
+    stage_checkout(package)  # the checkout is not writable: a temporary stage
     return _import_staged(folder, "checkout")
 
 
