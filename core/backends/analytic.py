@@ -234,10 +234,10 @@ class AnalyticBackend:
         t = np.full(n, np.inf)
         prim = np.full(n, -1, dtype=np.int64)
         centers, radii, ids = self._spheres()
-        traced = None
-        if len(centers):  # the compiled kernel where it is loaded and applies
-            traced = trace_grid_compiled(grid, centers, radii, t_min, t_max, workers=workers)
-        if traced is None and self.m >= CAMERA_MAP_SPHERES and grid.pinhole and np.min(t_min) >= 0:
+        traced = self.compiled_grid(grid, t_min, t_max, workers)
+        if traced is not None:
+            t, prim = traced
+        elif self.m >= CAMERA_MAP_SPHERES and grid.pinhole and np.min(t_min) >= 0:
             o, d = grid.rays()
             eye = np.asarray(grid.origin, np.float64)
             tt, prim = from_point(  # grid.rays() of a pinhole grid all start at its origin
@@ -247,10 +247,8 @@ class AnalyticBackend:
             self._merge_ellipsoids(o, d, t, prim, t_min, t_max, workers)
             h = np.flatnonzero(prim >= 0)
             return self._hits(h, o[h], d[h], t, prim)
-        if traced is None and len(centers):
-            traced = trace_grid(grid, centers, radii, t_min, t_max, workers=workers)
-        if traced is not None:
-            tg, ig = traced
+        elif len(centers):
+            tg, ig = trace_grid(grid, centers, radii, t_min, t_max, workers=workers)
             t = np.asarray(tg, dtype=np.float64).reshape(-1)
             prim = _globalize(np.asarray(ig, dtype=np.int64).reshape(-1), ids)
         if self.k:
@@ -267,6 +265,20 @@ class AnalyticBackend:
             return Hits(t=t, primitive=prim, object=obj, rows=(h, *rows))
         o, d = grid_rays(grid, h)
         return self._hits(h, o, d, t, prim)
+
+    def compiled_grid(self, grid: RayGrid, t_min, t_max, workers=None):
+        """(t (N,) float64, primitive (N,) int64) of a camera grid's nearest sphere hits,
+        flattened row-major (ellipsoids not traced), from the compiled kernel
+        (core.kernels.camera_grid), or None where it is not loaded or does not apply: the
+        sphere hits ``nearest_grid`` finds."""
+        centers, radii, ids = self._spheres()
+        if len(centers) == 0:
+            return None
+        traced = trace_grid_compiled(grid, centers, radii, t_min, t_max, workers=workers)
+        if traced is None:
+            return None
+        tg, ig = traced
+        return tg.reshape(-1), _globalize(ig.reshape(-1), ids)
 
     def occluded(
         self, origins, directions, t_min, t_max, workers=None, near=None, cone=None

@@ -61,6 +61,29 @@ def cube_cell(dx, dy, dz, rotation, turn, faces):
 
 
 @numba.njit(**JIT)
+def blocked_from_point(ux, uy, uz, size, t_lo, t_hi, cell, start, items, next_bound, rows, base):
+    """Whether the ray from a map's point along the unit (ux, uy, uz) (direction length
+    ``size``, interval (t_lo, t_hi)) in cell ``cell`` hits a sphere: ``trace_rays``' occlusion
+    test for rays from the point itself, its cell's spheres in (key, index) order until the
+    first hit or until the next item's bound lies past the interval. start, items, next_bound,
+    rows: the map's tables (``trace_rays``); base: the row of its sphere 0 in ``rows`` (tables
+    of several maps stacked)."""
+    s_max = t_hi * size  # no hit lies beyond it
+    for s in range(start[cell], start[cell + 1]):
+        j = base + int(items[s])
+        radius = rows[j, 3]
+        t = sphere_root(
+            rows[j, 0], rows[j, 1], rows[j, 2], ux, uy, uz, radius,
+            radius * radius * (1 + MISS_SLACK), rows[j, 4], size, t_lo, t_hi,
+        )  # fmt: skip
+        if t < np.inf:
+            return True
+        if not next_bound[s] < s_max:
+            return False
+    return False
+
+
+@numba.njit(**JIT)
 def trace_rays(
     lo,
     hi,
@@ -124,11 +147,17 @@ def trace_rays(
                 continue
             ux, uy, uz = unit[k - b0, 0], unit[k - b0, 1], unit[k - b0, 2]
             size = length[k]
+            t_lo = t_min[k] if per_min else t_min[0]
+            t_hi = t_max[k] if per_max else t_max[0]
+            if not nearest and not own:
+                if blocked_from_point(
+                    ux, uy, uz, size, t_lo, t_hi, cell, start, items, next_bound, rows, 0
+                ):
+                    blocked[k] = True
+                continue
             if own:
                 row = k if per_origin else 0
                 ox, oy, oz = origins[row, 0], origins[row, 1], origins[row, 2]
-            t_lo = t_min[k] if per_min else t_min[0]
-            t_hi = t_max[k] if per_max else t_max[0]
             s_max = t_hi * size  # no hit lies beyond it
             best_t = np.inf
             best_i = -1

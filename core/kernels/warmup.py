@@ -99,7 +99,8 @@ def warm_scenes():
     lit by a point light with shadows, a point light with a radius and the world, seen by a
     perspective camera (orthographic cameras call the same compiled functions: tested); once
     diffuse (the world's light through the fused kernel), once glossy Principled (its
-    BSDF-sampled rays through the grid kernel)."""
+    BSDF-sampled rays through the grid kernel); then diffuse under the hard point light alone
+    (the hard-lit tiles' kernel)."""
     from ..materials import DIFFUSE, PRINCIPLED, Materials
     from ..scene import Camera, PointLight, Scene, Spheres, World
 
@@ -118,10 +119,11 @@ def warm_scenes():
         PointLight(_at(-3.0, 1.0, 4.0), energy=300.0, radius=0.5),
     ]
     world = World((0.2, 0.2, 0.2))
-    for kind in ("PERSP",):
-        camera = Camera(eye, type=kind, ortho_scale=5.0, resolution_x=16, resolution_y=16)
-        for materials in (Materials(kind=[DIFFUSE]), glossy):
-            yield Scene(camera, spheres, lights=lights, world=world, materials=materials)
+    camera = Camera(eye, resolution_x=16, resolution_y=16)
+    for materials in (Materials(kind=[DIFFUSE]), glossy):
+        yield Scene(camera, spheres, lights=lights, world=world, materials=materials)
+    # the commonest frame: a hard point light alone, a black world (the fused shading kernel)
+    yield Scene(camera, spheres, lights=lights[:1], world=World((0.0, 0.0, 0.0)))
 
 
 def _at(x, y, z):

@@ -20,6 +20,7 @@ from .. import passes as registry
 from ..backends.analytic import AnalyticBackend
 from ..backends.protocol import Surface
 from ..frame import PassImages
+from ..kernels.hard_light import hard_light
 from ..lights import is_delta
 from ..materials import DIFFUSE
 from ..scene import RenderSettings, Scene
@@ -120,12 +121,20 @@ def render_tile(
     sampled = lights_surfaces(scene.world, settings) or not all(is_delta(li) for li in scene.lights)
     plain = bool(np.all(scene.materials.kind == DIFFUSE))  # Lambert only: no view directions
     emits = bool(np.any(scene.materials.emissive()))
+    fused = None  # hard-lit Lambert pixels shaded into the passes by one compiled kernel
+    if count == 1 and lens is None and not textured and ao is None and not emits:
+        if plain and settings.shading == "SHADED" and not sampled:
+            fused = hard_light(scene, settings, backend)
     for s in range(start, stop):
         offset = offsets[s]
         if on_sample is not None:
             on_sample(s - start)
         if lens is None:
             grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
+            if fused is not None and fused.shade(
+                camera_backend, grid, v, combined, normal, data, transparent, workers
+            ):
+                continue  # the kernel wrote the passes
             hits = camera_hits(camera_backend, grid, v, workers)
         else:
             u = lens_samples(lens_set, s, pixels, settings.seed)

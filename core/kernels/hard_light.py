@@ -1,0 +1,209 @@
+"""Hard-lit Lambert tiles through one compiled kernel: camera hits shaded and written into passes.
+
+The commonest frame, a pinhole camera on diffuse spheres lit by point lights without size with
+hard shadows, takes a dozen numpy passes per pixel after the camera kernel (hit record, facing
+normals, light samples, shadow rays, shading, scatters into the passes). ``HardLight.shade``
+does them in core.kernels.hard_light_kernel, pixel by pixel, with the numpy code's arithmetic in
+its order, so the passes equal the numpy path's (colours within rounding of the float32 cast,
+everything else bit for bit).
+
+``hard_light(scene, settings, backend)`` returns the HardLight of a frame, or None where it does
+not apply and core.render.tile's numpy path runs: no kernel loaded (core.kernels.loader), a
+backend other than spheres alone (core.backends.analytic without ellipsoids), a light that is not
+a point light of radius 0, shadows on fewer spheres than the kept cube maps need
+(core.backends.analytic.POINT_MAP_SPHERES), data outside core.trace.roots.safe_range. The caller
+checks what the frame asks for (one sample, no lens, Lambert surfaces without emission, no world
+light, no AO pass, no textured background). Per tile, ``shade`` declines (False) where the camera
+kernel does.
+"""
+
+from __future__ import annotations
+
+import threading
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..backends.analytic import AnalyticBackend
+from ..scene import PointLight
+from ..trace.roots import safe_range
+from ..trace.threads import default_workers, ray_chunks, run_chunks
+from . import loader
+from .arrays import plain
+
+CHUNKS_PER_WORKER = 4  # pixel chunks per worker (load balance: shadowed pixels cost more)
+MIN_CHUNK = 1 << 13  # pixels per kernel call, at least
+
+_kept = weakref.WeakKeyDictionary()  # backend -> {lights key: LightTables}, one frame's
+_kept_lock = threading.Lock()
+
+
+@dataclass(frozen=True)
+class LightTables:
+    """The lights of a frame as the kernel takes them (core.kernels.hard_light_kernel.shade_rows):
+    lights (L, 8), shadowed (L,), and the kept cube maps of the shadowed lights stacked:
+    rotation (L, 3, 3), turn (L,), faces (L, 6, 7), cell_base (L,), row_base (L,), start,
+    items, next_bound, rows and free (L, M)."""
+
+    lights: np.ndarray
+    shadowed: np.ndarray
+    rotation: np.ndarray
+    turn: np.ndarray
+    faces: np.ndarray
+    cell_base: np.ndarray
+    row_base: np.ndarray
+    start: np.ndarray
+    items: np.ndarray
+    next_bound: np.ndarray
+    rows: np.ndarray
+    free: np.ndarray
+
+
+@dataclass(frozen=True)
+class HardLight:
+    """A frame's hard-lit Lambert shading in the compiled kernel (see the module)."""
+
+    kern: object
+    backend: AnalyticBackend
+    tables: LightTables
+    epsilon: float
+
+    def shade(self, camera_backend, grid, v, combined, normal, data, transparent, workers) -> bool:
+        """Trace a pinhole ``grid``'s camera rays (the tile's, through ``camera_backend``: the
+        frame's backend or its restricted view; clip range of the core.render.camera.View ``v``)
+        and write the hits' passes: combined (N, 4) RGB (and alpha 1 where ``transparent``),
+        normal (N, 3) or None, data {key: (N,)} of "depth", "index_ob", "sphere_id" (those
+        asked for). Misses are left as they are. False (nothing written) where the camera kernel
+        does not apply."""
+        if not grid.pinhole:
+            return False
+        traced = camera_backend.compiled_grid(grid, v.clip_start, v.clip_end, workers=workers)
+        if traced is None:
+            return False
+        t, prim = traced
+        b, tab = self.backend, self.tables
+        none_f, none_i = np.zeros(0, np.float32), np.zeros(0, np.int32)
+        out = (
+            combined,
+            np.zeros((0, 3), np.float32) if normal is None else normal,
+            data.get("depth", none_f),
+            data.get("index_ob", none_f),
+            data.get("sphere_id", none_i),
+        )
+        spheres = b.spheres
+        arrays = (spheres.centers, spheres.radii, b.colors, b.scale, b.pass_index, b.object_id)
+        rays = grid.vectors()
+        n = len(t)
+        n_workers = default_workers() if workers is None else int(workers)
+        parts = max(1, min(CHUNKS_PER_WORKER * n_workers, n // MIN_CHUNK))
+
+        def run(part: slice):
+            self.kern.hard_light.shade_rows(
+                part.start, part.stop, int(grid.width), rays, t, prim, *arrays,
+                tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
+                tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
+                tab.free, bool(transparent), *out,
+            )  # fmt: skip
+
+        try:
+            run_chunks(run, ray_chunks(n, -(-n // parts)), n_workers)
+        except Exception as exc:  # a kernel that fails to compile or run: numpy from now on
+            loader.disable(f"a kernel failed ({type(exc).__name__}: {exc})")
+            raise
+        return True
+
+
+def hard_light(scene, settings, backend) -> HardLight | None:
+    """The frame's HardLight, or None where it does not apply (see the module)."""
+    kern = loader.kernels()
+    if kern is None or type(backend) is not AnalyticBackend or backend.k or not backend.m:
+        return None
+    lights = scene.lights
+    if not all(type(li) is PointLight and li.radius == 0 for li in lights):
+        return None
+    shadowed = [bool(settings.shadows and li.cast_shadow) for li in lights]
+    if any(shadowed) and not backend.point_maps:
+        return None
+    s = backend.spheres
+    arrays = (s.centers, s.radii, backend.colors, backend.scale)
+    if any(np.asarray(a).dtype != np.float64 for a in arrays):
+        return None
+    if _leaves_safe_range(s.centers, s.radii, lights):
+        return None
+    tables = _kept_tables(backend, lights, shadowed)
+    return HardLight(kern, backend, tables, float(backend.capabilities.shadow_epsilon))
+
+
+def _leaves_safe_range(centers, radii, lights) -> bool:
+    """Whether the shadow rays' numpy set-up would switch to its scaled formulas
+    (core.trace.rays.prepare), with a margin: the kernel has only the unscaled ones."""
+    r_lo, big = safe_range(np.float64)
+    reach = max((float(np.abs(li.position).max()) for li in lights), default=0.0)
+    extent = float(np.abs(centers).max() + radii.max())
+    return bool(radii.min() < r_lo * (1 + 1e-6) or (extent + reach) * (1 + 1e-6) > big)
+
+
+def _kept_tables(backend, lights, shadowed) -> LightTables:
+    """The frame's LightTables, built once per backend and lights (every tile shares them)."""
+    key = tuple(
+        (tuple(float(x) for x in li.position), float(li.power), tuple(li.color), li.normalize, s)
+        for li, s in zip(lights, shadowed, strict=True)
+    )
+    with _kept_lock:
+        per_backend = _kept.setdefault(backend, {})
+        if key not in per_backend:
+            per_backend[key] = light_tables(backend, lights, shadowed)
+        return per_backend[key]
+
+
+def light_tables(backend, lights, shadowed) -> LightTables:
+    """LightTables of point lights ``lights`` without size (shadowed (L,): which trace shadow
+    rays, through ``backend``'s kept cube map around each; see LightTables). One shadowed
+    light's map is used as it is; several are stacked (copies)."""
+    count = len(lights)
+    table = np.zeros((count, 8))
+    rotation = np.tile(np.eye(3), (count, 1, 1))
+    turn = np.zeros(count, np.bool_)
+    faces = np.full((count, 6, 7), np.nan)  # no face grids: no cells
+    cell_base = np.zeros(count, np.int64)
+    row_base = np.zeros(count, np.int64)
+    free = [np.zeros(backend.m, np.bool_)] * count
+    maps = []  # (KernelTables, cell base, row base) of the shadowed lights' maps
+    cells = rows = 0
+    for i, (li, traced) in enumerate(zip(lights, shadowed, strict=True)):
+        position = np.asarray(li.position, np.float64)
+        inv_area = 0.25 if li.normalize else 1.0  # core.lights: a point light of radius 0
+        table[i, :3] = position
+        table[i, 3] = inv_area / np.pi
+        table[i, 4:7] = li.color * li.power  # core.lights.radiant_scale
+        table[i, 7] = float(np.linalg.norm(position))  # core.render.shading.shadow_offset's
+        if not traced:
+            continue
+        cube = backend.point_map(li.position)
+        tables = cube.kernel_tables()
+        rotation[i], turn[i], faces[i] = tables.rotation, tables.turn, tables.faces
+        cell_base[i], row_base[i] = cells, rows
+        cells += len(tables.start) - 1
+        rows += len(tables.rows)
+        free[i] = cube.unshadowed()
+        maps.append(tables)
+    if len(maps) == 1:  # the map's own tables, no copies
+        one = maps[0]
+        start, items, next_bound, map_rows = one.start, one.items, one.next_bound, one.rows
+    elif maps:
+        offsets = np.cumsum([0] + [len(m.items) for m in maps])
+        starts = [m.start[:-1] + offset for m, offset in zip(maps, offsets, strict=False)]
+        start = np.concatenate([*starts, offsets[-1:]])
+        items = np.concatenate([m.items for m in maps])
+        next_bound = np.concatenate([m.next_bound for m in maps])
+        map_rows = np.concatenate([m.rows for m in maps])
+    else:  # no shadow rays: empty tables
+        start, items = np.zeros(1, np.int64), np.zeros(0, np.int32)
+        next_bound, map_rows = np.zeros(0), np.zeros((0, 5))
+    free = free[0][None] if count == 1 else np.stack(free)  # one light: a view, no copy
+    return LightTables(
+        table, np.array(shadowed, np.bool_), rotation, turn, faces, cell_base, row_base,
+        plain(start, np.int64), plain(items, np.int32), plain(next_bound, np.float64),
+        plain(map_rows, np.float64), plain(free, np.bool_),
+    )  # fmt: skip

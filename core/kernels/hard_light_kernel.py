@@ -1,0 +1,151 @@
+"""Numba kernel: a pinhole tile's camera hits on Lambert spheres, lit by point lights without
+size with hard shadows, shaded and written into the tile's float32 passes (float64 arithmetic).
+
+Imported only by core.kernels.loader (it imports numba). Per hit pixel it repeats, with the same
+operations in the same order (no fastmath: LLVM contracts nothing into fused multiply-adds):
+
+* the hit record of core.kernels.hit_rows_kernel (v = (o - c) + t·d, n = v / |v|, p = n·r + c);
+* the normal turned towards the eye, as core.render.tile.facing_normals;
+* each light's sample, as core.lights for a point light of radius 0 (the unit direction to
+  the light, w = (invarea/π)·max(n·ω, 0)/d²);
+* its shadow ray, as core.render.shading.visible_delta makes it (from the light to the point
+  lifted by ε·(scale + |light|) along n, t in (0, 1)), skipped on spheres that nothing shades
+  (CubeMap.unshadowed), traced through the light's kept cube map with the test of
+  core.kernels.cubemap_kernel;
+* radiance = Σ_lights w·V·color·power, times albedo/π, as core.render.shading.direct_lighting;
+
+and writes Combined's RGB (alpha 1 under a transparent film), the normal, depth, object index
+and sphere id passes where they are asked for (arrays of length 0 where not).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .camera_kernel import ray_length
+from .cubemap_kernel import blocked_from_point, cube_cell
+
+JIT = {"nogil": True, "cache": True, "error_model": "numpy"}
+
+
+@numba.njit(**JIT)
+def shade_rows(
+    lo,
+    hi,
+    width,
+    rays,
+    t,
+    prim,
+    centers,
+    radii,
+    colors,
+    scale,
+    pass_index,
+    object_id,
+    lights,
+    shadowed,
+    epsilon,
+    rotation,
+    turn,
+    faces,
+    cell_base,
+    row_base,
+    start,
+    items,
+    next_bound,
+    rows,
+    free,
+    transparent,
+    combined,
+    normal,
+    depth,
+    index_ob,
+    sphere_id,
+):
+    """Shade the pixels [lo, hi) (flat, row-major, ``width`` a row) of a pinhole tile.
+
+    rays (6, 3): the grid's vectors (core.trace.raygrid.RayGrid; the origin is the eye);
+    t (N,) float64, prim (N,) int64: each pixel's nearest hit (-1: a miss, left as it is).
+    centers (M, 3), radii (M,), colors (M, 3) (the albedo), scale (M,) (|centre| + radius),
+    pass_index (M,), object_id (M,): the spheres. lights (L, 8): per point light its position
+    (3), invarea/π, color·power (3) and |position|. shadowed (L,) bool: its shadow rays are
+    traced; epsilon: the backend's shadow epsilon. Per light l its kept cube map, stacked:
+    rotation (L, 3, 3), turn (L,), faces (L, 6, 7) (core.kernels.cubemap_kernel.cube_cell),
+    its cells from cell_base[l] in start (CSR over items / next_bound, item values local to the
+    map), its spheres' rows (core.kernels.cubemap_kernel.trace_rays) from row_base[l] in rows,
+    and free (L, M) bool: spheres nothing shades from it. Outputs (written at hit pixels
+    only): combined (N, 4), normal (N, 3), depth (N,), index_ob (N,) float32 and sphere_id
+    (N,) int32, each of length 0 when not asked for.
+    """
+    o0, d0, ddx, ddy = rays[0], rays[3], rays[4], rays[5]
+    ox, oy, oz = o0[0], o0[1], o0[2]
+    want_normal = normal.shape[0] > 0
+    want_depth = depth.shape[0] > 0
+    want_index = index_ob.shape[0] > 0
+    want_id = sphere_id.shape[0] > 0
+    for k in range(lo, hi):
+        j = prim[k]
+        if j < 0:
+            continue
+        row = k // width
+        y = float(row)
+        x = float(k - row * width)
+        dx = (d0[0] + y * ddy[0]) + x * ddx[0]
+        dy = (d0[1] + y * ddy[1]) + x * ddx[1]
+        dz = (d0[2] + y * ddy[2]) + x * ddx[2]
+        tt = t[k]
+        cx, cy, cz = centers[j, 0], centers[j, 1], centers[j, 2]
+        vx = (ox - cx) + tt * dx
+        vy = (oy - cy) + tt * dy
+        vz = (oz - cz) + tt * dz
+        size = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if size == 0:
+            size = 1.0
+        nx, ny, nz = vx / size, vy / size, vz / size
+        r = radii[j]
+        px, py, pz = nx * r + cx, ny * r + cy, nz * r + cz
+        if ((0.0 + nx * (px - ox)) + ny * (py - oy)) + nz * (pz - oz) > 0:  # seen from inside
+            nx, ny, nz = nx * -1.0, ny * -1.0, nz * -1.0
+        red, green, blue = 0.0, 0.0, 0.0
+        for li in range(lights.shape[0]):
+            lx, ly, lz = lights[li, 0], lights[li, 1], lights[li, 2]
+            wx, wy, wz = lx - px, ly - py, lz - pz
+            d2 = wx * wx + wy * wy + wz * wz
+            inv_d = 1.0 / math.sqrt(d2) if d2 > 0 else 0.0
+            wx, wy, wz = wx * inv_d, wy * inv_d, wz * inv_d
+            cos = ((0.0 + nx * wx) + ny * wy) + nz * wz
+            cos = max(cos, 0.0)
+            w = ((lights[li, 3] * cos) * inv_d) * inv_d
+            if w > 0 and shadowed[li] and not free[li, j]:
+                off = epsilon * (scale[j] + lights[li, 7]) + 1e-300
+                sx = (nx * off + px) - lx
+                sy = (ny * off + py) - ly
+                sz = (nz * off + pz) - lz
+                length = ray_length(lx, ly, lz, sx, sy, sz, 0.0, 1.0)
+                if length > 0:
+                    ux, uy, uz = sx / length, sy / length, sz / length
+                    cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
+                    if cell >= 0 and blocked_from_point(
+                        ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell, start, items,
+                        next_bound, rows, row_base[li],
+                    ):  # fmt: skip
+                        w = 0.0
+            red += w * lights[li, 4]
+            green += w * lights[li, 5]
+            blue += w * lights[li, 6]
+        combined[k, 0] = np.float32(red * (colors[j, 0] / np.pi))
+        combined[k, 1] = np.float32(green * (colors[j, 1] / np.pi))
+        combined[k, 2] = np.float32(blue * (colors[j, 2] / np.pi))
+        if transparent:
+            combined[k, 3] = np.float32(1.0)
+        if want_normal:
+            normal[k, 0], normal[k, 1], normal[k, 2] = nx, ny, nz
+        if want_depth:
+            depth[k] = tt
+        if want_index:
+            index_ob[k] = pass_index[j]
+        if want_id:
+            sphere_id[k] = object_id[j]

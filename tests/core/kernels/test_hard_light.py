@@ -1,0 +1,256 @@
+"""The hard-lit tiles' kernel (core.kernels.hard_light) against the numpy shading path.
+
+Frames whose tiles the kernel shades (a pinhole camera, Lambert spheres, point lights without
+size, one sample) must equal, pass for pass, the frames of the same compiled camera kernel
+followed by the numpy shading (the kernel's tiles switched off: core.render.tile's own path),
+and the all-numpy frames (kernels off) within rounding; frames it must not shade are left to
+numpy, and the tests check that the kernel really ran where it should.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba", reason="numba is not installed: the numpy path is the only one")
+
+from core.backends.analytic import AnalyticBackend  # noqa: E402
+from core.kernels import hard_light as fused  # noqa: E402
+from core.kernels import loader  # noqa: E402
+from core.materials import PRINCIPLED, Materials  # noqa: E402
+from core.render import render  # noqa: E402
+from core.scene import (  # noqa: E402
+    DEFAULT_PASSES,
+    Camera,
+    Ellipsoids,
+    PointLight,
+    RenderSettings,
+    Scene,
+    Spheres,
+    SpotLight,
+    SunLight,
+    World,
+)
+
+tile_module = importlib.import_module("core.render.tile")
+ALL_PASSES = DEFAULT_PASSES
+
+
+def at(x, y, z):
+    m = np.eye(4)
+    m[:3, 3] = (x, y, z)
+    return m
+
+
+def cluster(m=300, seed=0):
+    """m spheres (radius 0.1-0.5) in a 6-unit box, with colours, pass indices and ids."""
+    rng = np.random.default_rng(seed)
+    return Spheres(
+        rng.uniform(-3, 3, (m, 3)),
+        rng.uniform(0.1, 0.5, m),
+        rng.uniform(0.1, 0.9, (m, 3)),
+        pass_index=rng.integers(0, 5, m),
+        object_id=np.arange(m) * 3 + 1,
+    )
+
+
+def scene_of(spheres, lights, eye=(0.0, -1.0, 11.0), world=(0.02, 0.03, 0.04), **world_kw):
+    """The spheres seen from ``eye`` under ``lights``; the world's colour is the background
+    (settings with world_samples 0: it lights nothing, or a black world)."""
+    camera = Camera(at(*eye), lens=30, resolution_x=96, resolution_y=64)
+    return Scene(camera, spheres, lights=lights, world=World(world, **world_kw))
+
+
+def two_lights():
+    return [
+        PointLight(at(4.0, 5.0, 6.0), energy=900.0, color=(1.0, 0.8, 0.6)),
+        PointLight(at(-5.0, 1.0, 3.0), energy=400.0, cast_shadow=False, normalize=False),
+    ]
+
+
+def three_lights():
+    return [
+        PointLight(at(4.0, 5.0, 6.0), energy=500.0),
+        PointLight(at(-5.0, 1.0, 3.0), energy=400.0),
+        PointLight(at(0.0, -6.0, -2.0), energy=300.0),
+    ]
+
+
+class Spy:
+    """Counts the tiles the kernel shaded (HardLight.shade returning True)."""
+
+    def __init__(self, monkeypatch):
+        self.shaded = 0
+        original = fused.HardLight.shade
+
+        def shade(plan, *args, **kwargs):
+            done = original(plan, *args, **kwargs)
+            self.shaded += bool(done)
+            return done
+
+        monkeypatch.setattr(fused.HardLight, "shade", shade)
+
+
+def unfused(monkeypatch, scene, settings):
+    """The frame with the kernel's tiles switched off: the compiled camera, numpy shading."""
+    with monkeypatch.context() as m:
+        m.setattr(tile_module, "hard_light", lambda *args: None)
+        return render(scene, settings, workers=2)
+
+
+def numpy_only(scene, settings):
+    loader.switch_off(True)
+    try:
+        return render(scene, settings, workers=2)
+    finally:
+        loader.switch_off(False)
+
+
+def assert_same_frames(ours, reference, colour_tol=0.0):
+    assert set(ours.passes) == set(reference.passes)
+    for key, image in ours.passes.items():
+        expected = reference.passes[key]
+        assert image.dtype == expected.dtype, key
+        if key in ("combined", "normal") and colour_tol:
+            np.testing.assert_allclose(image, expected, rtol=0, atol=colour_tol, err_msg=key)
+        else:
+            np.testing.assert_array_equal(image, expected, err_msg=key)
+
+
+CASES = {
+    "two lights, all passes": dict(),
+    "Combined alone": dict(passes=("combined",)),
+    "small tiles": dict(tile_size=24),
+    "shadows off": dict(shadows=False),
+    "three shadowed lights": dict(lights=three_lights),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_frames_equal_the_numpy_shading(monkeypatch, case):
+    options = dict(CASES[case])
+    scene = scene_of(cluster(), options.pop("lights", two_lights)())
+    settings = RenderSettings(**{"passes": ALL_PASSES, "world_samples": 0, **options})
+    spy = Spy(monkeypatch)
+    ours = render(scene, settings, workers=2)
+    assert spy.shaded > 0  # the kernel shaded the tiles
+    assert_same_frames(ours, unfused(monkeypatch, scene, settings))
+    assert_same_frames(ours, numpy_only(scene, settings), colour_tol=1e-6)
+    if ours.sphere_id is not None:
+        lit = ours.combined[..., :3][ours.sphere_id >= 0]
+        assert lit.max() > 0.05 and (lit.sum(axis=1) == 0).mean() > 0.01  # lit and shadowed
+
+
+def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatch):
+    """The eye inside a sphere (its inside seen: normals turned to the eye), a transparent film
+    (alpha 1 on hits, 0 elsewhere), a light among the spheres (shadows all round its map)."""
+    s = cluster(m=200, seed=3)
+    centers = np.vstack([s.centers, [[0.0, -1.0, 11.0]]])
+    radii = np.append(s.radii, 30.0)  # holds the eye and every other sphere
+    colors = np.vstack([s.colors, [[0.5, 0.5, 0.5]]])
+    big = Spheres(centers, radii, colors)
+    lights = [PointLight(at(0.2, 0.1, 0.3), energy=300.0), *two_lights()]
+    scene = scene_of(big, lights, film_transparent=True)
+    settings = RenderSettings(passes=ALL_PASSES, world_samples=0)
+    spy = Spy(monkeypatch)
+    ours = render(scene, settings, workers=2)
+    assert spy.shaded > 0
+    assert_same_frames(ours, unfused(monkeypatch, scene, settings))
+    assert_same_frames(ours, numpy_only(scene, settings), colour_tol=1e-6)
+    assert (ours.sphere_id == len(radii) - 1).any()  # the big sphere's inside is seen
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        "spot",
+        "sun",
+        "radius",
+        "glossy",
+        "samples",
+        "world light",
+        "ao",
+        "ellipsoid",
+        "few spheres",
+        "ortho",
+    ],
+)
+def test_other_frames_are_left_to_numpy(monkeypatch, change):
+    """What the kernel does not shade takes the numpy path: no tile through the kernel, and the
+    frame is core.render.tile's own."""
+    spheres, lights = cluster(), two_lights()
+    settings = RenderSettings(passes=ALL_PASSES, samples=1)
+    kw = {}
+    ellipsoids = Ellipsoids(np.zeros((0, 4, 4)))
+    camera_type = "PERSP"
+    if change == "spot":
+        lights = [SpotLight(at(4.0, 5.0, 6.0), energy=900.0)]
+    elif change == "sun":
+        lights = [SunLight(at(0.0, 0.0, 0.0), energy=3.0)]
+    elif change == "radius":
+        lights = [PointLight(at(4.0, 5.0, 6.0), energy=900.0, radius=0.3)]
+    elif change == "glossy":
+        spheres = dataclasses.replace(spheres)
+        kw["materials"] = Materials(kind=[PRINCIPLED], roughness=0.3)
+    elif change == "samples":
+        settings = dataclasses.replace(settings, samples=4)
+    elif change == "world light":
+        settings = dataclasses.replace(settings, world_samples=1)
+        kw["world"] = World((0.2, 0.2, 0.2))
+    elif change == "ao":
+        settings = dataclasses.replace(settings, passes=(*ALL_PASSES, "ao"))
+    elif change == "ellipsoid":
+        ellipsoids = Ellipsoids(at(0.0, 0.0, -2.0)[None] * np.array([1.5, 1.0, 0.5, 1.0]))
+    elif change == "few spheres":  # too few for the kept cube maps that shadows need
+        spheres = cluster(m=20)
+    elif change == "ortho":
+        camera_type = "ORTHO"
+    camera = Camera(at(0.0, -1.0, 11.0), type=camera_type, ortho_scale=9.0, lens=30,
+                    resolution_x=64, resolution_y=48)  # fmt: skip
+    world = kw.pop("world", World((0.0, 0.0, 0.0)))
+    scene = Scene(camera, spheres, lights=lights, world=world, ellipsoids=ellipsoids, **kw)
+    spy = Spy(monkeypatch)
+    ours = render(scene, settings, workers=2)
+    assert spy.shaded == 0
+    assert_same_frames(ours, unfused(monkeypatch, scene, settings))
+
+
+def test_few_spheres_without_shadows_take_the_kernel(monkeypatch):
+    scene = scene_of(cluster(m=20), two_lights(), world=(0.0, 0.0, 0.0))
+    settings = RenderSettings(passes=ALL_PASSES, shadows=False)
+    spy = Spy(monkeypatch)
+    ours = render(scene, settings, workers=2)
+    assert spy.shaded > 0
+    assert_same_frames(ours, unfused(monkeypatch, scene, settings))
+
+
+def test_not_applicable_without_kernels_or_lights_of_another_kind():
+    scene = scene_of(cluster(), two_lights())
+    backend = AnalyticBackend.from_scene(scene)
+    settings = RenderSettings(world_samples=0)
+    assert fused.hard_light(scene, settings, backend) is not None
+    loader.switch_off(True)
+    try:
+        assert fused.hard_light(scene, settings, backend) is None
+    finally:
+        loader.switch_off(False)
+    sun = scene_of(cluster(), [SunLight(at(0.0, 0.0, 0.0))])
+    assert fused.hard_light(sun, settings, AnalyticBackend.from_scene(sun)) is None
+
+
+def test_stacked_maps_of_several_shadowed_lights():
+    """Three shadowed lights: their cube maps stacked into one set of tables, each light's
+    cells and rows found from its bases."""
+    lights = three_lights()
+    scene = scene_of(cluster(), lights)
+    backend = AnalyticBackend.from_scene(scene)
+    tables = fused.light_tables(backend, lights, [True, True, True])
+    sizes = [len(backend.point_map(li.position).kernel_tables().items) for li in lights]
+    assert len(tables.items) == sum(sizes)
+    assert list(tables.row_base) == [0, backend.m, 2 * backend.m]
+    assert tables.free.shape == (3, backend.m)
+    for i, li in enumerate(lights):
+        np.testing.assert_array_equal(tables.free[i], backend.point_map(li.position).unshadowed())
