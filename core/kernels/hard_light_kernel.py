@@ -29,6 +29,7 @@ from .camera_kernel import ray_length
 from .cubemap_kernel import blocked_from_point, cube_cell
 
 JIT = {"nogil": True, "cache": True, "error_model": "numpy"}
+BLOCK = 128  # pixels whose hits are gathered, then lit light by light (loops LLVM vectorizes)
 
 
 @numba.njit(**JIT)
@@ -79,6 +80,9 @@ def shade_rows(
     and free (L, M) bool: spheres nothing shades from it. Outputs (written at hit pixels
     only): combined (N, 4), normal (N, 3), depth (N,), index_ob (N,) float32 and sphere_id
     (N,) int32, each of length 0 when not asked for.
+
+    Block by block: the hits' records first, then per light every hit's sample (one loop
+    without branches, which LLVM vectorizes), its shadow rays, and the sums; then the writes.
     """
     o0, d0, ddx, ddy = rays[0], rays[3], rays[4], rays[5]
     ox, oy, oz = o0[0], o0[1], o0[2]
@@ -86,66 +90,100 @@ def shade_rows(
     want_depth = depth.shape[0] > 0
     want_index = index_ob.shape[0] > 0
     want_id = sphere_id.shape[0] > 0
-    for k in range(lo, hi):
-        j = prim[k]
-        if j < 0:
-            continue
-        row = k // width
-        y = float(row)
-        x = float(k - row * width)
-        dx = (d0[0] + y * ddy[0]) + x * ddx[0]
-        dy = (d0[1] + y * ddy[1]) + x * ddx[1]
-        dz = (d0[2] + y * ddy[2]) + x * ddx[2]
-        tt = t[k]
-        cx, cy, cz = centers[j, 0], centers[j, 1], centers[j, 2]
-        vx = (ox - cx) + tt * dx
-        vy = (oy - cy) + tt * dy
-        vz = (oz - cz) + tt * dz
-        size = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if size == 0:
-            size = 1.0
-        nx, ny, nz = vx / size, vy / size, vz / size
-        r = radii[j]
-        px, py, pz = nx * r + cx, ny * r + cy, nz * r + cz
-        if ((0.0 + nx * (px - ox)) + ny * (py - oy)) + nz * (pz - oz) > 0:  # seen from inside
-            nx, ny, nz = nx * -1.0, ny * -1.0, nz * -1.0
-        red, green, blue = 0.0, 0.0, 0.0
+    at = np.empty(BLOCK, np.int64)
+    px, py, pz = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
+    nx, ny, nz = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
+    weight = np.empty(BLOCK)
+    red, green, blue = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
+    for b0 in range(lo, hi, BLOCK):
+        b1 = min(b0 + BLOCK, hi)
+        count = 0
+        for k in range(b0, b1):
+            if prim[k] >= 0:
+                at[count] = k
+                count += 1
+        for q in range(count):
+            k = at[q]
+            j = prim[k]
+            row = k // width
+            y = float(row)
+            x = float(k - row * width)
+            dx = (d0[0] + y * ddy[0]) + x * ddx[0]
+            dy = (d0[1] + y * ddy[1]) + x * ddx[1]
+            dz = (d0[2] + y * ddy[2]) + x * ddx[2]
+            tt = t[k]
+            cx, cy, cz = centers[j, 0], centers[j, 1], centers[j, 2]
+            vx = (ox - cx) + tt * dx
+            vy = (oy - cy) + tt * dy
+            vz = (oz - cz) + tt * dz
+            size = math.sqrt(vx * vx + vy * vy + vz * vz)
+            size = 1.0 if size == 0 else size
+            ax, ay, az = vx / size, vy / size, vz / size
+            r = radii[j]
+            qx, qy, qz = ax * r + cx, ay * r + cy, az * r + cz
+            flip = -1.0 if ((0.0 + ax * (qx - ox)) + ay * (qy - oy)) + az * (qz - oz) > 0 else 1.0
+            px[q], py[q], pz[q] = qx, qy, qz
+            nx[q], ny[q], nz[q] = ax * flip, ay * flip, az * flip
+            red[q], green[q], blue[q] = 0.0, 0.0, 0.0
         for li in range(lights.shape[0]):
             lx, ly, lz = lights[li, 0], lights[li, 1], lights[li, 2]
-            wx, wy, wz = lx - px, ly - py, lz - pz
-            d2 = wx * wx + wy * wy + wz * wz
-            inv_d = 1.0 / math.sqrt(d2) if d2 > 0 else 0.0
-            wx, wy, wz = wx * inv_d, wy * inv_d, wz * inv_d
-            cos = ((0.0 + nx * wx) + ny * wy) + nz * wz
-            cos = max(cos, 0.0)
-            w = ((lights[li, 3] * cos) * inv_d) * inv_d
-            if w > 0 and shadowed[li] and not free[li, j]:
-                off = epsilon * (scale[j] + lights[li, 7]) + 1e-300
-                sx = (nx * off + px) - lx
-                sy = (ny * off + py) - ly
-                sz = (nz * off + pz) - lz
-                length = ray_length(lx, ly, lz, sx, sy, sz, 0.0, 1.0)
-                if length > 0:
-                    ux, uy, uz = sx / length, sy / length, sz / length
-                    cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
-                    if cell >= 0 and blocked_from_point(
-                        ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell, start, items,
-                        next_bound, rows, row_base[li],
-                    ):  # fmt: skip
-                        w = 0.0
-            red += w * lights[li, 4]
-            green += w * lights[li, 5]
-            blue += w * lights[li, 6]
-        combined[k, 0] = np.float32(red * (colors[j, 0] / np.pi))
-        combined[k, 1] = np.float32(green * (colors[j, 1] / np.pi))
-        combined[k, 2] = np.float32(blue * (colors[j, 2] / np.pi))
-        if transparent:
-            combined[k, 3] = np.float32(1.0)
-        if want_normal:
-            normal[k, 0], normal[k, 1], normal[k, 2] = nx, ny, nz
-        if want_depth:
-            depth[k] = tt
-        if want_index:
-            index_ob[k] = pass_index[j]
-        if want_id:
-            sphere_id[k] = object_id[j]
+            factor = lights[li, 3]
+            for q in range(count):
+                vx, vy, vz = lx - px[q], ly - py[q], lz - pz[q]
+                d2 = vx * vx + vy * vy + vz * vz
+                inv_d = 1.0 / math.sqrt(d2) if d2 > 0 else 0.0
+                vx, vy, vz = vx * inv_d, vy * inv_d, vz * inv_d
+                cos = ((0.0 + nx[q] * vx) + ny[q] * vy) + nz[q] * vz
+                cos = max(cos, 0.0)
+                weight[q] = ((factor * cos) * inv_d) * inv_d
+            if shadowed[li]:
+                lift = lights[li, 7]
+                base_c, base_r = cell_base[li], row_base[li]
+                for q in range(count):
+                    j = prim[at[q]]
+                    if weight[q] > 0 and not free[li, j]:
+                        off = epsilon * (scale[j] + lift) + 1e-300
+                        sx = (nx[q] * off + px[q]) - lx
+                        sy = (ny[q] * off + py[q]) - ly
+                        sz = (nz[q] * off + pz[q]) - lz
+                        length = ray_length(lx, ly, lz, sx, sy, sz, 0.0, 1.0)
+                        if length > 0:
+                            ux, uy, uz = sx / length, sy / length, sz / length
+                            cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
+                            if cell >= 0 and blocked_from_point(
+                                ux,
+                                uy,
+                                uz,
+                                length,
+                                0.0,
+                                1.0,
+                                base_c + cell,
+                                start,
+                                items,
+                                next_bound,
+                                rows,
+                                base_r,
+                            ):
+                                weight[q] = 0.0
+            pr, pg, pb = lights[li, 4], lights[li, 5], lights[li, 6]
+            for q in range(count):
+                w = weight[q]
+                red[q] += w * pr
+                green[q] += w * pg
+                blue[q] += w * pb
+        for q in range(count):
+            k = at[q]
+            j = prim[k]
+            combined[k, 0] = np.float32(red[q] * (colors[j, 0] / np.pi))
+            combined[k, 1] = np.float32(green[q] * (colors[j, 1] / np.pi))
+            combined[k, 2] = np.float32(blue[q] * (colors[j, 2] / np.pi))
+            if transparent:
+                combined[k, 3] = np.float32(1.0)
+            if want_normal:
+                normal[k, 0], normal[k, 1], normal[k, 2] = nx[q], ny[q], nz[q]
+            if want_depth:
+                depth[k] = t[k]
+            if want_index:
+                index_ob[k] = pass_index[j]
+            if want_id:
+                sphere_id[k] = object_id[j]
