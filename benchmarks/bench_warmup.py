@@ -6,7 +6,7 @@
 Each run is a fresh Python process with ``NUMBA_CACHE_DIR`` set to a temporary folder: the
 first finds it empty (numba compiles every kernel: the cold case), the later ones find the
 kernels there (the warm case). A process times ``import numba``, ``core.kernels.warmup.
-warm_up()`` (the kernels' modules, numba's cache load or compile, two 16x16 renders), then the
+warm_up()`` (the kernels' modules; on a cold cache its 16x16 renders compile them all), then the
 same frame twice (bench_render.py's scene at 640x360); the extra start of its first frame is
 import + warm-up + (first frame - second frame). The peer: the same warm process without the
 warm-up, where the first frame pays the import and the cache load itself.

@@ -2,11 +2,13 @@
 cache, by a tiny render through ``core.render`` that takes every compiled path.
 
 ``warm_up(on_compile=None) -> WarmUp | None``: once per process (a lock: other threads wait
-for the first), where ``loader.kernels()`` is not None. ``on_compile()`` is called first when
-numba's cache lacks a kernel (its index is missing or stale), so a caller can say why the
-first render waits ("compiling kernels, first use": seconds on a cold cache, against a few
-tenths loading a warm one). The scene renders through the same code as any frame, so a kernel
-that a render path calls is warmed without being listed here.
+for the first), where ``loader.kernels()`` is not None. Where numba's cache lacks a kernel (its
+index is missing or stale), ``on_compile()`` is called first, so a caller can say why the first
+render waits ("compiling kernels, first use": seconds), and the scenes render, compiling every
+kernel; the scene renders through the same code as any frame, so a kernel that a render path
+calls is warmed without being listed here. Where the cache holds every kernel, nothing more
+happens: a frame then loads the kernels it calls from the cache (hundredths of a second each,
+after numba's one-time set-up).
 """
 
 from __future__ import annotations
@@ -77,7 +79,11 @@ def warm_up(on_compile=None) -> WarmUp | None:
         if _warmed:
             return None
         _warmed.append(True)
-        if on_compile is not None and not all(cached(d) for d in dispatchers(kern)):
+        if all(cached(d) for d in dispatchers(kern)):
+            # nothing to compile: each kernel loads from the cache on its first call, and a
+            # frame loads only the kernels it calls (rendering the scenes here would load all)
+            return WarmUp(False, time.perf_counter() - start)
+        if on_compile is not None:
             on_compile()
         before = cache_misses(kern)
         for scene in warm_scenes():
