@@ -19,6 +19,7 @@ from .arrays import plain
 
 CHUNKS_PER_WORKER = 4  # rays are split into this many chunks per worker (load balance)
 CHUNK_RAYS = (1024, 1 << 15)  # ... of this many rays at least and at most
+SORTED_RAYS = 1 << 14  # from this many rays with origins of their own, walk them in Z-order
 
 
 _constants = weakref.WeakKeyDictionary()  # grid -> (radii, miss_l2, scene), see sphere_constants
@@ -70,11 +71,15 @@ def traverse_compiled(grid, rays, centers, radii, t, index, blocked, workers=Non
         for a in (rays.origins, rays.directions, rays.length, rays.ok, rays.t_min, rays.t_max)
     )
 
+    order = (
+        ray_order(kern, grid, o, n, n_workers) if rays.origins.strides[0] else np.zeros(0, np.int64)
+    )
+
     def run(part: slice):
         kern.grid.traverse(
-            part.start, part.stop, o, d, length, ok, t_lo, t_hi, grid.lo, grid.cell, grid.res,
-            grid.cell_start, grid.cell_items, grid.big, c, r, miss_l2, scene, occlusion, out_t,
-            out_i, blocked,
+            part.start, part.stop, order, o, d, length, ok, t_lo, t_hi, grid.lo, grid.cell,
+            grid.res, grid.cell_start, grid.cell_items, grid.big, c, r, miss_l2, scene, occlusion,
+            out_t, out_i, blocked,
         )  # fmt: skip
 
     try:
@@ -88,3 +93,20 @@ def traverse_compiled(grid, rays, centers, radii, t, index, blocked, workers=Non
             index[:] = -1
         return False
     return True
+
+
+def ray_order(kern, grid, origins, n, workers):
+    """(N,) int64: the rays in the Z-order of their origins (core.kernels.grid_kernel.
+    morton_keys) over the grid's box, so that consecutive walks read nearby cells; of length 0
+    (the given order) below SORTED_RAYS rays. The order changes no answer."""
+    if n < SORTED_RAYS:
+        return np.zeros(0, np.int64)
+    top = float((1 << kern.grid.MORTON_BITS) - 1)
+    inv_size = top / (grid.cell * grid.res)
+    keys = np.empty(n, np.int64)
+    run_chunks(
+        lambda part: kern.grid.morton_keys(part.start, part.stop, origins, grid.lo, inv_size, keys),
+        ray_chunks(n, -(-n // max(workers, 1))),
+        workers,
+    )
+    return np.argsort(keys)

@@ -17,7 +17,7 @@ from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from ray_scenes import intervals, log_uniform, overlapping_spheres  # noqa: E402
 
-from core.kernels import loader  # noqa: E402
+from core.kernels import grid_traverse, loader  # noqa: E402
 from core.kernels.grid_traverse import traverse_compiled  # noqa: E402
 from core.trace.grid import Grid  # noqa: E402
 from core.trace.intersect import from_grid, intersect_spheres, occluded_spheres  # noqa: E402
@@ -235,3 +235,20 @@ def test_equal_hits_go_to_the_smaller_index():
     tb, ib = brute(o, d, c, r, 0.0, np.inf)
     assert tb[0] == 12.0 and ib[0] == 57
     assert (t[0], i[0]) == (12.0, 57)
+
+
+def test_many_rays_walk_in_z_order_with_the_same_answers():
+    """From SORTED_RAYS rays on, the kernel walks them in the Z-order of their origins (a
+    permutation of all rays, non-finite origins included); every answer stays brute force's."""
+    rng = np.random.default_rng(11)
+    n = grid_traverse.SORTED_RAYS + 3001
+    o, d = random_rays(rng, n)
+    o[:3, 0] = [np.nan, np.inf, -np.inf]  # clipped into the order; they never hit
+    c = rng.uniform(-12, 12, (600, 3))
+    r = rng.uniform(0.2, 1.5, 600)
+    assert_same(o, d, c, r, 0.0, np.inf, min_hits=0.3)
+    grid = Grid.build(c, r)
+    order = grid_traverse.ray_order(loader.kernels(), grid, np.ascontiguousarray(o), n, 2)
+    np.testing.assert_array_equal(np.sort(order), np.arange(n))
+    assert not np.array_equal(order, np.arange(n))  # an order of its own
+    assert len(grid_traverse.ray_order(loader.kernels(), grid, o[:100], 100, 2)) == 0
