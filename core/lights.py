@@ -193,7 +193,9 @@ def _rows_dot(a, b):
 
 
 def _cos(n, direction):
-    return np.maximum(np.einsum("ij,ij->i", n, direction), 0.0)
+    """(N,) max(n·ω, 0) of rows (N, 3), summed in ``_rows_dot``'s order (the compiled
+    shading's)."""
+    return np.maximum(_rows_dot(n, direction), 0.0)
 
 
 def _sun(light: SunLight, p, n, u) -> LightSample:

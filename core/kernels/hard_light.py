@@ -1,20 +1,20 @@
 """Hard-lit Lambert tiles through one compiled kernel: camera hits shaded and written into passes.
 
-The commonest frame, a pinhole camera on diffuse spheres lit by point lights without size with
-hard shadows, takes a dozen numpy passes per pixel after the camera kernel (hit record, facing
-normals, light samples, shadow rays, shading, scatters into the passes). ``HardLight.shade``
-does them in core.kernels.hard_light_kernel, pixel by pixel, with the numpy code's arithmetic in
-its order, so the passes equal the numpy path's (colours within rounding of the float32 cast,
-everything else bit for bit).
+The commonest frame, a pinhole camera on diffuse spheres lit by point lights without size or
+suns of angle 0 with hard shadows, takes a dozen numpy passes per pixel after the camera kernel
+(hit record, facing normals, light samples, shadow rays, shading, scatters into the passes).
+``HardLight.shade`` does them in core.kernels.hard_light_kernel, pixel by pixel, with the numpy
+code's arithmetic in its order, so the passes equal the numpy path's (colours within rounding
+of the float32 cast, everything else bit for bit).
 
 ``hard_light(scene, settings, backend)`` returns the HardLight of a frame, or None where it does
 not apply and core.render.tile's numpy path runs: no kernel loaded (core.kernels.loader), a
 backend other than spheres alone (core.backends.analytic without ellipsoids), a light that is not
-a point light of radius 0, shadows on fewer spheres than the kept cube maps need
-(core.backends.analytic.POINT_MAP_SPHERES), data outside core.trace.roots.safe_range. The caller
-checks what the frame asks for (one sample, no lens, Lambert surfaces without emission, no world
-light, no AO pass, no textured background). Per tile, ``shade`` declines (False) where the camera
-kernel does.
+a point light of radius 0 or a sun of angle 0 (spots, lights with a size), point lights' shadows
+on fewer spheres than the kept cube maps need (core.backends.analytic.POINT_MAP_SPHERES), data
+outside core.trace.roots.safe_range. The caller checks what the frame asks for (one sample, no
+lens, Lambert surfaces without emission, no world light, no AO pass, no textured background).
+Per tile, ``shade`` declines (False) where the camera kernel does.
 """
 
 from __future__ import annotations
@@ -26,11 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..backends.analytic import AnalyticBackend
-from ..scene import PointLight
+from ..scene import PointLight, SunLight
 from ..trace.roots import safe_range
 from ..trace.threads import default_workers, ray_chunks, run_chunks
 from . import loader
 from .arrays import plain
+from .grid_traverse import sphere_constants
 
 CHUNKS_PER_WORKER = 4  # pixel chunks per worker (load balance: shadowed pixels cost more)
 MIN_CHUNK = 1 << 13  # pixels per kernel call, at least
@@ -44,7 +45,9 @@ class LightTables:
     """The lights of a frame as the kernel takes them (core.kernels.hard_light_kernel.shade_rows):
     lights (L, 8), shadowed (L,), and the kept cube maps of the shadowed lights stacked:
     rotation (L, 3, 3), turn (L,), faces (L, 6, 7), cell_base (L,), row_base (L,), start,
-    items, next_bound, rows and free (L, M)."""
+    items, next_bound, rows and free (L, M); the grid the shadowed suns' rays walk (the
+    backend's kept grid of all spheres, empty without them): grid (lo, cell, res, cell_start,
+    cell_items, big, miss_l2, scene)."""
 
     lights: np.ndarray
     shadowed: np.ndarray
@@ -58,6 +61,7 @@ class LightTables:
     next_bound: np.ndarray
     rows: np.ndarray
     free: np.ndarray
+    grid: tuple
 
 
 @dataclass(frozen=True)
@@ -103,7 +107,7 @@ class HardLight:
                 part.start, part.stop, int(grid.width), rays, t, prim, *arrays,
                 tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
                 tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
-                tab.free, bool(transparent), *out,
+                tab.free, *tab.grid, bool(transparent), *out,
             )  # fmt: skip
 
         try:
@@ -120,11 +124,12 @@ def hard_light(scene, settings, backend) -> HardLight | None:
     if kern is None or type(backend) is not AnalyticBackend or backend.k or not backend.m:
         return None
     lights = scene.lights
-    if not all(type(li) is PointLight and li.radius == 0 for li in lights):
+    if not all(_hard(li) for li in lights):
         return None
     shadowed = [bool(settings.shadows and li.cast_shadow) for li in lights]
-    if any(shadowed) and not backend.point_maps:
-        return None
+    if any(s and type(li) is PointLight for li, s in zip(lights, shadowed, strict=True)):
+        if not backend.point_maps:  # too few spheres for the kept cube maps
+            return None
     s = backend.spheres
     arrays = (s.centers, s.radii, backend.colors, backend.scale)
     if any(np.asarray(a).dtype != np.float64 for a in arrays):
@@ -135,11 +140,18 @@ def hard_light(scene, settings, backend) -> HardLight | None:
     return HardLight(kern, backend, tables, float(backend.capabilities.shadow_epsilon))
 
 
+def _hard(light) -> bool:
+    """A point light without size or a sun of angle 0 (not a spot, not a light with extent)."""
+    if type(light) is PointLight:
+        return light.radius == 0
+    return type(light) is SunLight and light.angle == 0
+
+
 def _leaves_safe_range(centers, radii, lights) -> bool:
     """Whether the shadow rays' numpy set-up would switch to its scaled formulas
     (core.trace.rays.prepare), with a margin: the kernel has only the unscaled ones."""
     r_lo, big = safe_range(np.float64)
-    reach = max((float(np.abs(li.position).max()) for li in lights), default=0.0)
+    reach = max((float(np.abs(li.position).max()) for li in lights), default=0.0)  # suns: 0
     extent = float(np.abs(centers).max() + radii.max())
     return bool(radii.min() < r_lo * (1 + 1e-6) or (extent + reach) * (1 + 1e-6) > big)
 
@@ -147,7 +159,7 @@ def _leaves_safe_range(centers, radii, lights) -> bool:
 def _kept_tables(backend, lights, shadowed) -> LightTables:
     """The frame's LightTables, built once per backend and lights (every tile shares them)."""
     key = tuple(
-        (tuple(float(x) for x in li.position), float(li.power), tuple(li.color), li.normalize, s)
+        (type(li), tuple(li.matrix_world.ravel()), li.power, tuple(li.color), li.normalize, s)
         for li, s in zip(lights, shadowed, strict=True)
     )
     with _kept_lock:
@@ -162,7 +174,7 @@ def light_tables(backend, lights, shadowed) -> LightTables:
     rays, through ``backend``'s kept cube map around each; see LightTables). One shadowed
     light's map is used as it is; several are stacked (copies)."""
     count = len(lights)
-    table = np.zeros((count, 8))
+    table = np.zeros((count, 9))
     rotation = np.tile(np.eye(3), (count, 1, 1))
     turn = np.zeros(count, np.bool_)
     faces = np.full((count, 6, 7), np.nan)  # no face grids: no cells
@@ -172,11 +184,15 @@ def light_tables(backend, lights, shadowed) -> LightTables:
     maps = []  # (KernelTables, cell base, row base) of the shadowed lights' maps
     cells = rows = 0
     for i, (li, traced) in enumerate(zip(lights, shadowed, strict=True)):
+        table[i, 4:7] = li.color * li.power  # core.lights.radiant_scale
+        if type(li) is SunLight:  # core.lights' sun: the direction towards it
+            table[i, :3] = -li.direction
+            table[i, 8] = loader.kernels().hard_light.SUN
+            continue
         position = np.asarray(li.position, np.float64)
         inv_area = 0.25 if li.normalize else 1.0  # core.lights: a point light of radius 0
         table[i, :3] = position
         table[i, 3] = inv_area / np.pi
-        table[i, 4:7] = li.color * li.power  # core.lights.radiant_scale
         table[i, 7] = float(np.linalg.norm(position))  # core.render.shading.shadow_offset's
         if not traced:
             continue
@@ -201,9 +217,30 @@ def light_tables(backend, lights, shadowed) -> LightTables:
     else:  # no shadow rays: empty tables
         start, items = np.zeros(1, np.int64), np.zeros(0, np.int32)
         next_bound, map_rows = np.zeros(0), np.zeros((0, 5))
-    free = free[0][None] if count == 1 else np.stack(free)  # one light: a view, no copy
+    if count == 1:  # one light: a view, no copy
+        free = free[0][None]
+    else:
+        free = np.stack(free) if count else np.zeros((0, backend.m), np.bool_)
+    suns = any(s and type(li) is SunLight for li, s in zip(lights, shadowed, strict=True))
     return LightTables(
         table, np.array(shadowed, np.bool_), rotation, turn, faces, cell_base, row_base,
         plain(start, np.int64), plain(items, np.int32), plain(next_bound, np.float64),
-        plain(map_rows, np.float64), plain(free, np.bool_),
+        plain(map_rows, np.float64), plain(free, np.bool_), sun_grid(backend if suns else None),
+    )  # fmt: skip
+
+
+def sun_grid(backend) -> tuple:
+    """(lo, cell, res, cell_start, cell_items, big, miss_l2, scene) of ``backend``'s kept grid
+    of all spheres, as core.kernels.grid_kernel.walk takes them; an empty grid for None."""
+    if backend is None:
+        empty = np.zeros(0, np.int64)
+        one = np.ones(3)
+        return np.zeros(3), one, np.ones(3, np.int64), np.zeros(2, np.int64), empty, empty, one, 0.0
+    grid = backend.kept_grid()
+    centers, radii = plain(backend.spheres.centers), plain(backend.spheres.radii)
+    miss_l2, scene = sphere_constants(grid, centers, radii)
+    return (
+        plain(grid.lo, np.float64), plain(grid.cell, np.float64), plain(grid.res, np.int64),
+        plain(grid.cell_start, np.int64), plain(grid.cell_items, np.int64),
+        plain(grid.big, np.int64), plain(miss_l2, np.float64), float(scene),
     )  # fmt: skip

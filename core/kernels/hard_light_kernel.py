@@ -1,5 +1,6 @@
 """Numba kernel: a pinhole tile's camera hits on Lambert spheres, lit by point lights without
-size with hard shadows, shaded and written into the tile's float32 passes (float64 arithmetic).
+size and suns of angle 0 with hard shadows, shaded and written into the tile's float32 passes
+(float64 arithmetic).
 
 Imported only by core.kernels.loader (it imports numba). Per hit pixel it repeats, with the same
 operations in the same order (no fastmath: LLVM contracts nothing into fused multiply-adds):
@@ -8,10 +9,12 @@ operations in the same order (no fastmath: LLVM contracts nothing into fused mul
 * the normal turned towards the eye, as core.render.tile.facing_normals;
 * each light's sample, as core.lights for a point light of radius 0 (the unit direction to
   the light, w = (invarea/π)·max(n·ω, 0)/d²);
-* its shadow ray, as core.render.shading.visible_delta makes it (from the light to the point
-  lifted by ε·(scale + |light|) along n, t in (0, 1)), skipped on spheres that nothing shades
-  (CubeMap.unshadowed), traced through the light's kept cube map with the test of
-  core.kernels.cubemap_kernel;
+* a sun's (angle 0) sample: the direction towards it, w = max(n·ω, 0);
+* its shadow ray, as core.render.shading.visible_delta makes it: for a point light from the
+  light to the point lifted by ε·(scale + |light|) along n, t in (0, 1), skipped on spheres
+  that nothing shades (CubeMap.unshadowed), traced through the light's kept cube map with the
+  test of core.kernels.cubemap_kernel; for a sun from the point lifted by ε·scale towards the
+  sun, walked through the grid of all spheres (core.kernels.grid_kernel);
 * radiance = Σ_lights w·V·color·power, times albedo/π, as core.render.shading.direct_lighting;
 
 and writes Combined's RGB (alpha 1 under a transparent film), the normal, depth, object index
@@ -27,8 +30,10 @@ import numpy as np
 
 from .camera_kernel import ray_length
 from .cubemap_kernel import blocked_from_point, cube_cell
+from .grid_kernel import walk
 
 JIT = {"nogil": True, "cache": True, "error_model": "numpy"}
+SUN = 1.0  # lights[:, 8]: 0 for a point light, SUN for a sun
 BLOCK = 128  # pixels whose hits are gathered, then lit light by light (loops LLVM vectorizes)
 
 
@@ -59,6 +64,14 @@ def shade_rows(
     next_bound,
     rows,
     free,
+    grid_lo,
+    grid_cell,
+    grid_res,
+    grid_start,
+    grid_items,
+    grid_big,
+    miss_l2,
+    grid_scene,
     transparent,
     combined,
     normal,
@@ -71,9 +84,13 @@ def shade_rows(
     rays (6, 3): the grid's vectors (core.trace.raygrid.RayGrid; the origin is the eye);
     t (N,) float64, prim (N,) int64: each pixel's nearest hit (-1: a miss, left as it is).
     centers (M, 3), radii (M,), colors (M, 3) (the albedo), scale (M,) (|centre| + radius),
-    pass_index (M,), object_id (M,): the spheres. lights (L, 8): per point light its position
-    (3), invarea/π, color·power (3) and |position|. shadowed (L,) bool: its shadow rays are
-    traced; epsilon: the backend's shadow epsilon. Per light l its kept cube map, stacked:
+    pass_index (M,), object_id (M,): the spheres. lights (L, 9): per point light its position
+    (3), invarea/π, color·power (3), |position| and 0; per sun the unit direction towards it
+    (3), 0, color·strength (3), 0 and SUN. shadowed (L,) bool: its shadow rays are traced;
+    epsilon: the backend's shadow epsilon. A sun's shadow rays walk the grid of all spheres
+    (core.kernels.grid_kernel.walk: grid_lo, grid_cell, grid_res, grid_start, grid_items,
+    grid_big, miss_l2 (M,), grid_scene), from the point lifted by ε·scale along n towards
+    the sun, as visible_delta traces them. Per point light l its kept cube map, stacked:
     rotation (L, 3, 3), turn (L,), faces (L, 6, 7) (core.kernels.cubemap_kernel.cube_cell),
     its cells from cell_base[l] in start (CSR over items / next_bound, item values local to the
     map), its spheres' rows (core.kernels.cubemap_kernel.trace_rays) from row_base[l] in rows,
@@ -128,15 +145,34 @@ def shade_rows(
         for li in range(lights.shape[0]):
             lx, ly, lz = lights[li, 0], lights[li, 1], lights[li, 2]
             factor = lights[li, 3]
-            for q in range(count):
-                vx, vy, vz = lx - px[q], ly - py[q], lz - pz[q]
-                d2 = vx * vx + vy * vy + vz * vz
-                inv_d = 1.0 / math.sqrt(d2) if d2 > 0 else 0.0
-                vx, vy, vz = vx * inv_d, vy * inv_d, vz * inv_d
-                cos = ((0.0 + nx[q] * vx) + ny[q] * vy) + nz[q] * vz
-                cos = max(cos, 0.0)
-                weight[q] = ((factor * cos) * inv_d) * inv_d
-            if shadowed[li]:
+            if lights[li, 8] == SUN:  # (lx, ly, lz): the unit direction towards the sun
+                for q in range(count):
+                    cos = ((0.0 + nx[q] * lx) + ny[q] * ly) + nz[q] * lz
+                    weight[q] = max(cos, 0.0)
+            else:
+                for q in range(count):
+                    vx, vy, vz = lx - px[q], ly - py[q], lz - pz[q]
+                    d2 = vx * vx + vy * vy + vz * vz
+                    inv_d = 1.0 / math.sqrt(d2) if d2 > 0 else 0.0
+                    vx, vy, vz = vx * inv_d, vy * inv_d, vz * inv_d
+                    cos = ((0.0 + nx[q] * vx) + ny[q] * vy) + nz[q] * vz
+                    cos = max(cos, 0.0)
+                    weight[q] = ((factor * cos) * inv_d) * inv_d
+            if shadowed[li] and lights[li, 8] == SUN:  # from the lifted point towards the sun
+                length = ray_length(0.0, 0.0, 0.0, lx, ly, lz, 0.0, np.inf)
+                ux, uy, uz = lx / length, ly / length, lz / length
+                for q in range(count):
+                    if weight[q] > 0:
+                        off = epsilon * (scale[prim[at[q]]] + 0.0) + 1e-300
+                        sx, sy, sz = nx[q] * off + px[q], ny[q] * off + py[q], nz[q] * off + pz[q]
+                        _, blocker = walk(
+                            sx, sy, sz, ux, uy, uz, length, 0.0, np.inf, grid_lo, grid_cell,
+                            grid_res, grid_start, grid_items, grid_big, centers, radii, miss_l2,
+                            grid_scene, True,
+                        )  # fmt: skip
+                        if blocker >= 0:
+                            weight[q] = 0.0
+            elif shadowed[li]:
                 lift = lights[li, 7]
                 base_c, base_r = cell_base[li], row_base[li]
                 for q in range(count):
@@ -151,19 +187,9 @@ def shade_rows(
                             ux, uy, uz = sx / length, sy / length, sz / length
                             cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
                             if cell >= 0 and blocked_from_point(
-                                ux,
-                                uy,
-                                uz,
-                                length,
-                                0.0,
-                                1.0,
-                                base_c + cell,
-                                start,
-                                items,
-                                next_bound,
-                                rows,
-                                base_r,
-                            ):
+                                ux, uy, uz, length, 0.0, 1.0, base_c + cell, start, items,
+                                next_bound, rows, base_r,
+                            ):  # fmt: skip
                                 weight[q] = 0.0
             pr, pg, pb = lights[li, 4], lights[li, 5], lights[li, 6]
             for q in range(count):

@@ -71,6 +71,13 @@ def two_lights():
     ]
 
 
+def sun(energy=2.5):
+    """A sun of angle 0 shining down and sideways (its shadows fall across the cluster)."""
+    m = np.eye(4)
+    m[:3, :3] = [[0.8, 0.0, 0.6], [0.36, 0.8, -0.48], [-0.48, 0.6, 0.64]]
+    return SunLight(m, energy=energy, color=(1.0, 0.95, 0.9))
+
+
 def three_lights():
     return [
         PointLight(at(4.0, 5.0, 6.0), energy=500.0),
@@ -126,6 +133,8 @@ CASES = {
     "small tiles": dict(tile_size=24),
     "shadows off": dict(shadows=False),
     "three shadowed lights": dict(lights=three_lights),
+    "a sun": dict(lights=lambda: [sun()]),
+    "a sun and point lights": dict(lights=lambda: [sun(), *two_lights()]),
 }
 
 
@@ -167,7 +176,7 @@ def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatc
     "change",
     [
         "spot",
-        "sun",
+        "sun with an angle",
         "radius",
         "glossy",
         "samples",
@@ -188,8 +197,8 @@ def test_other_frames_are_left_to_numpy(monkeypatch, change):
     camera_type = "PERSP"
     if change == "spot":
         lights = [SpotLight(at(4.0, 5.0, 6.0), energy=900.0)]
-    elif change == "sun":
-        lights = [SunLight(at(0.0, 0.0, 0.0), energy=3.0)]
+    elif change == "sun with an angle":
+        lights = [SunLight(sun().matrix_world, energy=3.0, angle=0.05)]
     elif change == "radius":
         lights = [PointLight(at(4.0, 5.0, 6.0), energy=900.0, radius=0.3)]
     elif change == "glossy":
@@ -218,9 +227,13 @@ def test_other_frames_are_left_to_numpy(monkeypatch, change):
     assert_same_frames(ours, unfused(monkeypatch, scene, settings))
 
 
-def test_few_spheres_without_shadows_take_the_kernel(monkeypatch):
-    scene = scene_of(cluster(m=20), two_lights(), world=(0.0, 0.0, 0.0))
-    settings = RenderSettings(passes=ALL_PASSES, shadows=False)
+@pytest.mark.parametrize("shadows", [False, True])
+def test_few_spheres_take_the_kernel_without_point_lights_shadows(monkeypatch, shadows):
+    """Below the kept cube maps' sphere count, frames without point lights' shadow rays: no
+    shadows at all, or a sun's (through the grid)."""
+    lights = two_lights() if not shadows else [sun(), two_lights()[1]]
+    scene = scene_of(cluster(m=20), lights, world=(0.0, 0.0, 0.0))
+    settings = RenderSettings(passes=ALL_PASSES, shadows=shadows)
     spy = Spy(monkeypatch)
     ours = render(scene, settings, workers=2)
     assert spy.shaded > 0
@@ -237,8 +250,10 @@ def test_not_applicable_without_kernels_or_lights_of_another_kind():
         assert fused.hard_light(scene, settings, backend) is None
     finally:
         loader.switch_off(False)
-    sun = scene_of(cluster(), [SunLight(at(0.0, 0.0, 0.0))])
-    assert fused.hard_light(sun, settings, AnalyticBackend.from_scene(sun)) is None
+    wide = scene_of(cluster(), [SunLight(at(0.0, 0.0, 0.0), angle=0.1)])
+    assert fused.hard_light(wide, settings, AnalyticBackend.from_scene(wide)) is None
+    spot = scene_of(cluster(), [SpotLight(at(0.0, 0.0, 5.0))])
+    assert fused.hard_light(spot, settings, AnalyticBackend.from_scene(spot)) is None
 
 
 def test_stacked_maps_of_several_shadowed_lights():
@@ -254,3 +269,15 @@ def test_stacked_maps_of_several_shadowed_lights():
     assert tables.free.shape == (3, backend.m)
     for i, li in enumerate(lights):
         np.testing.assert_array_equal(tables.free[i], backend.point_map(li.position).unshadowed())
+
+
+def test_a_frame_without_lights(monkeypatch):
+    """No light at all: the spheres black in front of the world, their data passes written."""
+    scene = scene_of(cluster(), [])
+    settings = RenderSettings(passes=ALL_PASSES, world_samples=0)
+    spy = Spy(monkeypatch)
+    ours = render(scene, settings, workers=2)
+    assert spy.shaded > 0
+    assert_same_frames(ours, unfused(monkeypatch, scene, settings))
+    hit = ours.sphere_id >= 0
+    assert hit.any() and not ours.combined[..., :3][hit].any()
