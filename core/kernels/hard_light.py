@@ -12,8 +12,9 @@ not apply and core.render.tile's numpy path runs: no kernel loaded (core.kernels
 backend other than spheres alone (core.backends.analytic without ellipsoids), a light that is not
 a point light of radius 0 or a sun of angle 0 (spots, lights with a size), point lights' shadows
 on fewer spheres than the kept cube maps need (core.backends.analytic.POINT_MAP_SPHERES), data
-outside core.trace.roots.safe_range. The caller checks what the frame asks for (one sample, no
-lens, Lambert surfaces without emission, no world light, no AO pass, no textured background).
+outside core.trace.roots.safe_range. The caller checks what the frame asks for (no lens,
+Lambert surfaces without emission, no world light, no AO pass, no textured background); with
+several samples per pixel each sample's hits are added into the tile's sums.
 Per tile, ``shade`` declines (False) where the camera kernel does.
 """
 
@@ -73,13 +74,17 @@ class HardLight:
     tables: LightTables
     epsilon: float
 
-    def shade(self, camera_backend, grid, v, combined, normal, data, transparent, workers) -> bool:
+    def shade(
+        self, camera_backend, grid, v, combined, normal, data, transparent, workers, sums=None
+    ) -> bool:
         """Trace a pinhole ``grid``'s camera rays (the tile's, through ``camera_backend``: the
         frame's backend or its restricted view; clip range of the core.render.camera.View ``v``)
         and write the hits' passes: combined (N, 4) RGB (and alpha 1 where ``transparent``),
         normal (N, 3) or None, data {key: (N,)} of "depth", "index_ob", "sphere_id" (those
-        asked for). Misses are left as they are. False (nothing written) where the camera kernel
-        does not apply."""
+        asked for). sums: (rgb (N, 3), covered (N,), normal (N, 3) or None) float64, for one
+        sample of several: the hits are added into them instead (combined and normal unused).
+        Misses are left as they are. False (nothing written) where the camera kernel does not
+        apply."""
         if not grid.pinhole:
             return False
         traced = camera_backend.compiled_grid(grid, v.clip_start, v.clip_end, workers=workers)
@@ -88,12 +93,20 @@ class HardLight:
         t, prim = traced
         b, tab = self.backend, self.tables
         none_f, none_i = np.zeros(0, np.float32), np.zeros(0, np.int32)
+        rgb, covered, normal_sum = np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3))
+        if sums is not None:
+            rgb, covered, normal_sum = sums
+            combined, normal = np.zeros((0, 4), np.float32), None
+            normal_sum = np.zeros((0, 3)) if normal_sum is None else normal_sum
         out = (
             combined,
             np.zeros((0, 3), np.float32) if normal is None else normal,
             data.get("depth", none_f),
             data.get("index_ob", none_f),
             data.get("sphere_id", none_i),
+            rgb,
+            covered,
+            normal_sum,
         )
         spheres = b.spheres
         arrays = (spheres.centers, spheres.radii, b.colors, b.scale, b.pass_index, b.object_id)

@@ -78,6 +78,9 @@ def shade_rows(
     depth,
     index_ob,
     sphere_id,
+    rgb,
+    covered,
+    normal_sum,
 ):
     """Shade the pixels [lo, hi) (flat, row-major, ``width`` a row) of a pinhole tile.
 
@@ -96,14 +99,18 @@ def shade_rows(
     map), its spheres' rows (core.kernels.cubemap_kernel.trace_rays) from row_base[l] in rows,
     and free (L, M) bool: spheres nothing shades from it. Outputs (written at hit pixels
     only): combined (N, 4), normal (N, 3), depth (N,), index_ob (N,) float32 and sphere_id
-    (N,) int32, each of length 0 when not asked for.
+    (N,) int32, each of length 0 when not asked for; or, for one sample of several, added into
+    the sums rgb (N, 3), covered (N,) and normal_sum (N, 3) float64 (of length 0 otherwise),
+    as core.render.tile sums the samples (the data passes then come from the first sample:
+    of length 0 for the others).
 
     Block by block: the hits' records first, then per light every hit's sample (one loop
     without branches, which LLVM vectorizes), its shadow rays, and the sums; then the writes.
     """
     o0, d0, ddx, ddy = rays[0], rays[3], rays[4], rays[5]
     ox, oy, oz = o0[0], o0[1], o0[2]
-    want_normal = normal.shape[0] > 0
+    summed = rgb.shape[0] > 0
+    want_normal = normal_sum.shape[0] > 0 if summed else normal.shape[0] > 0
     want_depth = depth.shape[0] > 0
     want_index = index_ob.shape[0] > 0
     want_id = sphere_id.shape[0] > 0
@@ -200,13 +207,24 @@ def shade_rows(
         for q in range(count):
             k = at[q]
             j = prim[k]
-            combined[k, 0] = np.float32(red[q] * (colors[j, 0] / np.pi))
-            combined[k, 1] = np.float32(green[q] * (colors[j, 1] / np.pi))
-            combined[k, 2] = np.float32(blue[q] * (colors[j, 2] / np.pi))
-            if transparent:
-                combined[k, 3] = np.float32(1.0)
-            if want_normal:
-                normal[k, 0], normal[k, 1], normal[k, 2] = nx[q], ny[q], nz[q]
+            r0 = red[q] * (colors[j, 0] / np.pi)
+            r1 = green[q] * (colors[j, 1] / np.pi)
+            r2 = blue[q] * (colors[j, 2] / np.pi)
+            if summed:  # one sample of several: into the sums
+                rgb[k, 0] += r0
+                rgb[k, 1] += r1
+                rgb[k, 2] += r2
+                covered[k] += 1.0
+                if want_normal:
+                    normal_sum[k, 0] += nx[q]
+                    normal_sum[k, 1] += ny[q]
+                    normal_sum[k, 2] += nz[q]
+            else:
+                combined[k, 0], combined[k, 1], combined[k, 2] = r0, r1, r2
+                if transparent:
+                    combined[k, 3] = np.float32(1.0)
+                if want_normal:
+                    normal[k, 0], normal[k, 1], normal[k, 2] = nx[q], ny[q], nz[q]
             if want_depth:
                 depth[k] = t[k]
             if want_index:

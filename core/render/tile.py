@@ -122,7 +122,7 @@ def render_tile(
     plain = bool(np.all(scene.materials.kind == DIFFUSE))  # Lambert only: no view directions
     emits = bool(np.any(scene.materials.emissive()))
     fused = None  # hard-lit Lambert pixels shaded into the passes by one compiled kernel
-    if count == 1 and lens is None and not textured and ao is None and not emits:
+    if lens is None and not textured and ao is None and not emits:
         if plain and settings.shading == "SHADED" and not sampled:
             fused = hard_light(scene, settings, backend)
     for s in range(start, stop):
@@ -132,9 +132,10 @@ def render_tile(
         if lens is None:
             grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
             if fused is not None and fused.shade(
-                camera_backend, grid, v, combined, normal, data, transparent, workers
-            ):
-                continue  # the kernel wrote the passes
+                camera_backend, grid, v, combined, normal, data if s == start else {},
+                transparent, workers, None if count == 1 else (rgb, covered, normal),
+            ):  # fmt: skip
+                continue  # the kernel wrote the passes (or added to the sums)
             hits = camera_hits(camera_backend, grid, v, workers)
         else:
             u = lens_samples(lens_set, s, pixels, settings.seed)

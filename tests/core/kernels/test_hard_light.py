@@ -135,6 +135,10 @@ CASES = {
     "three shadowed lights": dict(lights=three_lights),
     "a sun": dict(lights=lambda: [sun()]),
     "a sun and point lights": dict(lights=lambda: [sun(), *two_lights()]),
+    "anti-aliased": dict(samples=5),
+    "anti-aliased sun, Combined alone": dict(
+        samples=3, lights=lambda: [sun()], passes=("combined",)
+    ),
 }
 
 
@@ -153,7 +157,8 @@ def test_frames_equal_the_numpy_shading(monkeypatch, case):
         assert lit.max() > 0.05 and (lit.sum(axis=1) == 0).mean() > 0.01  # lit and shadowed
 
 
-def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatch):
+@pytest.mark.parametrize("samples", [1, 4])
+def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatch, samples):
     """The eye inside a sphere (its inside seen: normals turned to the eye), a transparent film
     (alpha 1 on hits, 0 elsewhere), a light among the spheres (shadows all round its map)."""
     s = cluster(m=200, seed=3)
@@ -163,7 +168,7 @@ def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatc
     big = Spheres(centers, radii, colors)
     lights = [PointLight(at(0.2, 0.1, 0.3), energy=300.0), *two_lights()]
     scene = scene_of(big, lights, film_transparent=True)
-    settings = RenderSettings(passes=ALL_PASSES, world_samples=0)
+    settings = RenderSettings(passes=ALL_PASSES, world_samples=0, samples=samples)
     spy = Spy(monkeypatch)
     ours = render(scene, settings, workers=2)
     assert spy.shaded > 0
@@ -179,7 +184,6 @@ def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatc
         "sun with an angle",
         "radius",
         "glossy",
-        "samples",
         "world light",
         "ao",
         "ellipsoid",
@@ -204,8 +208,6 @@ def test_other_frames_are_left_to_numpy(monkeypatch, change):
     elif change == "glossy":
         spheres = dataclasses.replace(spheres)
         kw["materials"] = Materials(kind=[PRINCIPLED], roughness=0.3)
-    elif change == "samples":
-        settings = dataclasses.replace(settings, samples=4)
     elif change == "world light":
         settings = dataclasses.replace(settings, world_samples=1)
         kw["world"] = World((0.2, 0.2, 0.2))
