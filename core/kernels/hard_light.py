@@ -37,14 +37,14 @@ from .grid_traverse import sphere_constants
 CHUNKS_PER_WORKER = 4  # pixel chunks per worker (load balance: shadowed pixels cost more)
 MIN_CHUNK = 1 << 13  # pixels per kernel call, at least
 
-_kept = weakref.WeakKeyDictionary()  # backend -> {lights key: LightTables}, one frame's
+_kept = weakref.WeakKeyDictionary()  # backend -> {lights key: HardLight or None}, a frame's
 _kept_lock = threading.Lock()
 
 
 @dataclass(frozen=True)
 class LightTables:
     """The lights of a frame as the kernel takes them (core.kernels.hard_light_kernel.shade_rows):
-    lights (L, 8), shadowed (L,), and the kept cube maps of the shadowed lights stacked:
+    lights (L, 9), shadowed (L,), and the kept cube maps of the shadowed lights stacked:
     rotation (L, 3, 3), turn (L,), faces (L, 6, 7), cell_base (L,), row_base (L,), start,
     items, next_bound, rows and free (L, M); the grid the shadowed suns' rays walk (the
     backend's kept grid of all spheres, empty without them): grid (lo, cell, res, cell_start,
@@ -109,7 +109,10 @@ class HardLight:
             normal_sum,
         )
         spheres = b.spheres
-        arrays = (spheres.centers, spheres.radii, b.colors, b.scale, b.pass_index, b.object_id)
+        arrays = tuple(
+            plain(a)
+            for a in (spheres.centers, spheres.radii, b.colors, b.scale, b.pass_index, b.object_id)
+        )
         rays = grid.vectors()
         n = len(t)
         n_workers = default_workers() if workers is None else int(workers)
@@ -125,14 +128,15 @@ class HardLight:
 
         try:
             run_chunks(run, ray_chunks(n, -(-n // parts)), n_workers)
-        except Exception as exc:  # a kernel that fails to compile or run: numpy from now on
+        except Exception as exc:  # a kernel that fails to compile: numpy from now on
             loader.disable(f"a kernel failed ({type(exc).__name__}: {exc})")
-            raise
+            return False  # (it failed before writing: nopython code raises nothing later)
         return True
 
 
 def hard_light(scene, settings, backend) -> HardLight | None:
-    """The frame's HardLight, or None where it does not apply (see the module)."""
+    """The frame's HardLight, or None where it does not apply (see the module); decided once
+    per backend and lights (every tile of a frame asks)."""
     kern = loader.kernels()
     if kern is None or type(backend) is not AnalyticBackend or backend.k or not backend.m:
         return None
@@ -140,6 +144,19 @@ def hard_light(scene, settings, backend) -> HardLight | None:
     if not all(_hard(li) for li in lights):
         return None
     shadowed = [bool(settings.shadows and li.cast_shadow) for li in lights]
+    key = tuple(
+        (type(li), tuple(li.matrix_world.ravel()), li.power, tuple(li.color), li.normalize, s)
+        for li, s in zip(lights, shadowed, strict=True)
+    )
+    with _kept_lock:
+        per_backend = _kept.setdefault(backend, {})
+        if key not in per_backend:
+            per_backend[key] = _plan(kern, backend, lights, shadowed)
+        return per_backend[key]
+
+
+def _plan(kern, backend, lights, shadowed) -> HardLight | None:
+    """hard_light past the checks of the frame's kinds of lights."""
     if any(s and type(li) is PointLight for li, s in zip(lights, shadowed, strict=True)):
         if not backend.point_maps:  # too few spheres for the kept cube maps
             return None
@@ -149,7 +166,7 @@ def hard_light(scene, settings, backend) -> HardLight | None:
         return None
     if _leaves_safe_range(s.centers, s.radii, lights):
         return None
-    tables = _kept_tables(backend, lights, shadowed)
+    tables = light_tables(backend, lights, shadowed)
     return HardLight(kern, backend, tables, float(backend.capabilities.shadow_epsilon))
 
 
@@ -162,24 +179,13 @@ def _hard(light) -> bool:
 
 def _leaves_safe_range(centers, radii, lights) -> bool:
     """Whether the shadow rays' numpy set-up would switch to its scaled formulas
-    (core.trace.rays.prepare), with a margin: the kernel has only the unscaled ones."""
+    (core.trace.rays.prepare), with a margin: the kernel has only the unscaled ones (a point
+    light's rays start at it, a sun's at the spheres)."""
     r_lo, big = safe_range(np.float64)
-    reach = max((float(np.abs(li.position).max()) for li in lights), default=0.0)  # suns: 0
+    points = [li for li in lights if type(li) is PointLight]
+    reach = max((float(np.abs(li.position).max()) for li in points), default=0.0)
     extent = float(np.abs(centers).max() + radii.max())
     return bool(radii.min() < r_lo * (1 + 1e-6) or (extent + reach) * (1 + 1e-6) > big)
-
-
-def _kept_tables(backend, lights, shadowed) -> LightTables:
-    """The frame's LightTables, built once per backend and lights (every tile shares them)."""
-    key = tuple(
-        (type(li), tuple(li.matrix_world.ravel()), li.power, tuple(li.color), li.normalize, s)
-        for li, s in zip(lights, shadowed, strict=True)
-    )
-    with _kept_lock:
-        per_backend = _kept.setdefault(backend, {})
-        if key not in per_backend:
-            per_backend[key] = light_tables(backend, lights, shadowed)
-        return per_backend[key]
 
 
 def light_tables(backend, lights, shadowed) -> LightTables:
