@@ -6,7 +6,8 @@ for the first), where ``loader.kernels()`` is not None. Where numba's cache lack
 index is missing or stale), ``on_compile()`` is called first, so a caller can say why the first
 render waits ("compiling kernels, first use": seconds), and the scenes render, compiling every
 kernel; the scene renders through the same code as any frame, so a kernel that a render path
-calls is warmed without being listed here. Where the cache holds every kernel, nothing more
+calls is warmed without being listed here (the few that only large frames reach are called once
+directly, ``call_unrendered``). Where the cache holds every kernel, nothing more
 happens: a frame then loads the kernels it calls from the cache (hundredths of a second each,
 after numba's one-time set-up).
 """
@@ -88,7 +89,16 @@ def warm_up(on_compile=None) -> WarmUp | None:
         before = cache_misses(kern)
         for scene in warm_scenes():
             render_quietly(scene)
+        call_unrendered(kern)
         return WarmUp(cache_misses(kern) > before, time.perf_counter() - start)
+
+
+def call_unrendered(kern) -> None:
+    """Compile the kernels a tiny frame never reaches, with the argument types renders give
+    them: the Z-order of many rays (core.kernels.grid_traverse.ray_order, from thousands of
+    rays on)."""
+    keys = np.empty(1, np.int64)
+    kern.grid.morton_keys(0, 1, np.zeros((1, 3)), np.zeros(3), np.ones(3), keys)
 
 
 def render_quietly(scene) -> None:
