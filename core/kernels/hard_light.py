@@ -1,21 +1,23 @@
 """Hard-lit Lambert tiles through one compiled kernel: camera hits shaded and written into passes.
 
 The commonest frame, a pinhole camera on diffuse spheres lit by point lights without size or
-suns of angle 0 with hard shadows, takes a dozen numpy passes per pixel after the camera kernel
-(hit record, facing normals, light samples, shadow rays, shading, scatters into the passes).
-``HardLight.shade`` does them in core.kernels.hard_light_kernel, pixel by pixel, with the numpy
-code's arithmetic in its order, so the passes equal the numpy path's (colours within rounding
-of the float32 cast, everything else bit for bit).
+suns of angle 0 with hard shadows, and by a uniform world, takes a dozen numpy passes per pixel
+after the camera kernel (hit record, facing normals, light samples, shadow rays, the world's
+samples and rays, shading, scatters into the passes). ``HardLight.shade`` does them in
+core.kernels.hard_light_kernel, pixel by pixel, with the numpy code's arithmetic in its order,
+so the passes equal the numpy path's (colours within rounding of the float32 cast, everything
+else bit for bit).
 
 ``hard_light(scene, settings, backend)`` returns the HardLight of a frame, or None where it does
 not apply and core.render.tile's numpy path runs: no kernel loaded (core.kernels.loader), a
 backend other than spheres alone (core.backends.analytic without ellipsoids), a light that is not
-a point light of radius 0 or a sun of angle 0 (spots, lights with a size), point lights' shadows
-on fewer spheres than the kept cube maps need (core.backends.analytic.POINT_MAP_SPHERES), data
-outside core.trace.roots.safe_range. The caller checks what the frame asks for (no lens,
-Lambert surfaces without emission, no world light, no AO pass, no textured background); with
-several samples per pixel each sample's hits are added into the tile's sums.
-Per tile, ``shade`` declines (False) where the camera kernel does.
+a point light of radius 0 or a sun of angle 0 (spots, lights with a size), a world lighting the
+surfaces through an environment texture (sampled with the BSDF), point lights' shadows on fewer
+spheres than the kept cube maps need (core.backends.analytic.POINT_MAP_SPHERES), data outside
+core.trace.roots.safe_range. The caller checks what the frame asks for (no lens, Lambert
+surfaces without emission, no AO pass, no textured background); with several samples per pixel
+each sample's hits are added into the tile's sums. Per tile, ``shade`` declines (False) where
+the camera kernel does.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..backends.analytic import AnalyticBackend
+from ..render.environment import environment_map, uniform_radiance
+from ..render.sampling import splitmix64, stratified
+from ..render.world_light import WORLD_STREAM, lights_surfaces
 from ..scene import PointLight, SunLight
 from ..trace.roots import safe_range
 from ..trace.threads import default_workers, ray_chunks, run_chunks
@@ -66,22 +71,35 @@ class LightTables:
 
 
 @dataclass(frozen=True)
+class WorldLight:
+    """A uniform world's light as the kernel takes it: radiance (3,), the stratified sample set
+    base (S, 2) (S = 0: the world lights nothing) and splitmix64 of its stream (uint64)."""
+
+    radiance: np.ndarray
+    base: np.ndarray
+    stream_hash: np.uint64
+
+
+@dataclass(frozen=True)
 class HardLight:
     """A frame's hard-lit Lambert shading in the compiled kernel (see the module)."""
 
     kern: object
     backend: AnalyticBackend
     tables: LightTables
+    world: WorldLight
     epsilon: float
 
     def shade(
-        self, camera_backend, grid, v, combined, normal, data, transparent, workers, sums=None
+        self, camera_backend, grid, v, combined, normal, data, transparent, workers, keys, sums=None
     ) -> bool:
         """Trace a pinhole ``grid``'s camera rays (the tile's, through ``camera_backend``: the
         frame's backend or its restricted view; clip range of the core.render.camera.View ``v``)
         and write the hits' passes: combined (N, 4) RGB (and alpha 1 where ``transparent``),
         normal (N, 3) or None, data {key: (N,)} of "depth", "index_ob", "sphere_id" (those
-        asked for). sums: (rgb (N, 3), covered (N,), normal (N, 3) or None) float64, for one
+        asked for). keys: (x0, y0, frame width, samples per pixel, this sample): where the
+        tile lies and which sample this is (the world's sample keys). sums: (rgb (N, 3),
+        covered (N,), normal (N, 3) or None) float64, for one
         sample of several: the hits are added into them instead (combined and normal unused).
         Misses are left as they are. False (nothing written) where the camera kernel does not
         apply."""
@@ -114,6 +132,8 @@ class HardLight:
             for a in (spheres.centers, spheres.radii, b.colors, b.scale, b.pass_index, b.object_id)
         )
         rays = grid.vectors()
+        world = self.world
+        key_info = np.array(keys, np.int64)
         n = len(t)
         n_workers = default_workers() if workers is None else int(workers)
         parts = max(1, min(CHUNKS_PER_WORKER * n_workers, n // MIN_CHUNK))
@@ -123,7 +143,8 @@ class HardLight:
                 part.start, part.stop, int(grid.width), rays, t, prim, *arrays,
                 tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
                 tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
-                tab.free, *tab.grid, bool(transparent), *out,
+                tab.free, *tab.grid, world.radiance, world.base, world.stream_hash, key_info,
+                bool(transparent), *out,
             )  # fmt: skip
 
         try:
@@ -143,20 +164,39 @@ def hard_light(scene, settings, backend) -> HardLight | None:
     lights = scene.lights
     if not all(_hard(li) for li in lights):
         return None
+    world = scene.world
+    lit_by_world = lights_surfaces(world, settings)
+    if lit_by_world and environment_map(world) is not None:  # a map: sampled with the BSDF
+        return None
     shadowed = [bool(settings.shadows and li.cast_shadow) for li in lights]
     key = tuple(
         (type(li), tuple(li.matrix_world.ravel()), li.power, tuple(li.color), li.normalize, s)
         for li, s in zip(lights, shadowed, strict=True)
     )
+    if lit_by_world:
+        key += (tuple(uniform_radiance(world)), settings.world_samples, settings.seed)
     with _kept_lock:
         per_backend = _kept.setdefault(backend, {})
         if key not in per_backend:
-            per_backend[key] = _plan(kern, backend, lights, shadowed)
+            light = world_light(world, settings) if lit_by_world else NO_WORLD
+            per_backend[key] = _plan(kern, backend, lights, shadowed, light)
         return per_backend[key]
 
 
-def _plan(kern, backend, lights, shadowed) -> HardLight | None:
-    """hard_light past the checks of the frame's kinds of lights."""
+def world_light(world, settings) -> WorldLight:
+    """The WorldLight of a uniform world that lights surfaces: the samples
+    core.render.world_light.unoccluded_fraction draws (its stream, seed and count)."""
+    seed, stream = settings.seed, WORLD_STREAM
+    base = plain(stratified(settings.world_samples, seed * 1000003 + stream), np.float64)
+    stream_hash = splitmix64(np.uint64((seed * 7 + stream) & 0xFFFFFFFFFFFFFFFF))
+    return WorldLight(plain(uniform_radiance(world), np.float64), base, np.uint64(stream_hash))
+
+
+NO_WORLD = WorldLight(np.zeros(3), np.zeros((0, 2)), np.uint64(0))
+
+
+def _plan(kern, backend, lights, shadowed, world) -> HardLight | None:
+    """hard_light past the checks of the frame's kinds of lights and world."""
     if any(s and type(li) is PointLight for li, s in zip(lights, shadowed, strict=True)):
         if not backend.point_maps:  # too few spheres for the kept cube maps
             return None
@@ -166,8 +206,8 @@ def _plan(kern, backend, lights, shadowed) -> HardLight | None:
         return None
     if _leaves_safe_range(s.centers, s.radii, lights):
         return None
-    tables = light_tables(backend, lights, shadowed)
-    return HardLight(kern, backend, tables, float(backend.capabilities.shadow_epsilon))
+    tables = light_tables(backend, lights, shadowed, walks=len(world.base) > 0)
+    return HardLight(kern, backend, tables, world, float(backend.capabilities.shadow_epsilon))
 
 
 def _hard(light) -> bool:
@@ -188,10 +228,11 @@ def _leaves_safe_range(centers, radii, lights) -> bool:
     return bool(radii.min() < r_lo * (1 + 1e-6) or (extent + reach) * (1 + 1e-6) > big)
 
 
-def light_tables(backend, lights, shadowed) -> LightTables:
+def light_tables(backend, lights, shadowed, walks=False) -> LightTables:
     """LightTables of point lights ``lights`` without size (shadowed (L,): which trace shadow
     rays, through ``backend``'s kept cube map around each; see LightTables). One shadowed
-    light's map is used as it is; several are stacked (copies)."""
+    light's map is used as it is; several are stacked (copies). walks: rays other than the
+    suns' walk the kept grid (the world's), so its tables are needed."""
     count = len(lights)
     table = np.zeros((count, 9))
     rotation = np.tile(np.eye(3), (count, 1, 1))
@@ -240,11 +281,11 @@ def light_tables(backend, lights, shadowed) -> LightTables:
         free = free[0][None]
     else:
         free = np.stack(free) if count else np.zeros((0, backend.m), np.bool_)
-    suns = any(s and type(li) is SunLight for li, s in zip(lights, shadowed, strict=True))
+    walks = walks or any(s and type(li) is SunLight for li, s in zip(lights, shadowed, strict=True))
     return LightTables(
         table, np.array(shadowed, np.bool_), rotation, turn, faces, cell_base, row_base,
         plain(start, np.int64), plain(items, np.int32), plain(next_bound, np.float64),
-        plain(map_rows, np.float64), plain(free, np.bool_), sun_grid(backend if suns else None),
+        plain(map_rows, np.float64), plain(free, np.bool_), sun_grid(backend if walks else None),
     )  # fmt: skip
 
 

@@ -15,6 +15,11 @@ operations in the same order (no fastmath: LLVM contracts nothing into fused mul
   that nothing shades (CubeMap.unshadowed), traced through the light's kept cube map with the
   test of core.kernels.cubemap_kernel; for a sun from the point lifted by ε·scale towards the
   sun, walked through the grid of all spheres (core.kernels.grid_kernel);
+* a uniform world's light, as core.render.world_light.world_lighting gives it to Lambert
+  points: the sample key of the pixel's sample, its rotation of the stratified set
+  (core.kernels.hashing_kernel), the cosine-weighted rays from the point lifted by ε·scale
+  walked through the grid of all spheres (core.kernels.world_kernel.free_directions), the
+  albedo as lambert_albedo computes it, times the unoccluded fraction and the world's radiance;
 * radiance = Σ_lights w·V·color·power, times albedo/π, as core.render.shading.direct_lighting;
 
 and writes Combined's RGB (alpha 1 under a transparent film), the normal, depth, object index
@@ -31,6 +36,8 @@ import numpy as np
 from .camera_kernel import ray_length
 from .cubemap_kernel import blocked_from_point, cube_cell
 from .grid_kernel import walk
+from .hashing_kernel import hash_pair
+from .world_kernel import free_directions
 
 JIT = {"nogil": True, "cache": True, "error_model": "numpy"}
 SUN = 1.0  # lights[:, 8]: 0 for a point light, SUN for a sun
@@ -72,6 +79,10 @@ def shade_rows(
     grid_big,
     miss_l2,
     grid_scene,
+    world_rgb,
+    world_base,
+    stream_hash,
+    key_info,
     transparent,
     combined,
     normal,
@@ -93,7 +104,11 @@ def shade_rows(
     epsilon: the backend's shadow epsilon. A sun's shadow rays walk the grid of all spheres
     (core.kernels.grid_kernel.walk: grid_lo, grid_cell, grid_res, grid_start, grid_items,
     grid_big, miss_l2 (M,), grid_scene), from the point lifted by ε·scale along n towards
-    the sun, as visible_delta traces them. Per point light l its kept cube map, stacked:
+    the sun, as visible_delta traces them, and the world's rays. world_rgb (3,): the uniform
+    world's radiance; world_base (S, 2): its stratified sample set (S = 0: the world lights
+    nothing); stream_hash: splitmix64 of its stream; key_info (5,) int64: the tile's x0, y0,
+    the frame's width, the samples per pixel and this sample's index (the sample keys of
+    core.render.tile.sample_keys). Per point light l its kept cube map, stacked:
     rotation (L, 3, 3), turn (L,), faces (L, 6, 7) (core.kernels.cubemap_kernel.cube_cell),
     its cells from cell_base[l] in start (CSR over items / next_bound, item values local to the
     map), its spheres' rows (core.kernels.cubemap_kernel.trace_rays) from row_base[l] in rows,
@@ -110,6 +125,7 @@ def shade_rows(
     o0, d0, ddx, ddy = rays[0], rays[3], rays[4], rays[5]
     ox, oy, oz = o0[0], o0[1], o0[2]
     summed = rgb.shape[0] > 0
+    world_count = world_base.shape[0]
     want_normal = normal_sum.shape[0] > 0 if summed else normal.shape[0] > 0
     want_depth = depth.shape[0] > 0
     want_index = index_ob.shape[0] > 0
@@ -210,6 +226,31 @@ def shade_rows(
             r0 = red[q] * (colors[j, 0] / np.pi)
             r1 = green[q] * (colors[j, 1] / np.pi)
             r2 = blue[q] * (colors[j, 2] / np.pi)
+            if world_count:  # the uniform world's light: cosine-weighted rays through the grid
+                row = k // width
+                pixel = np.uint64(row + key_info[1]) * np.uint64(key_info[2]) + np.uint64(
+                    k - row * width + key_info[0]
+                )
+                key = pixel * np.uint64(key_info[3]) + np.uint64(key_info[4])
+                su, sv = hash_pair(key, stream_hash)
+                h = epsilon * (scale[j] + 0.0) + 1e-300
+                unblocked = free_directions(
+                    px[q], py[q], pz[q], nx[q], ny[q], nz[q], h, world_base, su, sv, np.inf,
+                    grid_lo, grid_cell, grid_res, grid_start, grid_items, grid_big, centers, radii,
+                    miss_l2, grid_scene,
+                )  # fmt: skip
+                fraction = unblocked / world_count
+                # core.render.world_light.lambert_albedo: f·cos / pdf along the normal
+                cos_i = (nx[q] * nx[q] + ny[q] * ny[q]) + nz[q] * nz[q]
+                up = cos_i > 0
+                pdf = cos_i / np.pi if up else 0.0
+                cos_c = max(cos_i, 0.0)
+                f0 = colors[j, 0] / np.pi if up else 0.0
+                f1 = colors[j, 1] / np.pi if up else 0.0
+                f2 = colors[j, 2] / np.pi if up else 0.0
+                r0 += ((f0 * cos_c) / pdf * fraction) * world_rgb[0]
+                r1 += ((f1 * cos_c) / pdf * fraction) * world_rgb[1]
+                r2 += ((f2 * cos_c) / pdf * fraction) * world_rgb[2]
             if summed:  # one sample of several: into the sums
                 rgb[k, 0] += r0
                 rgb[k, 1] += r1

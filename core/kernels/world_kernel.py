@@ -52,33 +52,65 @@ def unoccluded_counts(
     free (N,) float64: written for these points only.
     """
     for i in range(first, last):
-        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
-        (e1x, e1y, e1z), (e2x, e2y, e2z) = orthonormal_basis(nx, ny, nz)
-        h = lift[i]
-        ox, oy, oz = points[i, 0] + nx * h, points[i, 1] + ny * h, points[i, 2] + nz * h
-        count = 0.0
-        for k in range(base.shape[0]):
-            # core.sampling.rotated, then core.lights.cosine_hemisphere
-            u0 = base[k, 0] + shift[i, 0]
-            u1 = base[k, 1] + shift[i, 1]
-            u0 = u0 - math.floor(u0)
-            u1 = u1 - math.floor(u1)
-            r = math.sqrt(u0)
-            phi = TWO_PI * u1
-            a = r * math.cos(phi)
-            b = r * math.sin(phi)
-            c = math.sqrt(max(0.0, 1 - u0))
-            dx = (e1x * a + e2x * b) + nx * c
-            dy = (e1y * a + e2y * b) + ny * c
-            dz = (e1z * a + e2z * b) + nz * c
-            ln = ray_length(ox, oy, oz, dx, dy, dz, 0.0, distance)
-            if ln == 0:
-                count += 1.0  # a ray that cannot hit anything is not blocked
-                continue
-            _, j = walk(
-                ox, oy, oz, dx / ln, dy / ln, dz / ln, ln, 0.0, distance, lo, cell, res,
-                cell_start, cell_items, big, centers, radii, miss_l2, scene, True,
-            )  # fmt: skip
-            if j < 0:
-                count += 1.0
-        free[i] = count
+        free[i] = free_directions(
+            points[i, 0], points[i, 1], points[i, 2], normals[i, 0], normals[i, 1],
+            normals[i, 2], lift[i], base, shift[i, 0], shift[i, 1], distance, lo, cell, res,
+            cell_start, cell_items, big, centers, radii, miss_l2, scene,
+        )  # fmt: skip
+
+
+@numba.njit(**JIT)
+def free_directions(
+    px,
+    py,
+    pz,
+    nx,
+    ny,
+    nz,
+    h,
+    base,
+    shift_u,
+    shift_v,
+    distance,
+    lo,
+    cell,
+    res,
+    cell_start,
+    cell_items,
+    big,
+    centers,
+    radii,
+    miss_l2,
+    scene,
+):
+    """How many of the S directions of base (S, 2), rotated by (shift_u, shift_v), reach
+    ``distance`` unblocked from the point (px, py, pz) with unit normal (nx, ny, nz), the rays
+    starting at p + n·h (``unoccluded_counts`` for one point), as a float."""
+    (e1x, e1y, e1z), (e2x, e2y, e2z) = orthonormal_basis(nx, ny, nz)
+    ox, oy, oz = px + nx * h, py + ny * h, pz + nz * h
+    count = 0.0
+    for k in range(base.shape[0]):
+        # core.sampling.rotated, then core.lights.cosine_hemisphere
+        u0 = base[k, 0] + shift_u
+        u1 = base[k, 1] + shift_v
+        u0 = u0 - math.floor(u0)
+        u1 = u1 - math.floor(u1)
+        r = math.sqrt(u0)
+        phi = TWO_PI * u1
+        a = r * math.cos(phi)
+        b = r * math.sin(phi)
+        c = math.sqrt(max(0.0, 1 - u0))
+        dx = (e1x * a + e2x * b) + nx * c
+        dy = (e1y * a + e2y * b) + ny * c
+        dz = (e1z * a + e2z * b) + nz * c
+        ln = ray_length(ox, oy, oz, dx, dy, dz, 0.0, distance)
+        if ln == 0:
+            count += 1.0  # a ray that cannot hit anything is not blocked
+            continue
+        _, j = walk(
+            ox, oy, oz, dx / ln, dy / ln, dz / ln, ln, 0.0, distance, lo, cell, res,
+            cell_start, cell_items, big, centers, radii, miss_l2, scene, True,
+        )  # fmt: skip
+        if j < 0:
+            count += 1.0
+    return count

@@ -123,7 +123,7 @@ def render_tile(
     emits = bool(np.any(scene.materials.emissive()))
     fused = None  # hard-lit Lambert pixels shaded into the passes by one compiled kernel
     if lens is None and not textured and ao is None and not emits:
-        if plain and settings.shading == "SHADED" and not sampled:
+        if plain and settings.shading == "SHADED":
             fused = hard_light(scene, settings, backend)
     for s in range(start, stop):
         offset = offsets[s]
@@ -133,7 +133,8 @@ def render_tile(
             grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
             if fused is not None and fused.shade(
                 camera_backend, grid, v, combined, normal, data if s == start else {},
-                transparent, workers, None if count == 1 else (rgb, covered, normal),
+                transparent, workers, (tile.x0, tile.y0, v.width, k, s),
+                None if count == 1 else (rgb, covered, normal),
             ):  # fmt: skip
                 continue  # the kernel wrote the passes (or added to the sums)
             hits = camera_hits(camera_backend, grid, v, workers)

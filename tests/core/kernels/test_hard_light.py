@@ -37,6 +37,7 @@ from core.scene import (  # noqa: E402
 
 tile_module = importlib.import_module("core.render.tile")
 ALL_PASSES = DEFAULT_PASSES
+SKY = (0.3, 0.35, 0.4)  # a uniform world bright enough to light the spheres visibly
 
 
 def at(x, y, z):
@@ -136,6 +137,11 @@ CASES = {
     "a sun": dict(lights=lambda: [sun()]),
     "a sun and point lights": dict(lights=lambda: [sun(), *two_lights()]),
     "anti-aliased": dict(samples=5),
+    "world light": dict(world_samples=1, world=SKY),
+    "world light, 3 samples a point, anti-aliased": dict(
+        world_samples=3, samples=4, seed=5, world=SKY
+    ),
+    "world light and a sun": dict(world_samples=2, lights=lambda: [sun()], world=SKY),
     "anti-aliased sun, Combined alone": dict(
         samples=3, lights=lambda: [sun()], passes=("combined",)
     ),
@@ -145,7 +151,8 @@ CASES = {
 @pytest.mark.parametrize("case", list(CASES))
 def test_frames_equal_the_numpy_shading(monkeypatch, case):
     options = dict(CASES[case])
-    scene = scene_of(cluster(), options.pop("lights", two_lights)())
+    world = options.pop("world", (0.02, 0.03, 0.04))
+    scene = scene_of(cluster(), options.pop("lights", two_lights)(), world=world)
     settings = RenderSettings(**{"passes": ALL_PASSES, "world_samples": 0, **options})
     spy = Spy(monkeypatch)
     ours = render(scene, settings, workers=2)
@@ -154,7 +161,9 @@ def test_frames_equal_the_numpy_shading(monkeypatch, case):
     assert_same_frames(ours, numpy_only(scene, settings), colour_tol=1e-6)
     if ours.sphere_id is not None:
         lit = ours.combined[..., :3][ours.sphere_id >= 0]
-        assert lit.max() > 0.05 and (lit.sum(axis=1) == 0).mean() > 0.01  # lit and shadowed
+        assert lit.max() > 0.05
+        if not settings.world_samples:  # lit and shadowed pixels both (the world lights all)
+            assert (lit.sum(axis=1) == 0).mean() > 0.01
 
 
 @pytest.mark.parametrize("samples", [1, 4])
@@ -184,7 +193,7 @@ def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatc
         "sun with an angle",
         "radius",
         "glossy",
-        "world light",
+        "environment texture",
         "ao",
         "ellipsoid",
         "few spheres",
@@ -208,9 +217,9 @@ def test_other_frames_are_left_to_numpy(monkeypatch, change):
     elif change == "glossy":
         spheres = dataclasses.replace(spheres)
         kw["materials"] = Materials(kind=[PRINCIPLED], roughness=0.3)
-    elif change == "world light":
-        settings = dataclasses.replace(settings, world_samples=1)
-        kw["world"] = World((0.2, 0.2, 0.2))
+    elif change == "environment texture":  # its light is sampled with the BSDF
+        sky = np.linspace(0.1, 1.0, 8 * 16 * 3).reshape(8, 16, 3)
+        kw["world"] = World(texture=sky, film_transparent=True)
     elif change == "ao":
         settings = dataclasses.replace(settings, passes=(*ALL_PASSES, "ao"))
     elif change == "ellipsoid":
