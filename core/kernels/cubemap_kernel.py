@@ -84,6 +84,28 @@ def blocked_from_point(ux, uy, uz, size, t_lo, t_hi, cell, start, items, next_bo
 
 
 @numba.njit(**JIT)
+def blocked_from_ray(
+    ox, oy, oz, ux, uy, uz, size, t_lo, t_hi, cell, start, items, next_bound, rows, base
+):
+    """``blocked_from_point`` for a ray from its own origin (ox, oy, oz) within the reach of a
+    map with reach (its rows hold -c and NaN: f = o + (-c), C per pair), as ``trace_rays``
+    tests such rays."""
+    s_max = t_hi * size
+    for s in range(start[cell], start[cell + 1]):
+        j = base + int(items[s])
+        radius = rows[j, 3]
+        t = sphere_root(
+            ox + rows[j, 0], oy + rows[j, 1], oz + rows[j, 2], ux, uy, uz, radius,
+            radius * radius * (1 + MISS_SLACK), rows[j, 4], size, t_lo, t_hi,
+        )  # fmt: skip
+        if t < np.inf:
+            return True
+        if not next_bound[s] < s_max:
+            return False
+    return False
+
+
+@numba.njit(**JIT)
 def trace_rays(
     lo,
     hi,
@@ -155,6 +177,14 @@ def trace_rays(
                 ):
                     blocked[k] = True
                 continue
+            if not nearest:
+                row = k if per_origin else 0
+                if blocked_from_ray(
+                    origins[row, 0], origins[row, 1], origins[row, 2], ux, uy, uz, size, t_lo,
+                    t_hi, cell, start, items, next_bound, rows, 0,
+                ):  # fmt: skip
+                    blocked[k] = True
+                continue
             if own:
                 row = k if per_origin else 0
                 ox, oy, oz = origins[row, 0], origins[row, 1], origins[row, 2]
@@ -172,18 +202,11 @@ def trace_rays(
                     size, t_lo, t_hi,
                 )  # fmt: skip
                 bound = next_bound[s]
-                if nearest:
-                    if t < best_t or (t == best_t and j < best_i and t < np.inf):  # as nearer
-                        best_t, best_i = t, j
-                    if not (bound < s_max and best_t * size >= bound):
-                        break  # no later item can be nearer, nor tie
-                else:
-                    if t < np.inf:
-                        blocked[k] = True
-                        break
-                    if not bound < s_max:
-                        break
-            if nearest and best_i >= 0:
+                if t < best_t or (t == best_t and j < best_i and t < np.inf):  # as nearer
+                    best_t, best_i = t, j
+                if not (bound < s_max and best_t * size >= bound):
+                    break  # no later item can be nearer, nor tie
+            if best_i >= 0:
                 out_t[k] = best_t
                 out_i[k] = best_i
 

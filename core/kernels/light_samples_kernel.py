@@ -24,27 +24,37 @@ def disk_samples(first, last, c, r, radiance, p, n, u, direction, position, weig
     each point p (N, 3) (unit normals n (N, 3)) picked by u (N, 2) in [0, 1): the unit
     direction (N, 3) from p towards it, the sample's position (N, 3) and its weight (N,)
     (radiance per unit power × cos at p × cos at the disk × disk area / distance²)."""
-    area = np.pi * r * r
     for i in range(first, last):
-        vx, vy, vz = c[0] - p[i, 0], c[1] - p[i, 1], c[2] - p[i, 2]
-        dist = math.sqrt((vx * vx + vy * vy) + vz * vz)
-        dd = dist if dist > 0 else 1.0
-        ax, ay, az = -vx / dd, -vy / dd, -vz / dd  # from the light towards p
-        (e1x, e1y, e1z), (e2x, e2y, e2z) = orthonormal_basis(ax, ay, az)
-        rho = r * math.sqrt(u[i, 0])
-        phi = TWO_PI * u[i, 1]
-        a = rho * math.cos(phi)
-        b = rho * math.sin(phi)
-        qx = (c[0] + e1x * a) + e2x * b
-        qy = (c[1] + e1y * a) + e2y * b
-        qz = (c[2] + e1z * a) + e2z * b
-        wx, wy, wz = qx - p[i, 0], qy - p[i, 1], qz - p[i, 2]
-        t = math.sqrt((wx * wx + wy * wy) + wz * wz)
-        if not t > 0:
-            t = np.inf
-        dx, dy, dz = wx / t, wy / t, wz / t
-        cos_l = abs((ax * dx + ay * dy) + az * dz)
-        cos_p = max((n[i, 0] * dx + n[i, 1] * dy) + n[i, 2] * dz, 0.0)
+        (dx, dy, dz), (qx, qy, qz), w = disk_sample(
+            c[0], c[1], c[2], r, radiance, p[i, 0], p[i, 1], p[i, 2], n[i, 0], n[i, 1],
+            n[i, 2], u[i, 0], u[i, 1],
+        )  # fmt: skip
         direction[i, 0], direction[i, 1], direction[i, 2] = dx, dy, dz
         position[i, 0], position[i, 1], position[i, 2] = qx, qy, qz
-        weight[i] = radiance * cos_p * cos_l * area / (t * t)
+        weight[i] = w
+
+
+@numba.njit(**JIT)
+def disk_sample(cx, cy, cz, r, radiance, px, py, pz, nx, ny, nz, u0, u1):
+    """``disk_samples`` for one point: (direction (3 floats), position (3 floats), weight)."""
+    area = np.pi * r * r
+    vx, vy, vz = cx - px, cy - py, cz - pz
+    dist = math.sqrt((vx * vx + vy * vy) + vz * vz)
+    dd = dist if dist > 0 else 1.0
+    ax, ay, az = -vx / dd, -vy / dd, -vz / dd  # from the light towards p
+    (e1x, e1y, e1z), (e2x, e2y, e2z) = orthonormal_basis(ax, ay, az)
+    rho = r * math.sqrt(u0)
+    phi = TWO_PI * u1
+    a = rho * math.cos(phi)
+    b = rho * math.sin(phi)
+    qx = (cx + e1x * a) + e2x * b
+    qy = (cy + e1y * a) + e2y * b
+    qz = (cz + e1z * a) + e2z * b
+    wx, wy, wz = qx - px, qy - py, qz - pz
+    t = math.sqrt((wx * wx + wy * wy) + wz * wz)
+    if not t > 0:
+        t = np.inf
+    dx, dy, dz = wx / t, wy / t, wz / t
+    cos_l = abs((ax * dx + ay * dy) + az * dz)
+    cos_p = max((nx * dx + ny * dy) + nz * dz, 0.0)
+    return (dx, dy, dz), (qx, qy, qz), radiance * cos_p * cos_l * area / (t * t)

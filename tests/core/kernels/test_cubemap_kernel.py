@@ -11,6 +11,8 @@ checks that the kernel, not the numpy fallback, gave the answers it should give.
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pytest
 
@@ -304,6 +306,9 @@ def test_a_frame_with_shadows_is_the_same_pixels_with_the_kernel_on_and_off(
         world=World((0.05, 0.05, 0.05)),
     )
     settings = RenderSettings(samples=2, shadows=True, light_samples=4, tile_size=64)
+    # the shading's own shadow queries (the hard-lit tiles' kernel makes them inside itself)
+    tile = importlib.import_module("core.render.tile")
+    monkeypatch.setattr(tile, "hard_light", lambda *args: None)
     on = render(scene, settings, workers=2)
     assert answered and all(answered)
     monkeypatch.setattr(cubemap, "trace_compiled", lambda *args, **kwargs: False)  # numpy
