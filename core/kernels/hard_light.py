@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import lights as lt
 from ..backends.analytic import AnalyticBackend
 from ..render.environment import environment_map, uniform_radiance
 from ..render.sampling import splitmix64, stratified
@@ -53,7 +54,8 @@ class LightTables:
     rotation (L, 3, 3), turn (L,), faces (L, 6, 7), cell_base (L,), row_base (L,), start,
     items, next_bound, rows and free (L, M); the grid the shadowed suns' rays walk (the
     backend's kept grid of all spheres, empty without them): grid (lo, cell, res, cell_start,
-    cell_items, big, miss_l2, scene)."""
+    cell_items, big, miss_l2, scene); for the lights with a radius their samples' stratified
+    sets base (L, S, 2) and the splitmix64 of their streams, hashes (L,) uint64."""
 
     lights: np.ndarray
     shadowed: np.ndarray
@@ -68,6 +70,8 @@ class LightTables:
     rows: np.ndarray
     free: np.ndarray
     grid: tuple
+    base: np.ndarray
+    hashes: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -144,7 +148,7 @@ class HardLight:
                 tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
                 tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
                 tab.free, *tab.grid, world.radiance, world.base, world.stream_hash, key_info,
-                bool(transparent), *out,
+                tab.base, tab.hashes, bool(transparent), *out,
             )  # fmt: skip
 
         try:
@@ -171,15 +175,17 @@ def hard_light(scene, settings, backend) -> HardLight | None:
     shadowed = [bool(settings.shadows and li.cast_shadow) for li in lights]
     key = tuple(
         (type(li), tuple(li.matrix_world.ravel()), li.power, tuple(li.color), li.normalize, s)
+        + (getattr(li, "radius", 0.0), getattr(li, "soft_falloff", True))
         for li, s in zip(lights, shadowed, strict=True)
     )
+    key += (settings.light_samples, settings.seed)
     if lit_by_world:
         key += (tuple(uniform_radiance(world)), settings.world_samples, settings.seed)
     with _kept_lock:
         per_backend = _kept.setdefault(backend, {})
         if key not in per_backend:
             light = world_light(world, settings) if lit_by_world else NO_WORLD
-            per_backend[key] = _plan(kern, backend, lights, shadowed, light)
+            per_backend[key] = _plan(kern, backend, lights, shadowed, light, settings)
         return per_backend[key]
 
 
@@ -195,7 +201,7 @@ def world_light(world, settings) -> WorldLight:
 NO_WORLD = WorldLight(np.zeros(3), np.zeros((0, 2)), np.uint64(0))
 
 
-def _plan(kern, backend, lights, shadowed, world) -> HardLight | None:
+def _plan(kern, backend, lights, shadowed, world, settings) -> HardLight | None:
     """hard_light past the checks of the frame's kinds of lights and world."""
     if any(s and type(li) is PointLight for li, s in zip(lights, shadowed, strict=True)):
         if not backend.point_maps:  # too few spheres for the kept cube maps
@@ -206,14 +212,16 @@ def _plan(kern, backend, lights, shadowed, world) -> HardLight | None:
         return None
     if _leaves_safe_range(s.centers, s.radii, lights):
         return None
-    tables = light_tables(backend, lights, shadowed, walks=len(world.base) > 0)
+    tables = light_tables(backend, lights, shadowed, settings, walks=len(world.base) > 0)
     return HardLight(kern, backend, tables, world, float(backend.capabilities.shadow_epsilon))
 
 
 def _hard(light) -> bool:
-    """A point light without size or a sun of angle 0 (not a spot, not a light with extent)."""
+    """A point light (without size, or with a radius and soft falloff: Cycles' disk) or a sun
+    of angle 0 (not a spot, an area light, a sphere-emitting point light, a sun with an
+    angle)."""
     if type(light) is PointLight:
-        return light.radius == 0
+        return light.radius == 0 or light.soft_falloff
     return type(light) is SunLight and light.angle == 0
 
 
@@ -223,18 +231,23 @@ def _leaves_safe_range(centers, radii, lights) -> bool:
     light's rays start at it, a sun's at the spheres)."""
     r_lo, big = safe_range(np.float64)
     points = [li for li in lights if type(li) is PointLight]
-    reach = max((float(np.abs(li.position).max()) for li in points), default=0.0)
+    reach = max((float(np.abs(li.position).max()) + li.radius for li in points), default=0.0)
     extent = float(np.abs(centers).max() + radii.max())
     return bool(radii.min() < r_lo * (1 + 1e-6) or (extent + reach) * (1 + 1e-6) > big)
 
 
-def light_tables(backend, lights, shadowed, walks=False) -> LightTables:
-    """LightTables of point lights ``lights`` without size (shadowed (L,): which trace shadow
-    rays, through ``backend``'s kept cube map around each; see LightTables). One shadowed
-    light's map is used as it is; several are stacked (copies). walks: rays other than the
-    suns' walk the kept grid (the world's), so its tables are needed."""
+def light_tables(backend, lights, shadowed, settings, walks=False) -> LightTables:
+    """LightTables of ``lights`` (shadowed (L,): which trace shadow rays, through ``backend``'s
+    kept cube map around each point light, or its kept grid for suns; see LightTables), with
+    settings.light_samples samples of each light with a radius. One shadowed light's map is
+    used as it is; several are stacked (copies). walks: rays other than the suns' walk the kept
+    grid (the world's), so its tables are needed."""
     count = len(lights)
-    table = np.zeros((count, 9))
+    kinds = loader.kernels().hard_light
+    table = np.zeros((count, 12))
+    samples = settings.light_samples
+    base = np.zeros((count, samples, 2))
+    hashes = np.zeros(count, np.uint64)
     rotation = np.tile(np.eye(3), (count, 1, 1))
     turn = np.zeros(count, np.bool_)
     faces = np.full((count, 6, 7), np.nan)  # no face grids: no cells
@@ -247,22 +260,32 @@ def light_tables(backend, lights, shadowed, walks=False) -> LightTables:
         table[i, 4:7] = li.color * li.power  # core.lights.radiant_scale
         if type(li) is SunLight:  # core.lights' sun: the direction towards it
             table[i, :3] = -li.direction
-            table[i, 8] = loader.kernels().hard_light.SUN
+            table[i, 8] = kinds.SUN
             continue
         position = np.asarray(li.position, np.float64)
-        inv_area = 0.25 if li.normalize else 1.0  # core.lights: a point light of radius 0
         table[i, :3] = position
-        table[i, 3] = inv_area / np.pi
         table[i, 7] = float(np.linalg.norm(position))  # core.render.shading.shadow_offset's
+        reach = 0.0
+        if li.radius == 0:
+            inv_area = 0.25 if li.normalize else 1.0  # core.lights: a point light of radius 0
+            table[i, 3] = inv_area / np.pi
+        else:  # core.lights' disk, and core.render.shading.soft_irradiance's samples
+            r = li.radius
+            inv_area = 1.0 / (4 * np.pi * r * r) if li.normalize else 1.0
+            _, reach = lt.sample_ball(li)
+            table[i, 8:12] = kinds.DISK, r, inv_area / np.pi, reach
+            base[i] = stratified(samples, settings.seed * 1000003 + i)
+            hashes[i] = splitmix64(np.uint64((settings.seed * 7 + 1 + i) & 0xFFFFFFFFFFFFFFFF))
         if not traced:
             continue
-        cube = backend.point_map(li.position)
+        cube = backend.point_map(li.position, reach)
         tables = cube.kernel_tables()
         rotation[i], turn[i], faces[i] = tables.rotation, tables.turn, tables.faces
         cell_base[i], row_base[i] = cells, rows
         cells += len(tables.start) - 1
         rows += len(tables.rows)
-        free[i] = cube.unshadowed()
+        if reach == 0:
+            free[i] = cube.unshadowed()
         maps.append(tables)
     if len(maps) == 1:  # the map's own tables, no copies
         one = maps[0]
@@ -286,6 +309,7 @@ def light_tables(backend, lights, shadowed, walks=False) -> LightTables:
         table, np.array(shadowed, np.bool_), rotation, turn, faces, cell_base, row_base,
         plain(start, np.int64), plain(items, np.int32), plain(next_bound, np.float64),
         plain(map_rows, np.float64), plain(free, np.bool_), sun_grid(backend if walks else None),
+        base, hashes,
     )  # fmt: skip
 
 

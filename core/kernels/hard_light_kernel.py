@@ -33,14 +33,16 @@ import math
 import numba
 import numpy as np
 
-from .camera_kernel import ray_length
-from .cubemap_kernel import blocked_from_point, cube_cell
+from .camera_kernel import MISS_SLACK, ray_length, sphere_root
+from .cubemap_kernel import blocked_from_point, blocked_from_ray, cube_cell
 from .grid_kernel import walk
 from .hashing_kernel import hash_pair
+from .light_samples_kernel import disk_sample
 from .world_kernel import free_directions
 
 JIT = {"nogil": True, "cache": True, "error_model": "numpy"}
-SUN = 1.0  # lights[:, 8]: 0 for a point light, SUN for a sun
+SUN = 1.0  # lights[:, 8]: 0 for a point light without size, SUN for a sun,
+DISK = 2.0  # DISK for a point light with a radius (its disk facing the point, soft falloff)
 BLOCK = 128  # pixels whose hits are gathered, then lit light by light (loops LLVM vectorizes)
 
 
@@ -83,6 +85,8 @@ def shade_rows(
     world_base,
     stream_hash,
     key_info,
+    light_base,
+    light_hash,
     transparent,
     combined,
     normal,
@@ -135,6 +139,7 @@ def shade_rows(
     nx, ny, nz = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
     weight = np.empty(BLOCK)
     red, green, blue = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
+    keys = np.empty(BLOCK, np.uint64)
     for b0 in range(lo, hi, BLOCK):
         b1 = min(b0 + BLOCK, hi)
         count = 0
@@ -165,10 +170,24 @@ def shade_rows(
             px[q], py[q], pz[q] = qx, qy, qz
             nx[q], ny[q], nz[q] = ax * flip, ay * flip, az * flip
             red[q], green[q], blue[q] = 0.0, 0.0, 0.0
+            # core.render.tile.sample_keys: (global pixel index) × samples + sample
+            pixel = np.uint64(row + key_info[1]) * np.uint64(key_info[2]) + np.uint64(
+                k - row * width + key_info[0]
+            )
+            keys[q] = pixel * np.uint64(key_info[3]) + np.uint64(key_info[4])
         for li in range(lights.shape[0]):
             lx, ly, lz = lights[li, 0], lights[li, 1], lights[li, 2]
             factor = lights[li, 3]
-            if lights[li, 8] == SUN:  # (lx, ly, lz): the unit direction towards the sun
+            if lights[li, 8] == DISK:  # samples of its disk, their shadows, their mean
+                for q in range(count):
+                    j = prim[at[q]]
+                    su, sv = hash_pair(keys[q], light_hash[li])
+                    weight[q] = disk_light(
+                        li, px[q], py[q], pz[q], nx[q], ny[q], nz[q], scale[j], su, sv, lights,
+                        shadowed[li], epsilon, light_base, rotation, turn, faces, cell_base,
+                        row_base, start, items, next_bound, rows, centers, radii,
+                    )  # fmt: skip
+            elif lights[li, 8] == SUN:  # (lx, ly, lz): the unit direction towards the sun
                 for q in range(count):
                     cos = ((0.0 + nx[q] * lx) + ny[q] * ly) + nz[q] * lz
                     weight[q] = max(cos, 0.0)
@@ -195,7 +214,7 @@ def shade_rows(
                         )  # fmt: skip
                         if blocker >= 0:
                             weight[q] = 0.0
-            elif shadowed[li]:
+            elif shadowed[li] and lights[li, 8] != DISK:
                 lift = lights[li, 7]
                 base_c, base_r = cell_base[li], row_base[li]
                 for q in range(count):
@@ -227,12 +246,7 @@ def shade_rows(
             r1 = green[q] * (colors[j, 1] / np.pi)
             r2 = blue[q] * (colors[j, 2] / np.pi)
             if world_count:  # the uniform world's light: cosine-weighted rays through the grid
-                row = k // width
-                pixel = np.uint64(row + key_info[1]) * np.uint64(key_info[2]) + np.uint64(
-                    k - row * width + key_info[0]
-                )
-                key = pixel * np.uint64(key_info[3]) + np.uint64(key_info[4])
-                su, sv = hash_pair(key, stream_hash)
+                su, sv = hash_pair(keys[q], stream_hash)
                 h = epsilon * (scale[j] + 0.0) + 1e-300
                 unblocked = free_directions(
                     px[q], py[q], pz[q], nx[q], ny[q], nz[q], h, world_base, su, sv, np.inf,
@@ -272,3 +286,87 @@ def shade_rows(
                 index_ob[k] = pass_index[j]
             if want_id:
                 sphere_id[k] = object_id[j]
+
+
+@numba.njit(**JIT)
+def disk_light(
+    li,
+    px,
+    py,
+    pz,
+    nx,
+    ny,
+    nz,
+    scale,
+    su,
+    sv,
+    lights,
+    shadowed,
+    epsilon,
+    light_base,
+    rotation,
+    turn,
+    faces,
+    cell_base,
+    row_base,
+    start,
+    items,
+    next_bound,
+    rows,
+    centers,
+    radii,
+):
+    """The mean of w·V over the S samples light_base[li] (S, 2), rotated by (su, sv), of the
+    point light li with a radius (lights[li]: position, 9: radius, 10: radiance per unit power,
+    11: its kept cube map's reach) at the point p with unit normal n (its scale: |centre| +
+    radius of its sphere), as core.render.shading.soft_irradiance averages them: each sample's
+    weight from core.kernels.light_samples_kernel.disk_sample, its shadow ray (``shadowed``)
+    from the sample to p lifted by ε·(scale + |light|) along n, t in (0, 1), through the map
+    around the light (core.kernels.cubemap_kernel.blocked_from_ray), or all spheres for a
+    sample outside the map's reach (as the map's own query declines such rays)."""
+    cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
+    radius, radiance, reach = lights[li, 9], lights[li, 10], lights[li, 11]
+    off = epsilon * (scale + lights[li, 7]) + 1e-300
+    hx, hy, hz = px + nx * off, py + ny * off, pz + nz * off  # soft_irradiance's lift
+    count = light_base.shape[1]
+    total = 0.0
+    for k in range(count):
+        u0 = light_base[li, k, 0] + su
+        u1 = light_base[li, k, 1] + sv
+        u0 = u0 - math.floor(u0)
+        u1 = u1 - math.floor(u1)
+        _, (qx, qy, qz), w = disk_sample(
+            cx, cy, cz, radius, radiance, px, py, pz, nx, ny, nz, u0, u1
+        )
+        if w > 0 and shadowed:
+            dx, dy, dz = hx - qx, hy - qy, hz - qz
+            length = ray_length(qx, qy, qz, dx, dy, dz, 0.0, 1.0)
+            if length > 0:
+                ux, uy, uz = dx / length, dy / length, dz / length
+                gx, gy, gz = qx - cx, qy - cy, qz - cz
+                if math.sqrt(gx * gx + gy * gy + gz * gz) <= reach:
+                    cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
+                    blocked = cell >= 0 and blocked_from_ray(
+                        qx, qy, qz, ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell, start,
+                        items, next_bound, rows, row_base[li],
+                    )  # fmt: skip
+                else:
+                    blocked = blocked_by_any(qx, qy, qz, ux, uy, uz, length, centers, radii)
+                if blocked:
+                    w = 0.0
+        total += w
+    return total / count
+
+
+@numba.njit(**JIT)
+def blocked_by_any(ox, oy, oz, ux, uy, uz, length, centers, radii):
+    """Whether any sphere holds a root of the ray in (0, 1) (brute force's test)."""
+    for j in range(radii.shape[0]):
+        r = radii[j]
+        t = sphere_root(
+            ox - centers[j, 0], oy - centers[j, 1], oz - centers[j, 2], ux, uy, uz, r,
+            r * r * (1 + MISS_SLACK), np.nan, length, 0.0, 1.0,
+        )  # fmt: skip
+        if t < np.inf:
+            return True
+    return False

@@ -79,6 +79,11 @@ def sun(energy=2.5):
     return SunLight(m, energy=energy, color=(1.0, 0.95, 0.9))
 
 
+def soft(radius=0.6, where=None):
+    """A point light with a radius (Cycles' disk facing each point: soft shadows)."""
+    return PointLight(at(4.0, 5.0, 6.0) if where is None else where, energy=900.0, radius=radius)
+
+
 def three_lights():
     return [
         PointLight(at(4.0, 5.0, 6.0), energy=500.0),
@@ -142,6 +147,15 @@ CASES = {
         world_samples=3, samples=4, seed=5, world=SKY
     ),
     "world light and a sun": dict(world_samples=2, lights=lambda: [sun()], world=SKY),
+    "a light with a radius": dict(lights=lambda: [soft()], light_samples=6),
+    "lights with a radius, world light, anti-aliased": dict(
+        lights=lambda: [soft(), sun(), soft(0.2, at(-4.0, 2.0, 1.0))],
+        light_samples=2,
+        samples=3,
+        world_samples=1,
+        world=SKY,
+        seed=3,
+    ),
     "anti-aliased sun, Combined alone": dict(
         samples=3, lights=lambda: [sun()], passes=("combined",)
     ),
@@ -191,7 +205,7 @@ def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatc
     [
         "spot",
         "sun with an angle",
-        "radius",
+        "sphere light",
         "glossy",
         "environment texture",
         "ao",
@@ -212,8 +226,8 @@ def test_other_frames_are_left_to_numpy(monkeypatch, change):
         lights = [SpotLight(at(4.0, 5.0, 6.0), energy=900.0)]
     elif change == "sun with an angle":
         lights = [SunLight(sun().matrix_world, energy=3.0, angle=0.05)]
-    elif change == "radius":
-        lights = [PointLight(at(4.0, 5.0, 6.0), energy=900.0, radius=0.3)]
+    elif change == "sphere light":  # a point light with a radius that emits as a sphere
+        lights = [PointLight(at(4.0, 5.0, 6.0), energy=900.0, radius=0.3, soft_falloff=False)]
     elif change == "glossy":
         spheres = dataclasses.replace(spheres)
         kw["materials"] = Materials(kind=[PRINCIPLED], roughness=0.3)
@@ -273,7 +287,7 @@ def test_stacked_maps_of_several_shadowed_lights():
     lights = three_lights()
     scene = scene_of(cluster(), lights)
     backend = AnalyticBackend.from_scene(scene)
-    tables = fused.light_tables(backend, lights, [True, True, True])
+    tables = fused.light_tables(backend, lights, [True, True, True], RenderSettings())
     sizes = [len(backend.point_map(li.position).kernel_tables().items) for li in lights]
     assert len(tables.items) == sum(sizes)
     assert list(tables.row_base) == [0, backend.m, 2 * backend.m]
@@ -292,3 +306,52 @@ def test_a_frame_without_lights(monkeypatch):
     assert_same_frames(ours, unfused(monkeypatch, scene, settings))
     hit = ours.sphere_id >= 0
     assert hit.any() and not ours.combined[..., :3][hit].any()
+
+
+def test_disk_samples_outside_the_maps_reach_test_every_sphere():
+    """A light's samples lie within its kept map's reach by construction; one that did not would
+    be tested against every sphere: the same visibility as through the map."""
+    scene = scene_of(cluster(), [soft()])
+    backend = AnalyticBackend.from_scene(scene)
+    settings = RenderSettings(light_samples=8)
+    tab = fused.light_tables(backend, scene.lights, [True], settings)
+    kernel = loader.kernels().hard_light
+    rng = np.random.default_rng(5)
+    s = backend.spheres
+    j = rng.integers(0, len(s.radii), 400)
+    n = rng.normal(size=(400, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    p = s.centers[j] + n * s.radii[j, None]
+    nowhere = tab.lights.copy()
+    nowhere[:, 11] = -1.0  # no sample within reach: every one tested against all spheres
+    means = {}
+    for name, lights in (("map", tab.lights), ("all spheres", nowhere)):
+        means[name] = [
+            kernel.disk_light(
+                0,
+                *p[i],
+                *n[i],
+                backend.scale[j[i]],
+                0.25,
+                0.75,
+                lights,
+                True,
+                2**-40,
+                tab.base,
+                tab.rotation,
+                tab.turn,
+                tab.faces,
+                tab.cell_base,
+                tab.row_base,
+                tab.start,
+                tab.items,
+                tab.next_bound,
+                tab.rows,
+                s.centers,
+                s.radii,
+            )  # fmt: skip
+            for i in range(len(p))
+        ]
+    np.testing.assert_array_equal(means["map"], means["all spheres"])
+    values = np.array(means["map"])
+    assert (values == 0).mean() > 0.05 and (values > 0).mean() > 0.1  # shadowed and lit
