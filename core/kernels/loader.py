@@ -40,7 +40,7 @@ class Kernels:
     cube-map queries of rays from one point or a light's ball (core.kernels.cubemap_kernel)
     the binning of spheres into a cube map's cells (core.kernels.cubemap_build_kernel), the
     samples of lights with a radius (core.kernels.light_samples_kernel) and the shading of
-    hard-lit Lambert tiles (core.kernels.hard_light_kernel)."""
+    Lambert tiles (core.kernels.lambert_shading_kernel)."""
 
     camera: ModuleType
     binning: ModuleType
@@ -50,7 +50,7 @@ class Kernels:
     cubemap: ModuleType
     cubemap_build: ModuleType
     light_samples: ModuleType
-    hard_light: ModuleType
+    lambert: ModuleType
 
 
 def mode() -> str:
@@ -94,15 +94,15 @@ def _load() -> dict:
             cubemap_build_kernel,
             cubemap_kernel,
             grid_kernel,
-            hard_light_kernel,
             hit_rows_kernel,
+            lambert_shading_kernel,
             light_samples_kernel,
             world_kernel,
         )
     except Exception as exc:  # any failure (missing, broken LLVM, wrong numpy) means numpy
         return {"reason": f"numba could not be loaded ({type(exc).__name__}: {exc})"}
     kernels = (camera_kernel, binning_kernel, hit_rows_kernel, grid_kernel, world_kernel)
-    more = (cubemap_kernel, cubemap_build_kernel, light_samples_kernel, hard_light_kernel)
+    more = (cubemap_kernel, cubemap_build_kernel, light_samples_kernel, lambert_shading_kernel)
     return {"module": Kernels(*kernels, *more)}
 
 

@@ -87,8 +87,8 @@ def warm_up(on_compile=None) -> WarmUp | None:
         if on_compile is not None:
             on_compile()
         before = cache_misses(kern)
-        for scene in warm_scenes():
-            render_quietly(scene)
+        for scene, passes in zip(warm_scenes(), WARM_PASSES, strict=True):
+            render_quietly(scene, passes)
         call_unrendered(kern)
         return WarmUp(cache_misses(kern) > before, time.perf_counter() - start)
 
@@ -101,11 +101,16 @@ def call_unrendered(kern) -> None:
     kern.grid.morton_keys(0, 1, np.zeros((1, 3)), np.zeros(3), np.ones(3), keys)
 
 
-def render_quietly(scene) -> None:
+#: The passes each warm scene renders: the AO pass keeps the diffuse scene's shading in numpy
+#: (the Lambert tiles' kernel does not make it), whose world light takes its own kernel.
+WARM_PASSES = (("combined", "ao"), ("combined",), ("combined",))
+
+
+def render_quietly(scene, passes=("combined",)) -> None:
     from ..render import render
     from ..scene import RenderSettings
 
-    settings = RenderSettings(samples=1, light_samples=1, passes=("combined",))  # the least work
+    settings = RenderSettings(samples=1, light_samples=1, ao_samples=1, passes=passes)
     render(scene, settings, workers=1)
 
 
@@ -114,9 +119,9 @@ def warm_scenes():
     (more than core.backends.analytic.POINT_MAP_SPHERES and core.trace.intersect.SMALL_SCENE),
     lit by a point light with shadows, a point light with a radius and the world, seen by a
     perspective camera (orthographic cameras call the same compiled functions: tested); once
-    diffuse (the world's light through the fused kernel), once glossy Principled (its
-    BSDF-sampled rays through the grid kernel); then diffuse under the hard point light alone
-    (the hard-lit tiles' kernel)."""
+    diffuse with the AO pass (numpy shading: the world's light and AO through the world
+    kernel), once glossy Principled (its BSDF-sampled rays through the grid kernel); then
+    diffuse under the hard point light alone (the Lambert tiles' kernel)."""
     from ..materials import DIFFUSE, PRINCIPLED, Materials
     from ..scene import Camera, PointLight, Scene, Spheres, World
 
@@ -138,7 +143,7 @@ def warm_scenes():
     camera = Camera(eye, resolution_x=16, resolution_y=16)
     for materials in (Materials(kind=[DIFFUSE]), glossy):
         yield Scene(camera, spheres, lights=lights, world=world, materials=materials)
-    # the commonest frame: a hard point light alone, a black world (the fused shading kernel)
+    # a hard point light alone and a black world (the Lambert tiles' kernel)
     yield Scene(camera, spheres, lights=lights[:1], world=World((0.0, 0.0, 0.0)))
 
 

@@ -20,7 +20,7 @@ from .. import passes as registry
 from ..backends.analytic import AnalyticBackend
 from ..backends.protocol import Surface
 from ..frame import PassImages
-from ..kernels.hard_light import hard_light
+from ..kernels.lambert_shading import lambert_shading
 from ..lights import is_delta
 from ..materials import DIFFUSE
 from ..scene import RenderSettings, Scene
@@ -121,10 +121,10 @@ def render_tile(
     sampled = lights_surfaces(scene.world, settings) or not all(is_delta(li) for li in scene.lights)
     plain = bool(np.all(scene.materials.kind == DIFFUSE))  # Lambert only: no view directions
     emits = bool(np.any(scene.materials.emissive()))
-    fused = None  # hard-lit Lambert pixels shaded into the passes by one compiled kernel
+    fused = None  # Lambert pixels shaded into the passes by one compiled kernel
     if lens is None and not textured and ao is None and not emits:
         if plain and settings.shading == "SHADED":
-            fused = hard_light(scene, settings, backend)
+            fused = lambert_shading(scene, settings, backend)
     for s in range(start, stop):
         offset = offsets[s]
         if on_sample is not None:

@@ -306,9 +306,9 @@ def test_a_frame_with_shadows_is_the_same_pixels_with_the_kernel_on_and_off(
         world=World((0.05, 0.05, 0.05)),
     )
     settings = RenderSettings(samples=2, shadows=True, light_samples=4, tile_size=64)
-    # the shading's own shadow queries (the hard-lit tiles' kernel makes them inside itself)
+    # the shading's own shadow queries (the Lambert tiles' kernel makes them inside itself)
     tile = importlib.import_module("core.render.tile")
-    monkeypatch.setattr(tile, "hard_light", lambda *args: None)
+    monkeypatch.setattr(tile, "lambert_shading", lambda *args: None)
     on = render(scene, settings, workers=2)
     assert answered and all(answered)
     monkeypatch.setattr(cubemap, "trace_compiled", lambda *args, **kwargs: False)  # numpy

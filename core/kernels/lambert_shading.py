@@ -1,19 +1,20 @@
-"""Hard-lit Lambert tiles through one compiled kernel: camera hits shaded and written into passes.
+"""Lambert tiles through one compiled kernel: camera hits lit, shadowed and written into passes.
 
-The commonest frame, a pinhole camera on diffuse spheres lit by point lights without size or
-suns of angle 0 with hard shadows, and by a uniform world, takes a dozen numpy passes per pixel
-after the camera kernel (hit record, facing normals, light samples, shadow rays, the world's
-samples and rays, shading, scatters into the passes). ``HardLight.shade`` does them in
-core.kernels.hard_light_kernel, pixel by pixel, with the numpy code's arithmetic in its order,
-so the passes equal the numpy path's (colours within rounding of the float32 cast, everything
-else bit for bit).
+The commonest frame, a pinhole camera on diffuse spheres lit by point lights (without size, or
+with a radius: Cycles' disk), suns of angle 0 and a uniform world, takes a dozen numpy passes per
+pixel and sample after the camera kernel (hit record, facing normals, light samples, shadow
+rays, the world's samples and rays, shading, scatters into the passes).
+``LambertShading.shade`` does them in core.kernels.lambert_shading_kernel, pixel by pixel, with
+the numpy code's arithmetic in its order and the same sample keys, so the passes equal the
+numpy path's (colours within rounding of the float32 cast, everything else bit for bit).
 
-``hard_light(scene, settings, backend)`` returns the HardLight of a frame, or None where it does
-not apply and core.render.tile's numpy path runs: no kernel loaded (core.kernels.loader), a
-backend other than spheres alone (core.backends.analytic without ellipsoids), a light that is not
-a point light of radius 0 or a sun of angle 0 (spots, lights with a size), a world lighting the
-surfaces through an environment texture (sampled with the BSDF), point lights' shadows on fewer
-spheres than the kept cube maps need (core.backends.analytic.POINT_MAP_SPHERES), data outside
+``lambert_shading(scene, settings, backend)`` returns the LambertShading of a frame, or None
+where it does not apply and core.render.tile's numpy path runs: no kernel loaded
+(core.kernels.loader), a backend other than spheres alone (core.backends.analytic without
+ellipsoids), a light that is none of those (spots, area lights, point lights emitting as a
+sphere, suns with an angle, emissive spheres), a world lighting the surfaces through an
+environment texture (sampled with the BSDF), point lights' shadows on fewer spheres than the
+kept cube maps need (core.backends.analytic.POINT_MAP_SPHERES), data outside
 core.trace.roots.safe_range. The caller checks what the frame asks for (no lens, Lambert
 surfaces without emission, no AO pass, no textured background); with several samples per pixel
 each sample's hits are added into the tile's sums. Per tile, ``shade`` declines (False) where
@@ -43,14 +44,14 @@ from .grid_traverse import sphere_constants
 CHUNKS_PER_WORKER = 4  # pixel chunks per worker (load balance: shadowed pixels cost more)
 MIN_CHUNK = 1 << 13  # pixels per kernel call, at least
 
-_kept = weakref.WeakKeyDictionary()  # backend -> {lights key: HardLight or None}, a frame's
+_kept = weakref.WeakKeyDictionary()  # backend -> {lights key: LambertShading or None}, a frame's
 _kept_lock = threading.Lock()
 
 
 @dataclass(frozen=True)
 class LightTables:
-    """The lights of a frame as the kernel takes them (core.kernels.hard_light_kernel.shade_rows):
-    lights (L, 9), shadowed (L,), and the kept cube maps of the shadowed lights stacked:
+    """The lights of a frame as core.kernels.lambert_shading_kernel.shade_rows takes them:
+    lights (L, 12), shadowed (L,), and the kept cube maps of the shadowed lights stacked:
     rotation (L, 3, 3), turn (L,), faces (L, 6, 7), cell_base (L,), row_base (L,), start,
     items, next_bound, rows and free (L, M); the grid the shadowed suns' rays walk (the
     backend's kept grid of all spheres, empty without them): grid (lo, cell, res, cell_start,
@@ -85,8 +86,8 @@ class WorldLight:
 
 
 @dataclass(frozen=True)
-class HardLight:
-    """A frame's hard-lit Lambert shading in the compiled kernel (see the module)."""
+class LambertShading:
+    """A frame's Lambert shading in the compiled kernel (see the module)."""
 
     kern: object
     backend: AnalyticBackend
@@ -143,7 +144,7 @@ class HardLight:
         parts = max(1, min(CHUNKS_PER_WORKER * n_workers, n // MIN_CHUNK))
 
         def run(part: slice):
-            self.kern.hard_light.shade_rows(
+            self.kern.lambert.shade_rows(
                 part.start, part.stop, int(grid.width), rays, t, prim, *arrays,
                 tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
                 tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
@@ -159,8 +160,8 @@ class HardLight:
         return True
 
 
-def hard_light(scene, settings, backend) -> HardLight | None:
-    """The frame's HardLight, or None where it does not apply (see the module); decided once
+def lambert_shading(scene, settings, backend) -> LambertShading | None:
+    """The frame's LambertShading, or None where it does not apply (see the module); decided once
     per backend and lights (every tile of a frame asks)."""
     kern = loader.kernels()
     if kern is None or type(backend) is not AnalyticBackend or backend.k or not backend.m:
@@ -201,8 +202,8 @@ def world_light(world, settings) -> WorldLight:
 NO_WORLD = WorldLight(np.zeros(3), np.zeros((0, 2)), np.uint64(0))
 
 
-def _plan(kern, backend, lights, shadowed, world, settings) -> HardLight | None:
-    """hard_light past the checks of the frame's kinds of lights and world."""
+def _plan(kern, backend, lights, shadowed, world, settings) -> LambertShading | None:
+    """lambert_shading past the checks of the frame's kinds of lights and world."""
     if any(s and type(li) is PointLight for li, s in zip(lights, shadowed, strict=True)):
         if not backend.point_maps:  # too few spheres for the kept cube maps
             return None
@@ -213,7 +214,7 @@ def _plan(kern, backend, lights, shadowed, world, settings) -> HardLight | None:
     if _leaves_safe_range(s.centers, s.radii, lights):
         return None
     tables = light_tables(backend, lights, shadowed, settings, walks=len(world.base) > 0)
-    return HardLight(kern, backend, tables, world, float(backend.capabilities.shadow_epsilon))
+    return LambertShading(kern, backend, tables, world, float(backend.capabilities.shadow_epsilon))
 
 
 def _hard(light) -> bool:
@@ -243,7 +244,7 @@ def light_tables(backend, lights, shadowed, settings, walks=False) -> LightTable
     used as it is; several are stacked (copies). walks: rays other than the suns' walk the kept
     grid (the world's), so its tables are needed."""
     count = len(lights)
-    kinds = loader.kernels().hard_light
+    kinds = loader.kernels().lambert
     table = np.zeros((count, 12))
     samples = settings.light_samples
     base = np.zeros((count, samples, 2))

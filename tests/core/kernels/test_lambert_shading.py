@@ -1,10 +1,11 @@
-"""The hard-lit tiles' kernel (core.kernels.hard_light) against the numpy shading path.
+"""The Lambert tiles' kernel (core.kernels.lambert_shading) against the numpy shading path.
 
-Frames whose tiles the kernel shades (a pinhole camera, Lambert spheres, point lights without
-size, one sample) must equal, pass for pass, the frames of the same compiled camera kernel
-followed by the numpy shading (the kernel's tiles switched off: core.render.tile's own path),
-and the all-numpy frames (kernels off) within rounding; frames it must not shade are left to
-numpy, and the tests check that the kernel really ran where it should.
+Frames whose tiles the kernel shades (a pinhole camera, Lambert spheres, point lights with or
+without a radius, suns of angle 0, a uniform world, any number of samples) must equal, pass for
+pass, the frames of the same compiled camera kernel followed by the numpy shading (the kernel's
+tiles switched off: core.render.tile's own path), and the all-numpy frames (kernels off) within
+rounding; frames it must not shade are left to numpy, and the tests check that the kernel
+really ran where it should.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import pytest
 pytest.importorskip("numba", reason="numba is not installed: the numpy path is the only one")
 
 from core.backends.analytic import AnalyticBackend  # noqa: E402
-from core.kernels import hard_light as fused  # noqa: E402
+from core.kernels import lambert_shading as fused  # noqa: E402
 from core.kernels import loader  # noqa: E402
 from core.materials import PRINCIPLED, Materials  # noqa: E402
 from core.render import render  # noqa: E402
@@ -93,24 +94,24 @@ def three_lights():
 
 
 class Spy:
-    """Counts the tiles the kernel shaded (HardLight.shade returning True)."""
+    """Counts the tiles the kernel shaded (LambertShading.shade returning True)."""
 
     def __init__(self, monkeypatch):
         self.shaded = 0
-        original = fused.HardLight.shade
+        original = fused.LambertShading.shade
 
         def shade(plan, *args, **kwargs):
             done = original(plan, *args, **kwargs)
             self.shaded += bool(done)
             return done
 
-        monkeypatch.setattr(fused.HardLight, "shade", shade)
+        monkeypatch.setattr(fused.LambertShading, "shade", shade)
 
 
 def unfused(monkeypatch, scene, settings):
     """The frame with the kernel's tiles switched off: the compiled camera, numpy shading."""
     with monkeypatch.context() as m:
-        m.setattr(tile_module, "hard_light", lambda *args: None)
+        m.setattr(tile_module, "lambert_shading", lambda *args: None)
         return render(scene, settings, workers=2)
 
 
@@ -269,16 +270,16 @@ def test_not_applicable_without_kernels_or_lights_of_another_kind():
     scene = scene_of(cluster(), two_lights())
     backend = AnalyticBackend.from_scene(scene)
     settings = RenderSettings(world_samples=0)
-    assert fused.hard_light(scene, settings, backend) is not None
+    assert fused.lambert_shading(scene, settings, backend) is not None
     loader.switch_off(True)
     try:
-        assert fused.hard_light(scene, settings, backend) is None
+        assert fused.lambert_shading(scene, settings, backend) is None
     finally:
         loader.switch_off(False)
     wide = scene_of(cluster(), [SunLight(at(0.0, 0.0, 0.0), angle=0.1)])
-    assert fused.hard_light(wide, settings, AnalyticBackend.from_scene(wide)) is None
+    assert fused.lambert_shading(wide, settings, AnalyticBackend.from_scene(wide)) is None
     spot = scene_of(cluster(), [SpotLight(at(0.0, 0.0, 5.0))])
-    assert fused.hard_light(spot, settings, AnalyticBackend.from_scene(spot)) is None
+    assert fused.lambert_shading(spot, settings, AnalyticBackend.from_scene(spot)) is None
 
 
 def test_stacked_maps_of_several_shadowed_lights():
@@ -315,7 +316,7 @@ def test_disk_samples_outside_the_maps_reach_test_every_sphere():
     backend = AnalyticBackend.from_scene(scene)
     settings = RenderSettings(light_samples=8)
     tab = fused.light_tables(backend, scene.lights, [True], settings)
-    kernel = loader.kernels().hard_light
+    kernel = loader.kernels().lambert
     rng = np.random.default_rng(5)
     s = backend.spheres
     j = rng.integers(0, len(s.radii), 400)

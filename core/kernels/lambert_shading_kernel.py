@@ -1,6 +1,6 @@
-"""Numba kernel: a pinhole tile's camera hits on Lambert spheres, lit by point lights without
-size and suns of angle 0 with hard shadows, shaded and written into the tile's float32 passes
-(float64 arithmetic).
+"""Numba kernel: a pinhole tile's camera hits on Lambert spheres, lit by point lights (without
+size, or with a radius), suns of angle 0 and a uniform world, with their shadows, shaded and
+written into the tile's float32 passes or added into its sums (float64 arithmetic).
 
 Imported only by core.kernels.loader (it imports numba). Per hit pixel it repeats, with the same
 operations in the same order (no fastmath: LLVM contracts nothing into fused multiply-adds):
@@ -10,6 +10,10 @@ operations in the same order (no fastmath: LLVM contracts nothing into fused mul
 * each light's sample, as core.lights for a point light of radius 0 (the unit direction to
   the light, w = (invarea/π)·max(n·ω, 0)/d²);
 * a sun's (angle 0) sample: the direction towards it, w = max(n·ω, 0);
+* a point light with a radius: its settings.light_samples samples of the disk facing the point
+  (core.kernels.light_samples_kernel.disk_sample), each drawn by the pixel sample's key, each
+  sample's shadow ray from it to the lifted point through the light's kept map with reach,
+  their mean, as core.render.shading.soft_irradiance (``disk_light``);
 * its shadow ray, as core.render.shading.visible_delta makes it: for a point light from the
   light to the point lifted by ε·(scale + |light|) along n, t in (0, 1), skipped on spheres
   that nothing shades (CubeMap.unshadowed), traced through the light's kept cube map with the
