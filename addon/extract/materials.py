@@ -63,11 +63,6 @@ def clamped_slots(indices: np.ndarray, data) -> np.ndarray:
     return np.clip(np.asarray(indices, np.int64), 0, slot_count(data) - 1)
 
 
-def _fallback(obj, data) -> ShaderReading:
-    """The surface of an element without material: Cycles' grey diffuse (see module doc)."""
-    return shader_nodes.diffuse_reading()
-
-
 def _convert(raw: np.ndarray, source: InputSource) -> np.ndarray:
     """(m, 3) or (m, 1) parameter values from (m, 4) RGBA rows of an attribute / colour."""
     if source.output == "Alpha":
@@ -99,6 +94,27 @@ def _row(reading: ShaderReading, values: dict) -> np.ndarray:
     return rows
 
 
+def groups(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the distinct keys ascending, the group (n,) of each key) of n integer keys, as
+    ``np.unique(keys, return_inverse=True)``: without sorting where the keys are non-negative and
+    their range is small (one table over the range), else with np.unique."""
+    top = int(keys.max()) + 1
+    if keys.min() >= 0 and top <= 4 * len(keys) + 1024:
+        present = np.zeros(top, bool)
+        present[keys] = True
+        return np.flatnonzero(present), (np.cumsum(present) - 1)[keys]
+    unique, group = np.unique(keys, return_inverse=True)
+    return unique, group.reshape(-1)
+
+
+def _members(group: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(order, bounds): the elements of group g are order[bounds[g] : bounds[g + 1]]."""
+    if count == 1:
+        return np.arange(len(group)), np.array([0, len(group)])
+    order = np.argsort(group, kind="stable")
+    return order, np.concatenate([[0], np.cumsum(np.bincount(group, minlength=count))])
+
+
 def _default_row() -> tuple:
     values = {k: np.array([s.value]) for k, s in shader_nodes.default_inputs().items()}
     return tuple(_row(shader_nodes.diffuse_reading(), values)[0].tolist())
@@ -115,6 +131,11 @@ class MaterialResolver:
         self._slot_readings: dict[int, list[ShaderReading]] = {}
         self._rows: dict[tuple, int] = {_default_row(): 0}
         self._constants: dict[tuple, tuple] = {}  # reading of constants -> (colour, row id)
+        self._styles: dict[int, tuple] = {}  # id(reading) -> (reading, its constant style)
+        self._geometric: dict[int, tuple] = {}  # id(reading) -> (reading, reads geometry)
+        # The surface of an element without material: Cycles' grey diffuse (see module doc),
+        # one reading for every binding.
+        self._no_material = shader_nodes.diffuse_reading()
         self._names: list[str] = [""]
         self.warnings: list[str] = []
         self._warned: set[str] = set()
@@ -155,10 +176,9 @@ class MaterialResolver:
             for part in binding.parts:
                 materials = material_list(binding.obj, part) or [None]
                 found.extend(
-                    self.reading(m) if m is not None else _fallback(binding.obj, part)
-                    for m in materials
+                    self.reading(m) if m is not None else self._no_material for m in materials
                 )
-            self._slot_readings[binding_id] = found = found or [_fallback(binding.obj, None)]
+            self._slot_readings[binding_id] = found = found or [self._no_material]
         return found
 
     def reads_instancer(self, binding_id: int) -> bool:
@@ -169,6 +189,23 @@ class MaterialResolver:
             for reading in self.slot_readings(binding_id)
             for source in reading.inputs.values()
         )
+
+    def reads_geometry(self, binding_ids, slots) -> bool:
+        """Whether the material of any of these bindings at any of these slots reads an
+        attribute of the element's own geometry (the one input that varies per element of an
+        instance: a triangle's colour attribute); binding_ids, slots: iterables of ints."""
+        slots = list(slots)
+        for b in binding_ids:
+            readings = self.slot_readings(b)
+            for s in slots:
+                reading = readings[min(max(s, 0), len(readings) - 1)]
+                found = self._geometric.get(id(reading))
+                if found is None:
+                    reads = any(src.kind == "GEOMETRY" for src in reading.inputs.values())
+                    found = self._geometric[id(reading)] = (reading, reads)  # reading kept
+                if found[1]:
+                    return True
+        return False
 
     def _values(self, source: InputSource, members, binding: Binding, reading, lookups):
         """(m, w) values of one input for the elements ``members`` of one binding."""
@@ -210,54 +247,64 @@ class MaterialResolver:
             ids[i] = found
         return ids[inverse.reshape(-1)]
 
-    def _constant_style(self, reading, members, binding, lookups) -> tuple | None:
+    def _constant_style(self, reading) -> tuple | None:
         """(colour (3,), row id) of a reading whose every input is a constant (computed once per
         distinct reading: a thousand objects of one material or none resolve once); None where
-        an input varies per element or object."""
+        an input varies per element or object. Looked up by the reading itself first, then by
+        its content."""
+        found = self._styles.get(id(reading))
+        if found is not None:
+            return found[1]
+        style = None
         inputs = reading.inputs
-        if any(source.kind != "CONSTANT" for source in inputs.values()):
-            return None
-        key = (reading.kind, reading.distribution, reading.name, tuple(inputs.items()))
-        found = self._constants.get(key)
-        if found is None:
-            values = {
-                name: self._values(source, members[:1], binding, reading, lookups)
-                for name, source in inputs.items()
-            }
-            color = np.maximum(np.nan_to_num(values["base_color"]), 0.0)[0]
-            row = self._register(_row(reading, values), reading.name)[0]
-            found = self._constants[key] = (color, row)
-        return found
+        if all(source.kind == "CONSTANT" for source in inputs.values()):
+            key = (reading.kind, reading.distribution, reading.name, tuple(inputs.items()))
+            style = self._constants.get(key)
+            if style is None:
+                one = np.zeros(1, np.int64)
+                values = {
+                    name: self._values(source, one, None, reading, None)
+                    for name, source in inputs.items()
+                }
+                color = np.maximum(np.nan_to_num(values["base_color"]), 0.0)[0]
+                row = self._register(_row(reading, values), reading.name)[0]
+                style = self._constants[key] = (color, row)
+        self._styles[id(reading)] = (reading, style)  # the reading kept: its id stays its own
+        return style
 
     def resolve(self, bindings, slots, lookups) -> tuple[np.ndarray, np.ndarray]:
         """(colors (n, 3), material rows (n,)) of n elements: bindings (n,) int, slots (n,)
-        int; lookups: ElementLookups of the same n elements. One pass per (binding, slot)."""
+        int; lookups: ElementLookups of the same n elements. One pass per (binding, slot);
+        a pair whose material is all constants gets its colour and row once, and its elements
+        are filled in one gather with the other such pairs'."""
         bindings = np.asarray(bindings, np.int64)
         slots = np.asarray(slots, np.int64)
         n = len(bindings)
-        colors = np.zeros((n, 3))
-        rows = np.zeros(n, np.int64)
         if n == 0:
-            return colors, rows
+            return np.zeros((n, 3)), np.zeros(n, np.int64)
         width = int(slots.max()) + 1
-        keys, group = np.unique(bindings * width + slots, return_inverse=True)
-        if len(keys) == 1:
-            order, bounds = np.arange(n), np.array([0, n])
-        else:
-            order = np.argsort(group, kind="stable")
-            bounds = np.concatenate([[0], np.cumsum(np.bincount(group, minlength=len(keys)))])
+        keys, group = groups(bindings * width + slots)
+        count = len(keys)
+        group_colors = np.zeros((count, 3))
+        group_rows = np.zeros(count, np.int64)
+        constant = np.ones(count, bool)  # the pairs of one colour and row
+        colors = rows = order = bounds = None  # made when a pair varies per element
         for g, key in enumerate(keys.tolist()):
             b, s = divmod(key, width)
-            members = order[bounds[g] : bounds[g + 1]]
             readings = self.slot_readings(b)
             reading = readings[min(max(s, 0), len(readings) - 1)]
             for line in reading.warnings:
                 self.warn(line)
-            binding = self.bindings[b]
-            style = self._constant_style(reading, members, binding, lookups)
+            style = self._constant_style(reading)
             if style is not None:  # the same colour and row for every element
-                colors[members], rows[members] = style
+                group_colors[g], group_rows[g] = style
                 continue
+            constant[g] = False
+            if order is None:
+                order, bounds = _members(group, count)
+                colors, rows = np.zeros((n, 3)), np.zeros(n, np.int64)
+            members = order[bounds[g] : bounds[g + 1]]
+            binding = self.bindings[b]
             values = {
                 key: self._values(source, members, binding, reading, lookups)
                 for key, source in reading.inputs.items()
@@ -273,6 +320,11 @@ class MaterialResolver:
             else:
                 first = {key: v[:1] for key, v in values.items()}
                 rows[members] = self._register(_row(reading, first), reading.name)[0]
+        if colors is None:
+            return group_colors[group], group_rows[group]
+        chosen = constant[group]
+        colors[chosen] = group_colors[group[chosen]]
+        rows[chosen] = group_rows[group[chosen]]
         return colors, rows
 
     def materials(self) -> core_materials.Materials:
