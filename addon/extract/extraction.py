@@ -40,24 +40,27 @@ def _sphere_meshes(collector: InstanceCollector, table, kept: np.ndarray) -> lis
             continue
         chosen = np.flatnonzero((table.entries == entry_id) & kept)
         if len(chosen):
-            colors, materials = triangle_styles(
-                collector,
-                entry.mesh,
-                table.bindings[chosen],
-                table.batches[chosen],
-                table.batch_rows[chosen],
-            )
             found.append(
                 SphereMesh(
                     entry.mesh,
                     table.matrices[chosen],
-                    colors,
+                    triangle_styles(
+                        collector,
+                        entry.mesh,
+                        table.bindings[chosen],
+                        table.batches[chosen],
+                        table.batch_rows[chosen],
+                    ),
                     table.pass_index[chosen],
                     chosen,
-                    materials,
                 )
             )
     return found
+
+
+def _expanded(styles) -> tuple[np.ndarray, np.ndarray]:
+    """(colors, materials) per triangle of a TriangleStyles (hybrid renders trace them all)."""
+    return styles.colors, styles.materials
 
 
 def _styled(collector: InstanceCollector, table, placed):
@@ -144,8 +147,8 @@ def extract(
         mesh_instances, dropped = [], []
     other_meshes = collector.other_meshes(
         len(table.entries),
-        lambda mesh, bindings, batches, rows: triangle_styles(
-            collector, mesh, bindings, batches, rows
+        lambda mesh, bindings, batches, rows: _expanded(
+            triangle_styles(collector, mesh, bindings, batches, rows)
         ),
     )
     notes = left_out_effects(scene)

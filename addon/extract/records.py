@@ -69,18 +69,24 @@ class InstanceTable(NamedTuple):
     batch_rows: np.ndarray
 
 
-class SphereMesh(NamedTuple):
+class SphereMesh:
     """The instances of one analytic mesh datablock, for the mesh backend: mesh (bpy Mesh),
     matrices (k, 4, 4) world, colors (k*T, 3) per triangle (T: the mesh's loop triangles,
     instance-major), pass_index (k,), object_ids (k,) instance ids, materials (k*T,) rows of
-    Scene.materials per triangle."""
+    Scene.materials per triangle. colors and materials come from ``styles``
+    (styles.TriangleStyles) when first read: only the mesh backend reads them."""
 
-    mesh: object
-    matrices: np.ndarray
-    colors: np.ndarray
-    pass_index: np.ndarray
-    object_ids: np.ndarray
-    materials: np.ndarray
+    def __init__(self, mesh, matrices, styles, pass_index, object_ids):
+        self.mesh, self.matrices, self.styles = mesh, matrices, styles
+        self.pass_index, self.object_ids = pass_index, object_ids
+
+    @property
+    def colors(self) -> np.ndarray:
+        return self.styles.colors
+
+    @property
+    def materials(self) -> np.ndarray:
+        return self.styles.materials
 
 
 class OtherMesh(NamedTuple):

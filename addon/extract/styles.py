@@ -63,17 +63,62 @@ def triangle_slots(mesh) -> np.ndarray:
     return clamped_slots(face_material_indices(mesh), mesh)[faces]
 
 
-def triangle_styles(collector: InstanceCollector, mesh, bindings, batches, rows):
-    """(colors (k*T, 3), material rows (k*T,)) of every loop triangle of k instances of
-    ``mesh`` (instance-major): bindings (k,), batches (k,) / rows (k,) their bulk source."""
+class TriangleStyles:
+    """The base colour and material row of every loop triangle of k instances of one mesh
+    (k*T rows, instance-major): ``colors`` (k*T, 3) and ``materials`` (k*T,), made when first
+    read. Where a triangle's material depends only on its instance and its face's slot, they
+    are kept as one value per (instance, slot in use) until then (pair_colors (k*u, 3),
+    pair_rows (k*u,); slot_of (T,) each triangle's slot among the u in use), so an F12 of the
+    analytic spheres never spreads them over a million triangles."""
+
+    def __init__(self, pair_colors, pair_rows, slot_of=None, used: int = 1):
+        self.pair_colors, self.pair_rows = pair_colors, pair_rows
+        self.slot_of, self.used = slot_of, used
+        self._expanded = None
+
+    def _expand(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._expanded is None:
+            if self.slot_of is None:  # one value per triangle already
+                self._expanded = (self.pair_colors, self.pair_rows)
+            else:
+                k = len(self.pair_rows) // self.used
+                index = (np.arange(k)[:, None] * self.used + self.slot_of[None, :]).reshape(-1)
+                self._expanded = (self.pair_colors[index], self.pair_rows[index])
+        return self._expanded
+
+    @property
+    def colors(self) -> np.ndarray:
+        return self._expand()[0]
+
+    @property
+    def materials(self) -> np.ndarray:
+        return self._expand()[1]
+
+
+def triangle_styles(collector: InstanceCollector, mesh, bindings, batches, rows) -> TriangleStyles:
+    """The TriangleStyles of every loop triangle of k instances of ``mesh``: bindings (k,),
+    batches (k,) / rows (k,) their bulk source. Resolved once per (instance, slot in use) when
+    no material there reads the triangles' own attributes, else once per triangle."""
     slots = triangle_slots(mesh)
     t, k = len(slots), len(bindings)
     bindings = np.asarray(bindings, np.int64)
+    resolver = collector.resolver
+    used, slot_of = np.unique(slots, return_inverse=True)
+    if t and not resolver.reads_geometry(np.unique(bindings).tolist(), used.tolist()):
+        u = len(used)
+        lookups = ElementLookups(
+            geometry_of=None,  # never asked: no material here reads the geometry
+            instancer_of=lambda name: np.repeat(
+                collector.instance_values(name, np.asarray(batches), np.asarray(rows)), u, axis=0
+            ),
+        )
+        colors, materials = resolver.resolve(np.repeat(bindings, u), np.tile(used, k), lookups)
+        return TriangleStyles(colors, materials, slot_of.reshape(-1), u)
 
     def geometry_of(name):
         out = np.zeros((k, t, 4))
         for b in np.unique(bindings).tolist():
-            own = collector.resolver.bindings[b].parts[0]  # the instance's own mesh
+            own = resolver.bindings[b].parts[0]  # the instance's own mesh
             if not hasattr(own, "loop_triangles") or len(own.loop_triangles) != t:
                 own = mesh
             out[bindings == b] = attribute_values.mesh_triangle_values(own, name)
@@ -85,4 +130,4 @@ def triangle_styles(collector: InstanceCollector, mesh, bindings, batches, rows)
             collector.instance_values(name, np.asarray(batches), np.asarray(rows)), t, axis=0
         ),
     )
-    return collector.resolver.resolve(np.repeat(bindings, t), np.tile(slots, k), lookups)
+    return TriangleStyles(*resolver.resolve(np.repeat(bindings, t), np.tile(slots, k), lookups))
