@@ -20,6 +20,14 @@ def has_geometry_nodes(original) -> bool:
     return any(m.type == "NODES" and m.show_render for m in original.modifiers)
 
 
+def world_matrices(objects, count: int) -> np.ndarray:
+    """(count, 4, 4) float64 world matrices of a collection of objects (``depsgraph.objects``)
+    with one foreach_get, in the collection's order (Blender stores them column by column)."""
+    flat = np.empty(count * 16, np.float64)
+    objects.foreach_get("matrix_world", flat)
+    return flat.reshape(count, 4, 4).transpose(0, 2, 1)
+
+
 def collect_bulk(
     collector: InstanceCollector, depsgraph, visibility: RenderVisibility, lights: list
 ) -> bool:
@@ -30,7 +38,8 @@ def collect_bulk(
     objects = list(depsgraph.objects)
     if any(o.is_instancer for o in objects):
         return False
-    for obj in objects:
+    matrices = world_matrices(depsgraph.objects, len(objects))
+    for obj, matrix in zip(objects, matrices, strict=True):
         original = obj.original
         if obj.type == "LIGHT":
             if visibility(original, True, geometry=False):
@@ -42,6 +51,5 @@ def collect_bulk(
         if obj.type == "MESH" and has_geometry_nodes(original):
             if not read_geometry_nodes(collector, obj):
                 return False  # the caller starts over with a fresh collector
-        matrix = np.array(obj.matrix_world, dtype=np.float64)
         add_object_instance(collector, obj, matrix, original.name, mode)
     return True
