@@ -10,7 +10,7 @@ import numpy as np
 from ..core.detect import renderable
 from . import attribute_values
 from .catalog import EntryCatalog
-from .materials import MaterialResolver
+from .materials import MaterialResolver, binding_key
 from .records import InstanceTable, OtherMesh, ResolvedInstance
 
 # Blender 5 converts a Matrix to numpy fastest; 4.x is ~5x faster extending a flat list with
@@ -72,14 +72,10 @@ class InstanceCollector:
         """(material binding, pass index) of an original object rendering ``data`` (a
         datablock or a tuple of them), cached per (object, data, instancer)."""
         parts = data if isinstance(data, tuple) else (data,)
-        key = (
-            obj.as_pointer() if obj is not None else 0,
-            tuple(p.as_pointer() for p in parts),
-            instancer.as_pointer() if instancer is not None else 0,
-        )
+        key = binding_key(obj, parts, instancer)
         style = self.style_cache.get(key)
         if style is None:
-            binding = self.resolver.binding(obj, parts, instancer)
+            binding = self.resolver.binding(obj, parts, instancer, key)
             style = (binding, int(obj.pass_index) if obj else 0)
             self.style_cache[key] = style
         return style

@@ -42,6 +42,15 @@ class Binding:
     instancer: object = None
 
 
+def binding_key(obj, parts: tuple, instancer=None) -> tuple:
+    """The pointers that tell one binding (obj, parts, instancer) from another."""
+    return (
+        obj.as_pointer() if obj is not None else 0,
+        tuple(p.as_pointer() for p in parts),
+        instancer.as_pointer() if instancer is not None else 0,
+    )
+
+
 def material_list(obj, data) -> list:
     """The materials of ``data`` as ``obj`` renders them, one per slot (None: empty slot): a
     slot linked to the object overrides the data's material."""
@@ -140,14 +149,12 @@ class MaterialResolver:
         self.warnings: list[str] = []
         self._warned: set[str] = set()
 
-    def binding(self, obj, parts, instancer=None) -> int:
-        """The id of the binding (obj, parts, instancer), made once per distinct triple."""
+    def binding(self, obj, parts, instancer=None, key=None) -> int:
+        """The id of the binding (obj, parts, instancer), made once per distinct triple; key:
+        its ``binding_key`` where the caller has it."""
         parts = tuple(parts)
-        key = (
-            obj.as_pointer() if obj is not None else 0,
-            tuple(p.as_pointer() for p in parts),
-            instancer.as_pointer() if instancer is not None else 0,
-        )
+        if key is None:
+            key = binding_key(obj, parts, instancer)
         found = self._binding_ids.get(key)
         if found is None:
             found = self._binding_ids[key] = len(self.bindings)
