@@ -107,8 +107,10 @@ def groups(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(the distinct keys ascending, the group (n,) of each key) of n integer keys, as
     ``np.unique(keys, return_inverse=True)``: without sorting where the keys are non-negative and
     their range is small (one table over the range), else with np.unique."""
-    top = int(keys.max()) + 1
-    if keys.min() >= 0 and top <= 4 * len(keys) + 1024:
+    low, top = int(keys.min()), int(keys.max()) + 1
+    if low == top - 1:  # one key (one object of one material): no table either
+        return keys[:1].copy(), np.zeros(len(keys), np.int64)
+    if low >= 0 and top <= 4 * len(keys) + 1024:
         present = np.zeros(top, bool)
         present[keys] = True
         return np.flatnonzero(present), (np.cumsum(present) - 1)[keys]
@@ -327,6 +329,8 @@ class MaterialResolver:
             else:
                 first = {key: v[:1] for key, v in values.items()}
                 rows[members] = self._register(_row(reading, first), reading.name)[0]
+        if colors is None and count == 1:
+            return np.tile(group_colors[0], (n, 1)), np.full(n, group_rows[0], np.int64)
         if colors is None:
             return group_colors[group], group_rows[group]
         chosen = constant[group]

@@ -42,11 +42,15 @@ def primitive_styles(collector: InstanceCollector, table: InstanceTable, compone
     components = np.asarray(components, np.int64)
     instances = np.asarray(instances, np.int64)
     catalog = collector.catalog
-    entries = table.entries[instances]
     bindings = table.bindings[instances]
-    local = components - catalog.local_starts()[entries]
+
+    def geometry_of(name):  # each primitive's entry and row there: read only when asked
+        entries = table.entries[instances]
+        local = components - catalog.local_starts()[entries]
+        return _geometry_values(collector, name, entries, bindings, local)
+
     lookups = ElementLookups(
-        geometry_of=lambda name: _geometry_values(collector, name, entries, bindings, local),
+        geometry_of=geometry_of,
         instancer_of=lambda name: collector.instance_values(
             name, table.batches[instances], table.batch_rows[instances]
         ),

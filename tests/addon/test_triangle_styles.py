@@ -93,7 +93,7 @@ def test_triangles_of_a_colour_attribute_material_keep_their_own_values(addon, f
     np.testing.assert_allclose(item.colors, expected, atol=1e-6)
 
 
-@pytest.mark.parametrize("top", [3, 50, 10**9])
+@pytest.mark.parametrize("top", [1, 3, 50, 10**9])
 def test_groups_without_a_sort_are_np_unique(addon, top):
     groups = addon.module("extract.materials").groups
     keys = np.random.default_rng(top).integers(0, top, 5000)
