@@ -57,6 +57,8 @@ def test_linked_duplicates_triangles_follow_their_face_slot_and_object(addon, fr
             obj.material_slots[1].material = info
     found = extract(addon)
     (item,) = found.triangles()
+    # resolved per (instance, slot in use): two slots, not one row per triangle
+    assert len(item.styles.pair_rows) == 2 * len(objects)
     faces = triangle_faces(item.mesh)
     slot = np.minimum(index[faces], 1)
     t = len(faces)
