@@ -43,8 +43,11 @@ def _tangent(g_side, g_axis, r, lo, hi, lim_lo, lim_hi):
 
 
 @numba.njit(**JIT)
-def _cells(g, r, s, face, u0, v0, du, dv, nx, ny):
-    """(x0, x1, y0, y1) inclusive cell box of sphere s on a face grid, or x0 = -1: none."""
+def _cells(g, r, s, grid, lims):
+    """(x0, x1, y0, y1) inclusive cell box of sphere s on a face grid, or x0 = -1: none.
+    grid: a row of ``cell_boxes``' grids; lims: atan of its u0, u1, v0, v1."""
+    face, u0, v0, du, dv = int(grid[0]), grid[1], grid[2], grid[3], grid[4]
+    nx, ny = int(grid[5]), int(grid[6])
     k = face // 2
     a1 = (k + 1) % 3
     a2 = (k + 2) % 3
@@ -53,8 +56,8 @@ def _cells(g, r, s, face, u0, v0, du, dv, nx, ny):
     if not (axis + r[s] >= 0 and abs(g[s, a1]) <= reach and abs(g[s, a2]) <= reach):
         return -1, -1, -1, -1
     u1, v1 = u0 + nx * du, v0 + ny * dv
-    lo_u, hi_u, ok_u = _tangent(g[s, a1], axis, r[s], u0, u1, math.atan(u0), math.atan(u1))
-    lo_v, hi_v, ok_v = _tangent(g[s, a2], axis, r[s], v0, v1, math.atan(v0), math.atan(v1))
+    lo_u, hi_u, ok_u = _tangent(g[s, a1], axis, r[s], u0, u1, lims[0], lims[1])
+    lo_v, hi_v, ok_v = _tangent(g[s, a2], axis, r[s], v0, v1, lims[2], lims[3])
     if not (ok_u and ok_v):
         return -1, -1, -1, -1
     return (
@@ -72,47 +75,15 @@ def _clip_cell(i, n):
 
 
 @numba.njit(**JIT)
-def bin_face(g, r, face, u0, v0, du, dv, nx, ny, boxes):
-    """(items (P,) int64, counts (nx·ny,) int64): the cell lists of one face grid (cells
-    row-major, x fastest, from 0), of spheres g (M, 3) (centres minus the eye, in the cube's
-    frame, in the order the cells list them) of radii r (M,); items hold positions into g.
-    boxes (M, 4) int32: scratch for the spheres' cell boxes."""
-    counts = np.zeros(nx * ny, np.int64)
-    for s in range(len(r)):
-        x0, x1, y0, y1 = _cells(g, r, s, face, u0, v0, du, dv, nx, ny)
-        boxes[s, 0], boxes[s, 1], boxes[s, 2], boxes[s, 3] = x0, x1, y0, y1
-        if x0 < 0:
-            continue
-        for y in range(y0, y1 + 1):
-            for x in range(x0, x1 + 1):
-                counts[y * nx + x] += 1
-    fill = np.empty(nx * ny, np.int64)
-    total = 0
-    for c in range(nx * ny):
-        fill[c] = total
-        total += counts[c]
-    items = np.empty(total, np.int64)
-    for s in range(len(r)):
-        x0, x1, y0, y1 = boxes[s, 0], boxes[s, 1], boxes[s, 2], boxes[s, 3]
-        if x0 < 0:
-            continue
-        for y in range(y0, y1 + 1):
-            for x in range(x0, x1 + 1):
-                cell = y * nx + x
-                items[fill[cell]] = s
-                fill[cell] += 1
-    return items, counts
-
-
-@numba.njit(**JIT)
-def face_boxes(g, r, out):
-    """The box of the spheres' footprints on each face of the whole cube, as
+def face_boxes(g, r, lo, hi, out):
+    """The box of the footprints of spheres [lo, hi) on each face of the whole cube, as
     core.trace.cubefaces.sphere_grids gathers them: out (6, 5) float64 rows (lo_u, hi_u,
-    lo_v, hi_v, count) per face (count 0: no sphere reaches it; the box then is unset)."""
+    lo_v, hi_v, count) per face (count 0: no sphere reaches it; the box then is unset).
+    Boxes of disjoint ranges combine by min, max and sum into the box of all."""
     for f in range(6):
         out[f, 0], out[f, 1], out[f, 2], out[f, 3], out[f, 4] = np.inf, -np.inf, np.inf, -np.inf, 0
     lim_lo, lim_hi = math.atan(-1.0), math.atan(1.0)
-    for s in range(len(r)):
+    for s in range(lo, hi):
         for f in range(6):
             k = f // 2
             a1 = (k + 1) % 3
@@ -130,3 +101,147 @@ def face_boxes(g, r, out):
             out[f, 2] = min(out[f, 2], lo_v)
             out[f, 3] = max(out[f, 3], hi_v)
             out[f, 4] += 1
+
+
+@numba.njit(**JIT)
+def _maximum(a, b):
+    """np.maximum of two floats (NaN wins)."""
+    return a if a >= b or a != a else b
+
+
+@numba.njit(**JIT)
+def sphere_keys(g, r, lo, hi, dist, key, holds):
+    """For spheres [lo, hi): dist (M,) |g| as core.trace.roots.norm3 computes it (scaled, the
+    same bits), key (M,) dist - r, holds (M,) bool dist <= r·(1 + PAD) (the sphere may hold
+    the eye). g (M, 3) centres minus the eye, r (M,) (grown) radii."""
+    for s in range(lo, hi):
+        x, y, z = g[s, 0], g[s, 1], g[s, 2]
+        m = _maximum(_maximum(abs(x), abs(y)), abs(z))
+        inv = 1.0 / m
+        inv = inv if inv <= 2.0**900 or inv != inv else 2.0**900
+        x, y, z = x * inv, y * inv, z * inv
+        d = math.sqrt(x * x + y * y + z * z) / inv
+        dist[s] = d
+        key[s] = d - r[s]
+        holds[s] = d <= r[s] * (1 + PAD)
+
+
+@numba.njit(**JIT)
+def key_order(key, order, sorted_key):
+    """The items by ascending (key, index), as core.trace.binning.key_order (-0.0 and 0.0 tie,
+    NaN last): order (M,) int64 and sorted_key (M,) = key[order]. A stable radix sort of the
+    keys' order-preserving bits, 16 bits a pass, passes whose digit all keys share skipped."""
+    m = len(key)
+    top = np.uint64(1) << np.uint64(63)
+    plain_key = np.empty(m, np.float64)
+    for i in range(m):
+        plain_key[i] = key[i] + 0.0  # -0.0 -> 0.0
+    bits = plain_key.view(np.uint64).copy()
+    for i in range(m):
+        if plain_key[i] != plain_key[i]:
+            bits[i] = ~np.uint64(0)
+        elif bits[i] & top:
+            bits[i] = ~bits[i]
+        else:
+            bits[i] = bits[i] | top
+    counts = np.zeros((4, 1 << 16), np.int64)
+    mask = np.uint64(0xFFFF)
+    for i in range(m):
+        b = bits[i]
+        for p in range(4):
+            counts[p, (b >> np.uint64(16 * p)) & mask] += 1
+    src, dst = np.arange(m), np.empty(m, np.int64)
+    src_bits, dst_bits = bits, np.empty(m, np.uint64)
+    place = np.empty(1 << 16, np.int64)
+    for p in range(4):
+        shift = np.uint64(16 * p)
+        if m == 0 or counts[p, (src_bits[0] >> shift) & mask] == m:
+            continue  # every key has this digit: the pass keeps the order
+        total = 0
+        for d in range(1 << 16):
+            place[d] = total
+            total += counts[p, d]
+        for i in range(m):
+            d = (src_bits[i] >> shift) & mask
+            dst[place[d]] = src[i]
+            dst_bits[place[d]] = src_bits[i]
+            place[d] += 1
+        src, dst = dst, src
+        src_bits, dst_bits = dst_bits, src_bits
+    decoded = src_bits.view(np.float64)  # the keys back from their bits, in place
+    for i in range(m):
+        b = src_bits[i]
+        src_bits[i] = b & ~top if b & top else ~b
+    for i in range(m):
+        order[i] = src[i]
+        k = decoded[i]
+        # -0.0 and NaN did not keep their bits: those from the keys themselves
+        sorted_key[i] = k if k != 0.0 and k == k else key[src[i]]
+
+
+@numba.njit(**JIT)
+def _grid_lims(grid):
+    """atan of a grid row's u0, u1, v0, v1 (``_cells``' lims)."""
+    u0, v0, du, dv = grid[1], grid[2], grid[3], grid[4]
+    nx, ny = int(grid[5]), int(grid[6])
+    return np.array(
+        (math.atan(u0), math.atan(u0 + nx * du), math.atan(v0), math.atan(v0 + ny * dv))
+    )
+
+
+@numba.njit(**JIT)
+def cell_boxes(g, r, lo, hi, grids, boxes):
+    """The cell boxes of spheres [lo, hi) on every face grid.
+
+    grids (G, 8) float64 rows (face, u0, v0, du, dv, nx, ny, offset); boxes (G, M, 4) int32:
+    per grid and sphere its box (x0, x1, y0, y1), x0 = -1 for none."""
+    for k in range(len(grids)):
+        lims = _grid_lims(grids[k])
+        for s in range(lo, hi):
+            x0, x1, y0, y1 = _cells(g, r, s, grids[k], lims)
+            boxes[k, s, 0], boxes[k, s, 1], boxes[k, s, 2], boxes[k, s, 3] = x0, x1, y0, y1
+
+
+@numba.njit(**JIT)
+def boxes_in_order(order, lo, hi, boxes, out):
+    """out[:, s] = boxes[:, order[s]] for s in [lo, hi): the boxes (G, M, 4) int32 in the
+    key order."""
+    for k in range(boxes.shape[0]):
+        for s in range(lo, hi):
+            j = order[s]
+            out[k, s, 0], out[k, s, 1] = boxes[k, j, 0], boxes[k, j, 1]
+            out[k, s, 2], out[k, s, 3] = boxes[k, j, 2], boxes[k, j, 3]
+
+
+@numba.njit(**JIT)
+def count_cells(lo, hi, grids, boxes, counts):
+    """counts (cells,) int64 incremented per cell of the boxes [lo, hi) (``boxes_in_order``;
+    cells numbered across the grids by their offsets, row-major, x fastest)."""
+    for k in range(len(grids)):
+        nx, offset = int(grids[k, 5]), int(grids[k, 7])
+        for s in range(lo, hi):
+            x0, x1, y0, y1 = boxes[k, s, 0], boxes[k, s, 1], boxes[k, s, 2], boxes[k, s, 3]
+            if x0 < 0:
+                continue
+            for y in range(y0, y1 + 1):
+                for x in range(x0, x1 + 1):
+                    counts[offset + y * nx + x] += 1
+
+
+@numba.njit(**JIT)
+def fill_cells(order, sorted_key, lo, hi, grids, boxes, fill, items, item_key):
+    """The cell lists of the spheres order[lo:hi], in that order (their boxes
+    ``boxes_in_order``): items (K,) sphere indices and item_key (K,) their keys, written from
+    fill (cells,) int64, each cell's next free place (advanced)."""
+    for k in range(len(grids)):
+        nx, offset = int(grids[k, 5]), int(grids[k, 7])
+        for s in range(lo, hi):
+            x0, x1, y0, y1 = boxes[k, s, 0], boxes[k, s, 1], boxes[k, s, 2], boxes[k, s, 3]
+            if x0 < 0:
+                continue
+            for y in range(y0, y1 + 1):
+                for x in range(x0, x1 + 1):
+                    cell = offset + y * nx + x
+                    items[fill[cell]] = order[s]
+                    item_key[fill[cell]] = sorted_key[s]
+                    fill[cell] += 1

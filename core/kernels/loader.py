@@ -38,8 +38,9 @@ class Kernels:
     (core.kernels.hit_rows_kernel), arbitrary rays through the grid (core.kernels.grid_kernel),
     the unoccluded fraction of cosine-weighted directions (core.kernels.world_kernel) and the
     cube-map queries of rays from one point or a light's ball (core.kernels.cubemap_kernel)
-    the binning of spheres into a cube map's cells (core.kernels.cubemap_build_kernel) and the
-    samples of lights with a radius (core.kernels.light_samples_kernel)."""
+    the binning of spheres into a cube map's cells (core.kernels.cubemap_build_kernel), the
+    samples of lights with a radius (core.kernels.light_samples_kernel) and a cube map's query
+    tables and unshadowed spheres (core.kernels.cubemap_tables_kernel)."""
 
     camera: ModuleType
     binning: ModuleType
@@ -49,6 +50,7 @@ class Kernels:
     cubemap: ModuleType
     cubemap_build: ModuleType
     light_samples: ModuleType
+    cubemap_tables: ModuleType
 
 
 def mode() -> str:
@@ -91,6 +93,7 @@ def _load() -> dict:
             camera_kernel,
             cubemap_build_kernel,
             cubemap_kernel,
+            cubemap_tables_kernel,
             grid_kernel,
             hit_rows_kernel,
             light_samples_kernel,
@@ -99,7 +102,7 @@ def _load() -> dict:
     except Exception as exc:  # any failure (missing, broken LLVM, wrong numpy) means numpy
         return {"reason": f"numba could not be loaded ({type(exc).__name__}: {exc})"}
     kernels = (camera_kernel, binning_kernel, hit_rows_kernel, grid_kernel, world_kernel)
-    more = (cubemap_kernel, cubemap_build_kernel, light_samples_kernel)
+    more = (cubemap_kernel, cubemap_build_kernel, light_samples_kernel, cubemap_tables_kernel)
     return {"module": Kernels(*kernels, *more)}
 
 

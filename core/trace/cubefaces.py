@@ -94,10 +94,22 @@ def sphere_grids(eye, centers, radii, cells: int):
     """(grids, rotation): about ``cells`` cells over the box of the spheres' footprints on each
     face, in the frame of ``cube_rotation`` of the directions to the spheres: grids that hold
     every direction from eye that can meet a sphere (rays off them miss), for any ray set."""
+    _, rotation, g_cube = turned_offsets(eye, centers)
+    return footprint_grids(g_cube, radii, cells), rotation
+
+
+def turned_offsets(eye, centers):
+    """(g, rotation, g_cube): the centres minus eye g (M, 3) float64, the ``cube_rotation`` of
+    their directions (None: the world axes) and g in that frame (M, 3) (g itself if None)."""
     g = np.asarray(centers, np.float64) - np.asarray(eye, np.float64)
-    r = np.asarray(radii, np.float64)
     rotation = cube_rotation(g[:: max(1, len(g) // 4096)])
-    g = rotated(g, rotation)
+    return g, rotation, rotated(g, rotation)
+
+
+def footprint_grids(g, radii, cells: int):
+    """The face grids of ``sphere_grids`` for centres minus the eye g (M, 3) in the cube's
+    frame and radii (M,)."""
+    r = np.asarray(radii, np.float64)
     compiled = face_boxes_compiled(g, r)  # the same boxes, compiled
     boxes, counts = compiled if compiled is not None else ({}, {})
     for f in range(6 if compiled is None else 0):
@@ -111,7 +123,7 @@ def sphere_grids(eye, centers, radii, cells: int):
         grid = _grid(f, *boxes[f], max(1, cells * counts[f] // total), offset)
         grids.append(grid)
         offset += grid.nx * grid.ny
-    return grids, rotation
+    return grids
 
 
 def covered_share(grids, d):

@@ -23,17 +23,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.cubemap_build import bin_compiled
+from ..kernels.cubemap_build import build_compiled
 from ..kernels.cubemap_query import farthest_compiled, kernel_tables, trace_compiled
+from ..kernels.cubemap_tables import query_tables_compiled, unshadowed_compiled
 from .binning import box_cells, cell_lists, cell_range, key_order
 from .cubefaces import (
     covered_share,
     face_footprints,
+    footprint_grids,
     grid_cells,
     ring_heads,
     ring_slots,
     rotated,
     sphere_grids,
+    turned_offsets,
 )
 from .footprint import PAD
 from .nearest import NO_HIT
@@ -58,10 +61,12 @@ class CubeMap:
     O(STEP_RAYS) per worker while a query runs.
     """
 
-    def __init__(self, eye, centers, radii, grids, rotation=None, reach=0.0):
+    def __init__(self, eye, centers, radii, grids, rotation=None, reach=0.0, offsets=None):
         """eye (3,), centers (M, 3), radii (M,) (validated); grids: FaceGrids that hold every
         direction that can meet a sphere grown by ``reach`` (``sphere_grids``), in the cube
         frame d' = d @ rotation (None: the world axes): rays off the grids meet nothing.
+        offsets: (g, g_cube), the centres minus eye (M, 3) float64 and the same in the cube's
+        frame, where the caller has them (``turned_offsets``); else computed here.
 
         reach > 0: the rays start anywhere within ``reach`` of eye (shadow rays traced from the
         points of a light with a size). A ray from o, |o - eye| <= reach, that meets sphere
@@ -75,26 +80,18 @@ class CubeMap:
         self.centers = centers
         c = np.asarray(centers, np.float64)
         r = np.asarray(radii, np.float64)
-        g = c - self.eye
-        dist = norm3(g[:, 0], g[:, 1], g[:, 2])  # no overflow at the ends of the float range
+        if offsets is None:
+            g = c - self.eye
+            offsets = g, rotated(g, rotation)
+        g, g_cube = offsets
         r_grown = r + self.reach
-        key = dist - r_grown
-        n_cells = sum(gr.nx * gr.ny for gr in grids)
-        # The spheres taken by ascending (key, index): each cell lists them in that order.
-        by_key = key_order(key)[0]
-        g_cube, r_cube = rotated(g, rotation)[by_key], r_grown[by_key]
-        lists = bin_compiled(grids, g_cube, r_cube)  # the same lists, compiled
-        if lists is None:
-            pairs = [self._footprints(gr, g_cube, r_cube) for gr in grids]
-            pairs = pairs or [(np.zeros(0, np.int64), np.zeros(0, np.int64))]
-            cell, item = (np.concatenate(p) for p in zip(*pairs, strict=True))
-            lists = cell_lists(cell, item, n_cells)
-        ranks, self.start = lists
-        self.items = by_key[ranks]
-        self.key = key[self.items]
+        built = build_compiled(grids, g, g_cube, r_grown)
+        if built is None:
+            key, self.holds_eye = self._numpy_lists(g, g_cube, r_grown)
+        else:  # the same lists, compiled
+            self.items, self.start, self.key, key, self.holds_eye = built
         self.radii = radii
         self.sphere_key = key  # (M,) float64
-        self.holds_eye = dist <= r_grown * (1 + PAD)  # (a ray's origin may lie in the sphere)
         self.scale = float(
             np.abs(self.eye).max() + self.reach + np.abs(c).max(initial=0) + r.max(initial=0)
         )
@@ -104,13 +101,33 @@ class CubeMap:
         )
         self._cache = {}  # lookup tables of _run, per dtype (and s_min)
 
+    def _numpy_lists(self, g, g_cube, r_grown):
+        """Set ``items``, ``start`` and ``key`` (the cell lists, see the class docstring) in
+        numpy, from g (M, 3) the centres minus eye, g_cube the same in the cube's frame and the
+        grown radii (M,); returns (key (M,), holds_eye (M,) bool: the sphere may hold eye)."""
+        dist = norm3(g[:, 0], g[:, 1], g[:, 2])  # no overflow at the ends of the float range
+        key = dist - r_grown
+        n_cells = sum(gr.nx * gr.ny for gr in self.grids)
+        # The spheres taken by ascending (key, index): each cell lists them in that order.
+        by_key = key_order(key)[0]
+        g_cube, r_cube = g_cube[by_key], r_grown[by_key]
+        pairs = [self._footprints(gr, g_cube, r_cube) for gr in self.grids]
+        pairs = pairs or [(np.zeros(0, np.int64), np.zeros(0, np.int64))]
+        cell, item = (np.concatenate(p) for p in zip(*pairs, strict=True))
+        ranks, self.start = cell_lists(cell, item, n_cells)
+        self.items = by_key[ranks]
+        self.key = key[self.items]
+        return key, dist <= r_grown * (1 + PAD)  # (a ray's origin may lie in the sphere)
+
     @classmethod
     def around(cls, eye, centers, radii, cells: int, reach: float = 0.0) -> CubeMap:
         """The cube map of all spheres for rays from eye (reach 0) or from within ``reach`` of
         it, with about ``cells`` cells over the (grown) spheres' footprints."""
         eye = np.asarray(eye, np.float64)
         grown = np.asarray(radii, np.float64) + float(reach)
-        return cls(eye, centers, radii, *sphere_grids(eye, centers, grown, cells), reach=reach)
+        g, rotation, g_cube = turned_offsets(eye, centers)
+        grids = footprint_grids(g_cube, grown, cells)
+        return cls(eye, centers, radii, grids, rotation, reach, offsets=(g, g_cube))
 
     def holds_origins(self, origins, ok) -> bool:
         """Whether every ok origin (N, 3) lies within ``reach`` of eye (reach 0: is eye)."""
@@ -172,6 +189,11 @@ class CubeMap:
         if self.reach != 0:
             raise ValueError("unshadowed: only for maps of rays from the point itself")
         if "unshadowed" not in self._cache:
+            self._cache["unshadowed"] = unshadowed_compiled(
+                self.eye, self.centers, self.radii, self.start, self.items, self.key,
+                self.holds_eye,
+            )  # fmt: skip
+        if self._cache["unshadowed"] is None:  # numpy
             c = np.asarray(self.centers, np.float64)
             r = np.asarray(self.radii, np.float64)
             g = c - self.eye
@@ -239,6 +261,14 @@ class CubeMap:
         """The lookup tables of a query in ``dtype``, computed once per dtype and kept: a kept
         map serves many calls."""
         key = np.dtype(dtype).str
+        if key not in self._cache and np.dtype(dtype) == np.float64:
+            compiled = query_tables_compiled(
+                self.eye, self.centers, self.radii, self.reach, self.start, self.items, self.key,
+                self._slack(dtype),
+            )  # fmt: skip
+            if compiled is not None:  # the same tables, compiled
+                rows, items, next_bound = compiled
+                self._cache[key] = (rows, items, next_bound, self._heads())
         if key not in self._cache:
             radii = np.asarray(self.radii, dtype)
             if self.reach == 0:  # o - c as every pair of brute force forms it, in this dtype
@@ -248,20 +278,24 @@ class CubeMap:
             else:  # -c: each pair adds its ray's origin (o + (-c) is o - c, bit for bit)
                 fx, fy, fz = (-np.asarray(self.centers, dtype)[:, k] for k in range(3))
                 c_term = np.full(len(radii), np.nan, dtype)
-            # First item of each cell, -1 for an empty cell (and for cell -1: the last entry).
-            head = np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1)
             # One row per sphere: what a round needs of it, in one cache line (large scenes).
             rows = np.stack([fx, fy, fz, radii, c_term], axis=1)
-            head = np.append(head, -1).astype(np.int32)
-            if len(self.grids) == 1:  # one face: looked up by ring slot (cheaper than cells)
-                head = ring_heads(self.grids[0], head)
             self._cache[key] = (
                 rows,
                 self.items.astype(np.int32),
                 self._next_bounds(dtype).astype(dtype),
-                head,
+                self._heads(),
             )
         return self._cache[key]
+
+    def _heads(self) -> np.ndarray:
+        """(cells + 1,) int32: each cell's first item, -1 for an empty cell (and for cell -1:
+        the last entry); with one face grid, per ring slot instead (``ring_heads``)."""
+        head = np.where(self.start[1:] > self.start[:-1], self.start[:-1], -1)
+        head = np.append(head, -1).astype(np.int32)
+        if len(self.grids) == 1:  # one face: looked up by ring slot (cheaper than cells)
+            head = ring_heads(self.grids[0], head)
+        return head
 
     def kernel_tables(self):
         """The map's core.kernels.cubemap_query.KernelTables (for the compiled float64

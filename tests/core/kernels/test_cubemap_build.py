@@ -13,7 +13,7 @@ pytest.importorskip("numba", reason="numba is not installed: the numpy path is t
 from ray_scenes import overlapping_spheres  # noqa: E402
 
 from core.kernels import loader  # noqa: E402
-from core.kernels.cubemap_build import bin_compiled  # noqa: E402
+from core.kernels.cubemap_build import build_compiled  # noqa: E402
 from core.trace.cubemap import CubeMap  # noqa: E402
 
 
@@ -56,6 +56,6 @@ def test_a_far_cluster_takes_one_turned_face():
 def test_declines_without_kernels():
     loader.switch_off(True)
     try:
-        assert bin_compiled([], np.zeros((0, 3)), np.zeros(0)) is None
+        assert build_compiled([], np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)) is None
     finally:
         loader.switch_off(False)
