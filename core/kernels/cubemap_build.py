@@ -27,13 +27,14 @@ def sphere_chunks(m: int, workers=None) -> list[slice]:
     return ray_chunks(m, max(MIN_CHUNK, -(-m // max(1, workers))))
 
 
-def build_compiled(grids, g, g_cube, r, workers=None):
+def build_compiled(grids, g, g_cube, r, kept=None, workers=None):
     """(items (K,) int64, start (cells + 1,) int64, item_key (K,), key (M,), holds (M,) bool),
     or None.
 
     grids: the map's core.trace.cubefaces.FaceGrid list (cells numbered one grid after the
     other by ``offset``); g (M, 3) the spheres' centres minus the eye, g_cube (M, 3) the same
-    in the cube's frame, r (M,) their (grown) radii. key: |g| - r; holds: |g| <= r·(1 + PAD);
+    in the cube's frame, r (M,) their (grown) radii; kept: what ``face_boxes_compiled`` kept of
+    these spheres, or None. key: |g| - r; holds: |g| <= r·(1 + PAD);
     items: per cell its spheres by ascending (key, index), item_key their keys. Spheres split
     over ``workers`` threads (None: all cores), with 2 (grids, M, 4) int32 of scratch.
     """
@@ -52,6 +53,7 @@ def build_compiled(grids, g, g_cube, r, workers=None):
     dist, key, holds = np.empty(m), np.empty(m), np.empty(m, bool)
     order, sorted_key = np.empty(m, np.int64), np.empty(m)
     boxes = np.empty((len(grids), m, 4), np.int32)
+    kept_face, kept = (np.full(m, -1, np.int8), np.empty((1, 8))) if kept is None else kept
     counts = np.zeros((max(1, len(chunks)), n_cells), np.int64)
     jobs = range(len(chunks))
     try:
@@ -60,7 +62,7 @@ def build_compiled(grids, g, g_cube, r, workers=None):
         )
         build.key_order(key, order, sorted_key)
         run_chunks(
-            lambda p: build.cell_boxes(g_cube, r, p.start, p.stop, table, boxes),
+            lambda p: build.cell_boxes(g_cube, r, p.start, p.stop, table, kept_face, kept, boxes),
             chunks,
             workers,
         )
@@ -101,19 +103,24 @@ def build_compiled(grids, g, g_cube, r, workers=None):
 
 
 def face_boxes_compiled(g, r, workers=None):
-    """{face: (lo_u, hi_u, lo_v, hi_v)} and {face: count} of the spheres' footprints on the
-    whole faces of the cube, as core.trace.cubefaces.sphere_grids gathers them (faces no
-    sphere reaches left out), or None where the kernel is not loaded. g (M, 3) centres minus
-    the eye in the cube's frame, r (M,) radii; spheres split over ``workers`` threads."""
+    """({face: (lo_u, hi_u, lo_v, hi_v)}, {face: count}, kept): the box of the spheres'
+    footprints on each whole face of the cube, as core.trace.cubefaces.sphere_grids gathers
+    them (faces no sphere reaches left out), and what ``build_compiled`` may reuse of them
+    (kept_face (M,) int8, kept (M, 8): per sphere its first face's angles and tangents); or
+    None where the kernel is not loaded. g (M, 3) centres minus the eye in the cube's frame,
+    r (M,) radii; spheres split over ``workers`` threads."""
     kern = loader.kernels()
     if kern is None:
         return None
     g, r = plain(np.asarray(g, np.float64)), plain(np.asarray(r, np.float64))
     chunks = sphere_chunks(len(r), workers) or [slice(0, 0)]
     out = np.empty((len(chunks), 6, 5))
+    kept_face, kept = np.empty(len(r), np.int8), np.empty((len(r), 8))
     try:
         run_chunks(
-            lambda k: kern.cubemap_build.face_boxes(g, r, chunks[k].start, chunks[k].stop, out[k]),
+            lambda k: kern.cubemap_build.face_boxes(
+                g, r, chunks[k].start, chunks[k].stop, out[k], kept_face, kept
+            ),
             range(len(chunks)),
             workers,
         )
@@ -129,4 +136,4 @@ def face_boxes_compiled(g, r, workers=None):
         box[:, 4] += part[:, 4]
     boxes = {f: tuple(float(v) for v in box[f, :4]) for f in range(6) if box[f, 4] > 0}
     counts = {f: int(box[f, 4]) for f in boxes}
-    return boxes, counts
+    return boxes, counts, (kept_face, kept)

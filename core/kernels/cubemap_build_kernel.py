@@ -23,41 +23,78 @@ PAD = 1e-6  # core.trace.footprint.PAD
 
 
 @numba.njit(**JIT)
-def _tangent(g_side, g_axis, r, lo, hi, lim_lo, lim_hi):
-    """core.trace.cubefaces.tangent_range for one sphere: (a, b, ok)."""
+def _angles(g_side, g_axis, r):
+    """(theta - beta, theta + beta, full) of core.trace.cubefaces.tangent_range for one
+    sphere: the angles that bound the directions meeting it, and whether it holds the point."""
     rho = math.hypot(g_side, g_axis)
     theta = math.atan2(g_side, g_axis)
     q = r / rho
     q = min(max(q, 0.0), 1.0)
     beta = math.asin(q)
-    a = max(theta - beta, lim_lo)
-    b = min(theta + beta, lim_hi)
-    full = rho <= r * (1 + PAD)
+    return theta - beta, theta + beta, rho <= r * (1 + PAD)
+
+
+@numba.njit(**JIT)
+def _tangent_args(t_lo, t_hi, full, lim_lo, lim_hi):
+    """(ok, x_lo, x_hi): tangent_range's padded angles within [lim_lo, lim_hi], whose tangents
+    bound the range, from ``_angles``; ok False where the range misses the limits."""
+    a = max(t_lo, lim_lo)
+    b = min(t_hi, lim_hi)
     pad = PAD * (abs(a) + abs(b) + 1) + 1e-9
     ok = full or (a <= b + pad)
+    return ok, min(max(a - pad, lim_lo), lim_hi), min(max(b + pad, lim_lo), lim_hi)
+
+
+@numba.njit(**JIT)
+def _tangent(g_side, g_axis, r, lo, hi, lim_lo, lim_hi):
+    """core.trace.cubefaces.tangent_range for one sphere: (a, b, ok)."""
+    t_lo, t_hi, full = _angles(g_side, g_axis, r)
+    ok, x_lo, x_hi = _tangent_args(t_lo, t_hi, full, lim_lo, lim_hi)
     if full:
         return lo, hi, ok
-    a = math.tan(min(max(a - pad, lim_lo), lim_hi))
-    b = math.tan(min(max(b + pad, lim_lo), lim_hi))
+    return math.tan(x_lo), math.tan(x_hi), ok
+
+
+@numba.njit(**JIT)
+def _kept_tangent(t_lo, t_hi, full, tan_lo, tan_hi, lo, hi, lim_lo, lim_hi):
+    """``_tangent`` from the angles and whole-face tangents ``face_boxes`` kept: a tangent is
+    taken again only where its padded angle differs from the whole face's (the same bits)."""
+    ok, x_lo, x_hi = _tangent_args(t_lo, t_hi, full, lim_lo, lim_hi)
+    if full:
+        return lo, hi, ok
+    _, face_lo, face_hi = _tangent_args(t_lo, t_hi, full, math.atan(-1.0), math.atan(1.0))
+    a = tan_lo if x_lo == face_lo and x_lo != 0 else math.tan(x_lo)
+    b = tan_hi if x_hi == face_hi and x_hi != 0 else math.tan(x_hi)
     return a, b, ok
 
 
 @numba.njit(**JIT)
-def _cells(g, r, s, grid, lims):
+def _cells(g, r, s, grid, lims, kept_face, kept):
     """(x0, x1, y0, y1) inclusive cell box of sphere s on a face grid, or x0 = -1: none.
-    grid: a row of ``cell_boxes``' grids; lims: atan of its u0, u1, v0, v1."""
+    grid: a row of ``cell_boxes``' grids; lims: atan of its u0, u1, v0, v1; kept_face, kept:
+    what ``face_boxes`` kept of the sphere's first face."""
     face, u0, v0, du, dv = int(grid[0]), grid[1], grid[2], grid[3], grid[4]
     nx, ny = int(grid[5]), int(grid[6])
-    k = face // 2
-    a1 = (k + 1) % 3
-    a2 = (k + 2) % 3
-    axis = g[s, k] if face % 2 else -g[s, k]
-    reach = axis + 2 * r[s]
-    if not (axis + r[s] >= 0 and abs(g[s, a1]) <= reach and abs(g[s, a2]) <= reach):
-        return -1, -1, -1, -1
     u1, v1 = u0 + nx * du, v0 + ny * dv
-    lo_u, hi_u, ok_u = _tangent(g[s, a1], axis, r[s], u0, u1, lims[0], lims[1])
-    lo_v, hi_v, ok_v = _tangent(g[s, a2], axis, r[s], v0, v1, lims[2], lims[3])
+    if kept_face[s] >= 0 and kept_face[s] & 7 == face:  # its angles are kept: no filter
+        lo_u, hi_u, ok_u = _kept_tangent(
+            kept[s, 0], kept[s, 1], kept_face[s] & 8 != 0, kept[s, 2], kept[s, 3], u0, u1,
+            lims[0], lims[1],
+        )  # fmt: skip
+        lo_v, hi_v, ok_v = _kept_tangent(
+            kept[s, 4], kept[s, 5], kept_face[s] & 16 != 0, kept[s, 6], kept[s, 7], v0, v1,
+            lims[2], lims[3],
+        )  # fmt: skip
+    else:
+        k = face // 2
+        a1 = (k + 1) % 3
+        a2 = (k + 2) % 3
+        axis = g[s, k] if face % 2 else -g[s, k]
+        reach = axis + 2 * r[s]
+        if not (axis + r[s] >= 0 and abs(g[s, a1]) <= reach and abs(g[s, a2]) <= reach):
+            return -1, -1, -1, -1
+        lo_u, hi_u, ok_u = _tangent(g[s, a1], axis, r[s], u0, u1, lims[0], lims[1])
+        lo_v, hi_v, ok_v = _tangent(g[s, a2], axis, r[s], v0, v1, lims[2], lims[3])
     if not (ok_u and ok_v):
         return -1, -1, -1, -1
     return (
@@ -75,15 +112,20 @@ def _clip_cell(i, n):
 
 
 @numba.njit(**JIT)
-def face_boxes(g, r, lo, hi, out):
+def face_boxes(g, r, lo, hi, out, kept_face, kept):
     """The box of the footprints of spheres [lo, hi) on each face of the whole cube, as
     core.trace.cubefaces.sphere_grids gathers them: out (6, 5) float64 rows (lo_u, hi_u,
     lo_v, hi_v, count) per face (count 0: no sphere reaches it; the box then is unset).
-    Boxes of disjoint ranges combine by min, max and sum into the box of all."""
+    Boxes of disjoint ranges combine by min, max and sum into the box of all.
+
+    Kept per sphere for the first face it reaches, for ``cell_boxes``: kept_face (M,) int8 its
+    face + 8·full_u + 16·full_v (-1: none) and kept (M, 8) its ``_angles`` and whole-face
+    tangents along u and v (t_lo, t_hi, tan_lo, tan_hi each)."""
     for f in range(6):
         out[f, 0], out[f, 1], out[f, 2], out[f, 3], out[f, 4] = np.inf, -np.inf, np.inf, -np.inf, 0
     lim_lo, lim_hi = math.atan(-1.0), math.atan(1.0)
     for s in range(lo, hi):
+        kept_face[s] = -1
         for f in range(6):
             k = f // 2
             a1 = (k + 1) % 3
@@ -92,15 +134,23 @@ def face_boxes(g, r, lo, hi, out):
             reach = axis + 2 * r[s]
             if not (axis + r[s] >= 0 and abs(g[s, a1]) <= reach and abs(g[s, a2]) <= reach):
                 continue
-            lo_u, hi_u, ok_u = _tangent(g[s, a1], axis, r[s], -1.0, 1.0, lim_lo, lim_hi)
-            lo_v, hi_v, ok_v = _tangent(g[s, a2], axis, r[s], -1.0, 1.0, lim_lo, lim_hi)
+            tl_u, th_u, full_u = _angles(g[s, a1], axis, r[s])
+            ok_u, xl_u, xh_u = _tangent_args(tl_u, th_u, full_u, lim_lo, lim_hi)
+            tl_v, th_v, full_v = _angles(g[s, a2], axis, r[s])
+            ok_v, xl_v, xh_v = _tangent_args(tl_v, th_v, full_v, lim_lo, lim_hi)
             if not (ok_u and ok_v):
                 continue
+            lo_u, hi_u = (-1.0, 1.0) if full_u else (math.tan(xl_u), math.tan(xh_u))
+            lo_v, hi_v = (-1.0, 1.0) if full_v else (math.tan(xl_v), math.tan(xh_v))
             out[f, 0] = min(out[f, 0], lo_u)
             out[f, 1] = max(out[f, 1], hi_u)
             out[f, 2] = min(out[f, 2], lo_v)
             out[f, 3] = max(out[f, 3], hi_v)
             out[f, 4] += 1
+            if kept_face[s] < 0:
+                kept_face[s] = f + 8 * full_u + 16 * full_v
+                kept[s, 0], kept[s, 1], kept[s, 2], kept[s, 3] = tl_u, th_u, lo_u, hi_u
+                kept[s, 4], kept[s, 5], kept[s, 6], kept[s, 7] = tl_v, th_v, lo_v, hi_v
 
 
 @numba.njit(**JIT)
@@ -190,15 +240,16 @@ def _grid_lims(grid):
 
 
 @numba.njit(**JIT)
-def cell_boxes(g, r, lo, hi, grids, boxes):
-    """The cell boxes of spheres [lo, hi) on every face grid.
+def cell_boxes(g, r, lo, hi, grids, kept_face, kept, boxes):
+    """The cell boxes of spheres [lo, hi) on every face grid (kept_face, kept: what
+    ``face_boxes`` kept of these spheres, or kept_face -1).
 
     grids (G, 8) float64 rows (face, u0, v0, du, dv, nx, ny, offset); boxes (G, M, 4) int32:
     per grid and sphere its box (x0, x1, y0, y1), x0 = -1 for none."""
     for k in range(len(grids)):
         lims = _grid_lims(grids[k])
         for s in range(lo, hi):
-            x0, x1, y0, y1 = _cells(g, r, s, grids[k], lims)
+            x0, x1, y0, y1 = _cells(g, r, s, grids[k], lims, kept_face, kept)
             boxes[k, s, 0], boxes[k, s, 1], boxes[k, s, 2], boxes[k, s, 3] = x0, x1, y0, y1
 
 

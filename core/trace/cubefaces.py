@@ -95,7 +95,7 @@ def sphere_grids(eye, centers, radii, cells: int):
     face, in the frame of ``cube_rotation`` of the directions to the spheres: grids that hold
     every direction from eye that can meet a sphere (rays off them miss), for any ray set."""
     _, rotation, g_cube = turned_offsets(eye, centers)
-    return footprint_grids(g_cube, radii, cells), rotation
+    return footprint_grids(g_cube, radii, cells)[0], rotation
 
 
 def turned_offsets(eye, centers):
@@ -107,11 +107,12 @@ def turned_offsets(eye, centers):
 
 
 def footprint_grids(g, radii, cells: int):
-    """The face grids of ``sphere_grids`` for centres minus the eye g (M, 3) in the cube's
-    frame and radii (M,)."""
+    """(grids, kept): the face grids of ``sphere_grids`` for centres minus the eye g (M, 3) in
+    the cube's frame and radii (M,), and what the compiled build may reuse of the footprints
+    (core.kernels.cubemap_build.face_boxes_compiled; None in numpy)."""
     r = np.asarray(radii, np.float64)
     compiled = face_boxes_compiled(g, r)  # the same boxes, compiled
-    boxes, counts = compiled if compiled is not None else ({}, {})
+    boxes, counts, kept = compiled if compiled is not None else ({}, {}, None)
     for f in range(6 if compiled is None else 0):
         _, lo_u, hi_u, lo_v, hi_v = face_footprints(f, g, r, (-1.0, 1.0, -1.0, 1.0))
         if len(lo_u):
@@ -123,7 +124,7 @@ def footprint_grids(g, radii, cells: int):
         grid = _grid(f, *boxes[f], max(1, cells * counts[f] // total), offset)
         grids.append(grid)
         offset += grid.nx * grid.ny
-    return grids
+    return grids, kept
 
 
 def covered_share(grids, d):

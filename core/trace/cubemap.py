@@ -65,8 +65,10 @@ class CubeMap:
         """eye (3,), centers (M, 3), radii (M,) (validated); grids: FaceGrids that hold every
         direction that can meet a sphere grown by ``reach`` (``sphere_grids``), in the cube
         frame d' = d @ rotation (None: the world axes): rays off the grids meet nothing.
-        offsets: (g, g_cube), the centres minus eye (M, 3) float64 and the same in the cube's
-        frame, where the caller has them (``turned_offsets``); else computed here.
+        offsets: (g, g_cube, kept), the centres minus eye (M, 3) float64, the same in the
+        cube's frame (``turned_offsets``) and what the compiled build may reuse of the grids'
+        footprints (``footprint_grids``' kept, or None), where the caller has them; else
+        computed here.
 
         reach > 0: the rays start anywhere within ``reach`` of eye (shadow rays traced from the
         points of a light with a size). A ray from o, |o - eye| <= reach, that meets sphere
@@ -82,10 +84,10 @@ class CubeMap:
         r = np.asarray(radii, np.float64)
         if offsets is None:
             g = c - self.eye
-            offsets = g, rotated(g, rotation)
-        g, g_cube = offsets
+            offsets = g, rotated(g, rotation), None
+        g, g_cube, kept = offsets
         r_grown = r + self.reach
-        built = build_compiled(grids, g, g_cube, r_grown)
+        built = build_compiled(grids, g, g_cube, r_grown, kept)
         if built is None:
             key, self.holds_eye = self._numpy_lists(g, g_cube, r_grown)
         else:  # the same lists, compiled
@@ -126,8 +128,8 @@ class CubeMap:
         eye = np.asarray(eye, np.float64)
         grown = np.asarray(radii, np.float64) + float(reach)
         g, rotation, g_cube = turned_offsets(eye, centers)
-        grids = footprint_grids(g_cube, grown, cells)
-        return cls(eye, centers, radii, grids, rotation, reach, offsets=(g, g_cube))
+        grids, kept = footprint_grids(g_cube, grown, cells)
+        return cls(eye, centers, radii, grids, rotation, reach, offsets=(g, g_cube, kept))
 
     def holds_origins(self, origins, ok) -> bool:
         """Whether every ok origin (N, 3) lies within ``reach`` of eye (reach 0: is eye)."""

@@ -46,6 +46,7 @@ def assert_same_map(eye, c, r, cells, reach=0.0, workers=None):
         same_bits(mine, theirs)
     if reach == 0:
         same_bits(ours.unshadowed(), unshadowed)
+    assert loader.failure() is None  # the kernels ran (a failing one falls back to numpy)
     return ours
 
 
