@@ -39,8 +39,9 @@ class Kernels:
     the unoccluded fraction of cosine-weighted directions (core.kernels.world_kernel) and the
     cube-map queries of rays from one point or a light's ball (core.kernels.cubemap_kernel)
     the binning of spheres into a cube map's cells (core.kernels.cubemap_build_kernel), the
-    samples of lights with a radius (core.kernels.light_samples_kernel) and a cube map's query
-    tables and unshadowed spheres (core.kernels.cubemap_tables_kernel)."""
+    samples of lights with a radius (core.kernels.light_samples_kernel), a cube map's query
+    tables and unshadowed spheres (core.kernels.cubemap_tables_kernel) and the spheres' pixel
+    rectangles binned into the render's tiles (core.kernels.screen_tiles_kernel)."""
 
     camera: ModuleType
     binning: ModuleType
@@ -51,6 +52,7 @@ class Kernels:
     cubemap_build: ModuleType
     light_samples: ModuleType
     cubemap_tables: ModuleType
+    screen_tiles: ModuleType
 
 
 def mode() -> str:
@@ -97,12 +99,14 @@ def _load() -> dict:
             grid_kernel,
             hit_rows_kernel,
             light_samples_kernel,
+            screen_tiles_kernel,
             world_kernel,
         )
     except Exception as exc:  # any failure (missing, broken LLVM, wrong numpy) means numpy
         return {"reason": f"numba could not be loaded ({type(exc).__name__}: {exc})"}
     kernels = (camera_kernel, binning_kernel, hit_rows_kernel, grid_kernel, world_kernel)
     more = (cubemap_kernel, cubemap_build_kernel, light_samples_kernel, cubemap_tables_kernel)
+    more += (screen_tiles_kernel,)
     return {"module": Kernels(*kernels, *more)}
 
 

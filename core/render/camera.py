@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kernels.screen_tiles import screen_bounds_compiled
 from ..scene import Camera
 from ..trace.products import transform
 from ..trace.raygrid import RayGrid
@@ -176,6 +177,9 @@ def screen_bounds(camera: Camera | View, centers, radii):
     v = camera if isinstance(camera, View) else view(camera)
     q = transform(np.asarray(centers, dtype=np.float64) - v.position, v.rotation)
     r = np.asarray(radii, dtype=np.float64)
+    compiled = screen_bounds_compiled(q, r, v)  # the same bounds, compiled
+    if compiled is not None:
+        return compiled
     x, y, z = q[:, 0], q[:, 1], -q[:, 2]  # z: depth along the view axis
     hidden = (z + r <= v.clip_start) | (z - r >= v.clip_end)
     px, py = v.pixel_size

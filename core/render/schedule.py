@@ -57,6 +57,7 @@ import numpy as np
 from ..backends.analytic import AnalyticBackend
 from ..emitters import scene_with_emitters
 from ..frame import Frame
+from ..kernels.screen_tiles import tile_lists_compiled
 from ..lights import sample_ball
 from ..scene import RenderSettings, Scene
 from ..trace.binning import bin_boxes, cell_range
@@ -423,13 +424,16 @@ def tile_spheres(scene: Scene, settings: RenderSettings, tile_list: list[Tile]):
         x0, x1, y0, y1 = x0 - blur, x1 + blur, y0 - blur, y1 + blur
     # the farthest sub-pixel sample offset of the pixel filter, and then some
     margin = filter_support(settings.filter_type, settings.filter_width) + 1.0
-    with np.errstate(invalid="ignore"):
-        keep = ~hidden & ~everywhere & (x1 >= -margin) & (x0 <= v.width + margin)
-        keep &= (y1 >= -margin) & (y0 <= v.height + margin)
-    idx = np.flatnonzero(keep)
-    tx0, tx1, _ = cell_range(x0[idx] - margin, x1[idx] + margin, 0.0, size, ntx)
-    ty0, ty1, _ = cell_range(y0[idx] - margin, y1[idx] + margin, 0.0, size, nty)
-    binned = bin_boxes(idx, (tx0, ty0), (tx1, ty1), (ntx, nty), max_pairs=8 * len(s) + (1 << 22))
+    max_pairs = 8 * len(s) + (1 << 22)
+    binned = tile_lists_compiled((x0, x1, y0, y1), everywhere, hidden, margin, v, size, max_pairs)
+    if binned is False:  # numpy
+        with np.errstate(invalid="ignore"):
+            keep = ~hidden & ~everywhere & (x1 >= -margin) & (x0 <= v.width + margin)
+            keep &= (y1 >= -margin) & (y0 <= v.height + margin)
+        idx = np.flatnonzero(keep)
+        tx0, tx1, _ = cell_range(x0[idx] - margin, x1[idx] + margin, 0.0, size, ntx)
+        ty0, ty1, _ = cell_range(y0[idx] - margin, y1[idx] + margin, 0.0, size, nty)
+        binned = bin_boxes(idx, (tx0, ty0), (tx1, ty1), (ntx, nty), max_pairs=max_pairs)
     if binned is None:
         return None
     members, starts = binned
