@@ -20,6 +20,7 @@ import numpy as np
 from .camera_kernel import JIT
 
 PAD = 1e-6  # core.trace.footprint.PAD
+RADIX_BITS = 11  # bits of a key sorted per pass of key_order (measured: 16 was slower)
 
 
 @numba.njit(**JIT)
@@ -180,35 +181,38 @@ def sphere_keys(g, r, lo, hi, dist, key, holds):
 def key_order(key, order, sorted_key):
     """The items by ascending (key, index), as core.trace.binning.key_order (-0.0 and 0.0 tie,
     NaN last): order (M,) int64 and sorted_key (M,) = key[order]. A stable radix sort of the
-    keys' order-preserving bits, 16 bits a pass, passes whose digit all keys share skipped."""
+    keys' order-preserving bits, RADIX_BITS a pass, passes whose digit all keys share skipped."""
     m = len(key)
     top = np.uint64(1) << np.uint64(63)
-    plain_key = np.empty(m, np.float64)
+    passes, digits = -(-64 // RADIX_BITS), 1 << RADIX_BITS
+    counts = np.zeros((passes, digits), np.int64)
+    mask = np.uint64(digits - 1)
+    raw = key.view(np.uint64)
+    bits = np.empty(m, np.uint64)
+    special = 0  # zeros and NaNs: their bits do not come back from the sort
     for i in range(m):
-        plain_key[i] = key[i] + 0.0  # -0.0 -> 0.0
-    bits = plain_key.view(np.uint64).copy()
-    for i in range(m):
-        if plain_key[i] != plain_key[i]:
-            bits[i] = ~np.uint64(0)
-        elif bits[i] & top:
-            bits[i] = ~bits[i]
+        if key[i] == 0.0:
+            b = top  # -0.0 sorts as 0.0
+            special += 1
+        elif key[i] != key[i]:
+            b = ~np.uint64(0)  # NaN last
+            special += 1
+        elif raw[i] & top:
+            b = ~raw[i]
         else:
-            bits[i] = bits[i] | top
-    counts = np.zeros((4, 1 << 16), np.int64)
-    mask = np.uint64(0xFFFF)
-    for i in range(m):
-        b = bits[i]
-        for p in range(4):
-            counts[p, (b >> np.uint64(16 * p)) & mask] += 1
+            b = raw[i] | top
+        bits[i] = b
+        for p in range(passes):
+            counts[p, (b >> np.uint64(RADIX_BITS * p)) & mask] += 1
     src, dst = np.arange(m), np.empty(m, np.int64)
     src_bits, dst_bits = bits, np.empty(m, np.uint64)
-    place = np.empty(1 << 16, np.int64)
-    for p in range(4):
-        shift = np.uint64(16 * p)
+    place = np.empty(digits, np.int64)
+    for p in range(passes):
+        shift = np.uint64(RADIX_BITS * p)
         if m == 0 or counts[p, (src_bits[0] >> shift) & mask] == m:
             continue  # every key has this digit: the pass keeps the order
         total = 0
-        for d in range(1 << 16):
+        for d in range(digits):
             place[d] = total
             total += counts[p, d]
         for i in range(m):
@@ -218,15 +222,16 @@ def key_order(key, order, sorted_key):
             place[d] += 1
         src, dst = dst, src
         src_bits, dst_bits = dst_bits, src_bits
-    decoded = src_bits.view(np.float64)  # the keys back from their bits, in place
-    for i in range(m):
-        b = src_bits[i]
-        src_bits[i] = b & ~top if b & top else ~b
     for i in range(m):
         order[i] = src[i]
-        k = decoded[i]
-        # -0.0 and NaN did not keep their bits: those from the keys themselves
-        sorted_key[i] = k if k != 0.0 and k == k else key[src[i]]
+    if special:  # the keys themselves (a gather)
+        for i in range(m):
+            sorted_key[i] = key[src[i]]
+    else:  # the keys back from their bits
+        for i in range(m):
+            b = src_bits[i]
+            src_bits[i] = b & ~top if b & top else ~b
+        sorted_key[:] = src_bits.view(np.float64)
 
 
 @numba.njit(**JIT)
