@@ -5,8 +5,9 @@
 module is numba code (imported by the loader only); its numpy-side module beside it prepares
 the arrays and returns None where the kernel does not apply: camera pixel grids
 (``camera_grid``), the hit record (``grid_hit_rows``), arbitrary rays through the grid
-(``grid_traverse``), the world's light and AO (``world_fraction``), cube-map queries and builds
-(``cubemap_query``, ``cubemap_build``) and disk light samples (``light_samples``); ``warmup``
+(``grid_traverse``), the world's light and AO (``world_fraction``), cube-map queries, builds
+and tables (``cubemap_query``, ``cubemap_build``, ``cubemap_tables``), disk light samples
+(``light_samples``) and the render's tile lists (``screen_tiles``); ``warmup``
 compiles or loads them all ahead of a first render. The numpy code stays the reference every
 kernel is tested against and the path taken where numba is missing or broken, or where
 ``ANALYTIC_SPHERES_KERNELS=off``.

@@ -27,14 +27,41 @@ def sphere_chunks(m: int, workers=None) -> list[slice]:
     return ray_chunks(m, max(MIN_CHUNK, -(-m // max(1, workers))))
 
 
-def build_compiled(grids, g, g_cube, r, kept=None, workers=None):
+def key_order_compiled(g, r, workers=None):
+    """(key (M,), holds (M,) bool, order (M,) int64, sorted_key (M,)) of spheres at g (M, 3)
+    (centres minus the eye) with (grown) radii r (M,): key |g| - r (core.trace.roots.norm3),
+    holds |g| <= r·(1 + PAD), order the spheres by ascending (key, index), sorted_key
+    key[order]; or None where the kernel is not loaded."""
+    kern = loader.kernels()
+    if kern is None:
+        return None
+    build = kern.cubemap_build
+    g, r = plain(np.asarray(g, np.float64)), plain(np.asarray(r, np.float64))
+    m = len(r)
+    dist, key, holds = np.empty(m), np.empty(m), np.empty(m, bool)
+    order, sorted_key = np.empty(m, np.int64), np.empty(m)
+    try:
+        run_chunks(
+            lambda p: build.sphere_keys(g, r, p.start, p.stop, dist, key, holds),
+            sphere_chunks(m, workers),
+            workers,
+        )
+        build.key_order(key, order, sorted_key)
+    except Exception as exc:  # a kernel that fails to compile or run: numpy from now on
+        loader.disable(f"a kernel failed ({type(exc).__name__}: {exc})")
+        return None
+    return key, holds, order, sorted_key
+
+
+def build_compiled(grids, g, g_cube, r, kept=None, keyed=None, workers=None):
     """(items (K,) int64, start (cells + 1,) int64, item_key (K,), key (M,), holds (M,) bool),
     or None.
 
     grids: the map's core.trace.cubefaces.FaceGrid list (cells numbered one grid after the
     other by ``offset``); g (M, 3) the spheres' centres minus the eye, g_cube (M, 3) the same
     in the cube's frame, r (M,) their (grown) radii; kept: what ``face_boxes_compiled`` kept of
-    these spheres, or None. key: |g| - r; holds: |g| <= r·(1 + PAD);
+    these spheres, or None; keyed: ``key_order_compiled`` of them, or None. key: |g| - r;
+    holds: |g| <= r·(1 + PAD);
     items: per cell its spheres by ascending (key, index), item_key their keys. Spheres split
     over ``workers`` threads (None: all cores), with 2 (grids, M, 4) int32 of scratch.
     """
@@ -50,17 +77,15 @@ def build_compiled(grids, g, g_cube, r, kept=None, workers=None):
     )
     n_cells = sum(gr.nx * gr.ny for gr in grids)
     chunks = sphere_chunks(m, workers)
-    dist, key, holds = np.empty(m), np.empty(m), np.empty(m, bool)
-    order, sorted_key = np.empty(m, np.int64), np.empty(m)
+    keyed = key_order_compiled(g, r, workers) if keyed is None else keyed
+    if keyed is None:
+        return None
+    key, holds, order, sorted_key = keyed
     boxes = np.empty((len(grids), m, 4), np.int32)
     kept_face, kept = (np.full(m, -1, np.int8), np.empty((1, 8))) if kept is None else kept
     counts = np.zeros((max(1, len(chunks)), n_cells), np.int64)
     jobs = range(len(chunks))
     try:
-        run_chunks(
-            lambda p: build.sphere_keys(g, r, p.start, p.stop, dist, key, holds), chunks, workers
-        )
-        build.key_order(key, order, sorted_key)
         run_chunks(
             lambda p: build.cell_boxes(g_cube, r, p.start, p.stop, table, kept_face, kept, boxes),
             chunks,

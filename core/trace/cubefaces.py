@@ -102,8 +102,14 @@ def turned_offsets(eye, centers):
     """(g, rotation, g_cube): the centres minus eye g (M, 3) float64, the ``cube_rotation`` of
     their directions (None: the world axes) and g in that frame (M, 3) (g itself if None)."""
     g = np.asarray(centers, np.float64) - np.asarray(eye, np.float64)
+    return g, *cube_frame(g)
+
+
+def cube_frame(g):
+    """(rotation, g_cube): the ``cube_rotation`` of directions g (M, 3) float64 (a sample of
+    them; None: the world axes) and g in that frame (g itself if None)."""
     rotation = cube_rotation(g[:: max(1, len(g) // 4096)])
-    return g, rotation, rotated(g, rotation)
+    return rotation, rotated(g, rotation)
 
 
 def footprint_grids(g, radii, cells: int):

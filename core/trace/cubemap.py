@@ -23,12 +23,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.cubemap_build import build_compiled
+from ..kernels.cubemap_build import build_compiled, key_order_compiled
 from ..kernels.cubemap_query import farthest_compiled, kernel_tables, trace_compiled
 from ..kernels.cubemap_tables import query_tables_compiled, unshadowed_compiled
 from .binning import box_cells, cell_lists, cell_range, key_order
 from .cubefaces import (
     covered_share,
+    cube_frame,
     face_footprints,
     footprint_grids,
     grid_cells,
@@ -36,7 +37,6 @@ from .cubefaces import (
     ring_slots,
     rotated,
     sphere_grids,
-    turned_offsets,
 )
 from .footprint import PAD
 from .nearest import NO_HIT
@@ -65,10 +65,11 @@ class CubeMap:
         """eye (3,), centers (M, 3), radii (M,) (validated); grids: FaceGrids that hold every
         direction that can meet a sphere grown by ``reach`` (``sphere_grids``), in the cube
         frame d' = d @ rotation (None: the world axes): rays off the grids meet nothing.
-        offsets: (g, g_cube, kept), the centres minus eye (M, 3) float64, the same in the
-        cube's frame (``turned_offsets``) and what the compiled build may reuse of the grids'
-        footprints (``footprint_grids``' kept, or None), where the caller has them; else
-        computed here.
+        offsets: (g, g_cube, kept, keyed), the centres minus eye (M, 3) float64, the same in
+        the cube's frame (``turned_offsets``), and for the compiled build what it may reuse of
+        the grids' footprints (``footprint_grids``' kept) and the spheres' keys and key order
+        (core.kernels.cubemap_build.key_order_compiled), or None, where the caller has them;
+        else computed here.
 
         reach > 0: the rays start anywhere within ``reach`` of eye (shadow rays traced from the
         points of a light with a size). A ray from o, |o - eye| <= reach, that meets sphere
@@ -84,10 +85,10 @@ class CubeMap:
         r = np.asarray(radii, np.float64)
         if offsets is None:
             g = c - self.eye
-            offsets = g, rotated(g, rotation), None
-        g, g_cube, kept = offsets
+            offsets = g, rotated(g, rotation), None, None
+        g, g_cube, kept, keyed = offsets
         r_grown = r + self.reach
-        built = build_compiled(grids, g, g_cube, r_grown, kept)
+        built = build_compiled(grids, g, g_cube, r_grown, kept, keyed)
         if built is None:
             key, self.holds_eye = self._numpy_lists(g, g_cube, r_grown)
         else:  # the same lists, compiled
@@ -124,12 +125,24 @@ class CubeMap:
     @classmethod
     def around(cls, eye, centers, radii, cells: int, reach: float = 0.0) -> CubeMap:
         """The cube map of all spheres for rays from eye (reach 0) or from within ``reach`` of
-        it, with about ``cells`` cells over the (grown) spheres' footprints."""
+        it, with about ``cells`` cells over the (grown) spheres' footprints. The grids and the
+        compiled key order (when loaded) are made at once, on threads of their own."""
         eye = np.asarray(eye, np.float64)
         grown = np.asarray(radii, np.float64) + float(reach)
-        g, rotation, g_cube = turned_offsets(eye, centers)
-        grids, kept = footprint_grids(g_cube, grown, cells)
-        return cls(eye, centers, radii, grids, rotation, reach, offsets=(g, g_cube, kept))
+        g = np.asarray(centers, np.float64) - eye
+        parts = {}
+
+        def frame():
+            rotation, g_cube = cube_frame(g)
+            parts["frame"] = (rotation, g_cube, *footprint_grids(g_cube, grown, cells))
+
+        def keys():
+            parts["keyed"] = key_order_compiled(g, grown)
+
+        run_chunks(lambda job: job(), [frame, keys])
+        rotation, g_cube, grids, kept = parts["frame"]
+        offsets = (g, g_cube, kept, parts["keyed"])
+        return cls(eye, centers, radii, grids, rotation, reach, offsets=offsets)
 
     def holds_origins(self, origins, ok) -> bool:
         """Whether every ok origin (N, 3) lies within ``reach`` of eye (reach 0: is eye)."""
