@@ -91,16 +91,15 @@ def build_compiled(grids, g, g_cube, r, kept=None, keyed=None, workers=None):
             chunks,
             workers,
         )
-        ranked = np.empty_like(boxes)  # the boxes in the key order
+        ranked = np.empty_like(boxes)  # the boxes in the key order, and per chunk its cells
         run_chunks(
-            lambda p: build.boxes_in_order(order, p.start, p.stop, boxes, ranked), chunks, workers
-        )
-        boxes = ranked
-        run_chunks(  # per chunk of the key order, its boxes' cells
-            lambda k: build.count_cells(chunks[k].start, chunks[k].stop, table, boxes, counts[k]),
+            lambda k: build.boxes_in_order(
+                order, chunks[k].start, chunks[k].stop, table, boxes, ranked, counts[k]
+            ),
             jobs,
             workers,
         )
+        boxes = ranked
         start = np.zeros(n_cells + 1, np.int64)
         np.cumsum(counts.sum(axis=0), out=start[1:])
         # each chunk fills its cells after the chunks before it: the lists keep the key order

@@ -259,24 +259,16 @@ def cell_boxes(g, r, lo, hi, grids, kept_face, kept, boxes):
 
 
 @numba.njit(**JIT)
-def boxes_in_order(order, lo, hi, boxes, out):
-    """out[:, s] = boxes[:, order[s]] for s in [lo, hi): the boxes (G, M, 4) int32 in the
-    key order."""
-    for k in range(boxes.shape[0]):
-        for s in range(lo, hi):
-            j = order[s]
-            out[k, s, 0], out[k, s, 1] = boxes[k, j, 0], boxes[k, j, 1]
-            out[k, s, 2], out[k, s, 3] = boxes[k, j, 2], boxes[k, j, 3]
-
-
-@numba.njit(**JIT)
-def count_cells(lo, hi, grids, boxes, counts):
-    """counts (cells,) int64 incremented per cell of the boxes [lo, hi) (``boxes_in_order``;
-    cells numbered across the grids by their offsets, row-major, x fastest)."""
+def boxes_in_order(order, lo, hi, grids, boxes, out, counts):
+    """out[:, s] = boxes[:, order[s]] for s in [lo, hi): the boxes (G, M, 4) int32 in the key
+    order; counts (cells,) int64 incremented per cell of each (cells numbered across the grids
+    by their offsets, row-major, x fastest)."""
     for k in range(len(grids)):
         nx, offset = int(grids[k, 5]), int(grids[k, 7])
         for s in range(lo, hi):
-            x0, x1, y0, y1 = boxes[k, s, 0], boxes[k, s, 1], boxes[k, s, 2], boxes[k, s, 3]
+            j = order[s]
+            x0, x1, y0, y1 = boxes[k, j, 0], boxes[k, j, 1], boxes[k, j, 2], boxes[k, j, 3]
+            out[k, s, 0], out[k, s, 1], out[k, s, 2], out[k, s, 3] = x0, x1, y0, y1
             if x0 < 0:
                 continue
             for y in range(y0, y1 + 1):

@@ -32,20 +32,31 @@ def screen_bounds_compiled(q, radii, view, workers=None):
     m = len(r)
     px, py = view.pixel_size
     table = np.array([view.clip_start, view.clip_end, view.left, view.top, px, py], np.float64)
-    bounds = np.empty((m, 4))
+    x0, x1, y0, y1 = (np.empty(m) for _ in range(4))
     everywhere, hidden = np.empty(m, bool), np.empty(m, bool)
     try:
         run_chunks(
             lambda p: kern.screen_tiles.screen_bounds(
-                q, r, p.start, p.stop, table, bool(view.ortho), bounds, everywhere, hidden
-            ),
+                q,
+                r,
+                p.start,
+                p.stop,
+                table,
+                bool(view.ortho),
+                x0,
+                x1,
+                y0,
+                y1,
+                everywhere,
+                hidden,
+            ),  # fmt: skip
             sphere_chunks(m, workers),
             workers,
         )
     except Exception as exc:  # a kernel that fails to compile or run: numpy from now on
         _failed(exc)
         return None
-    return bounds[:, 0], bounds[:, 1], bounds[:, 2], bounds[:, 3], everywhere, hidden
+    return x0, x1, y0, y1, everywhere, hidden
 
 
 def tile_lists_compiled(bounds, everywhere, hidden, margin, view, size, max_pairs, workers=None):
@@ -57,9 +68,9 @@ def tile_lists_compiled(bounds, everywhere, hidden, margin, view, size, max_pair
     if kern is None:
         return False
     tiles = kern.screen_tiles
-    box = plain(np.stack([np.asarray(b, np.float64) for b in bounds], axis=1))
+    x0, x1, y0, y1 = (plain(b, np.float64) for b in bounds)
     everywhere, hidden = plain(everywhere, bool), plain(hidden, bool)
-    m = len(box)
+    m = len(x0)
     ntx, nty = -(-view.width // size), -(-view.height // size)
     limits = np.array([margin, view.width + margin, view.height + margin], np.float64)
     chunks = sphere_chunks(m, workers)
@@ -69,7 +80,10 @@ def tile_lists_compiled(bounds, everywhere, hidden, margin, view, size, max_pair
     try:
         run_chunks(
             lambda k: tiles.tile_boxes(
-                box,
+                x0,
+                x1,
+                y0,
+                y1,
                 everywhere,
                 hidden,
                 chunks[k].start,

@@ -30,9 +30,9 @@ def _maximum(a, b):
 
 
 @numba.njit(**JIT)
-def screen_bounds(q, r, lo, hi, view, ortho, bounds, everywhere, hidden):
-    """For spheres [lo, hi) at camera-space centres q (M, 3) with radii r (M,): bounds (M, 4)
-    float64 (x0, x1, y0, y1) in pixels, everywhere (M,) and hidden (M,) bool, as
+def screen_bounds(q, r, lo, hi, view, ortho, x0, x1, y0, y1, everywhere, hidden):
+    """For spheres [lo, hi) at camera-space centres q (M, 3) with radii r (M,): x0, x1, y0, y1
+    (M,) float64 their rectangles in pixels, everywhere (M,) and hidden (M,) bool, as
     core.render.camera.screen_bounds. view (6,): clip_start, clip_end, left, top, and the
     pixel size px, py."""
     clip_start, clip_end, left, top, px, py = view[0], view[1], view[2], view[3], view[4], view[5]
@@ -52,8 +52,8 @@ def screen_bounds(q, r, lo, hi, view, ortho, bounds, everywhere, hidden):
             a, b, c, d = (y - s) / near, (y - s) / far, (y + s) / near, (y + s) / far
             lo_w = _minimum(_minimum(_minimum(a, b), c), d)
             hi_w = _maximum(_maximum(_maximum(a, b), c), d)
-        bounds[i, 0], bounds[i, 1] = (lo_u - left) / px, (hi_u - left) / px
-        bounds[i, 2], bounds[i, 3] = (top - hi_w) / py, (top - lo_w) / py
+        x0[i], x1[i] = (lo_u - left) / px, (hi_u - left) / px
+        y0[i], y1[i] = (top - hi_w) / py, (top - lo_w) / py
         everywhere[i], hidden[i] = ev, hid
 
 
@@ -64,20 +64,20 @@ def _tile(lo, size, n):
 
 
 @numba.njit(**JIT)
-def tile_boxes(bounds, everywhere, hidden, lo, hi, limits, size, ntx, nty, boxes, counts):
-    """For spheres [lo, hi): boxes (M, 4) int32 the inclusive tile box (tx0, tx1, ty0, ty1)
-    of its rectangle widened by the margin (tx0 = -1: culled: hidden, everywhere, or off the
-    image by more than the margin), counts (tiles,) int64 incremented per tile of each box
-    (row-major, x fastest). limits (3,): the margin, width + margin, height + margin."""
+def tile_boxes(x0, x1, y0, y1, everywhere, hidden, lo, hi, limits, size, ntx, nty, boxes, counts):
+    """For spheres [lo, hi) of rectangles x0, x1, y0, y1 (M,) px: boxes (M, 4) int32 the
+    inclusive tile box (tx0, tx1, ty0, ty1) of each rectangle widened by the margin (tx0 = -1:
+    culled: hidden, everywhere, or off the image by more than the margin), counts (tiles,)
+    int64 incremented per tile of each box (row-major, x fastest). limits (3,): the margin,
+    width + margin, height + margin."""
     margin, right, bottom = limits[0], limits[1], limits[2]
     for i in range(lo, hi):
-        x0, x1, y0, y1 = bounds[i, 0], bounds[i, 1], bounds[i, 2], bounds[i, 3]
-        keep = not hidden[i] and not everywhere[i] and x1 >= -margin and x0 <= right
-        if not (keep and y1 >= -margin and y0 <= bottom):
+        keep = not hidden[i] and not everywhere[i] and x1[i] >= -margin and x0[i] <= right
+        if not (keep and y1[i] >= -margin and y0[i] <= bottom):
             boxes[i, 0] = -1
             continue
-        tx0, tx1 = _tile(x0 - margin, size, ntx), _tile(x1 + margin, size, ntx)
-        ty0, ty1 = _tile(y0 - margin, size, nty), _tile(y1 + margin, size, nty)
+        tx0, tx1 = _tile(x0[i] - margin, size, ntx), _tile(x1[i] + margin, size, ntx)
+        ty0, ty1 = _tile(y0[i] - margin, size, nty), _tile(y1[i] + margin, size, nty)
         boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3] = tx0, tx1, ty0, ty1
         for ty in range(ty0, ty1 + 1):
             for tx in range(tx0, tx1 + 1):
