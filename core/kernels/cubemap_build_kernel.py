@@ -265,10 +265,12 @@ def boxes_in_order(order, lo, hi, grids, boxes, out, counts):
     by their offsets, row-major, x fastest)."""
     for k in range(len(grids)):
         nx, offset = int(grids[k, 5]), int(grids[k, 7])
-        for s in range(lo, hi):
+        for s in range(lo, hi):  # the gather alone: its loads overlap (no stores between)
             j = order[s]
-            x0, x1, y0, y1 = boxes[k, j, 0], boxes[k, j, 1], boxes[k, j, 2], boxes[k, j, 3]
-            out[k, s, 0], out[k, s, 1], out[k, s, 2], out[k, s, 3] = x0, x1, y0, y1
+            out[k, s, 0], out[k, s, 1] = boxes[k, j, 0], boxes[k, j, 1]
+            out[k, s, 2], out[k, s, 3] = boxes[k, j, 2], boxes[k, j, 3]
+        for s in range(lo, hi):
+            x0, x1, y0, y1 = out[k, s, 0], out[k, s, 1], out[k, s, 2], out[k, s, 3]
             if x0 < 0:
                 continue
             for y in range(y0, y1 + 1):
@@ -287,9 +289,11 @@ def fill_cells(order, sorted_key, lo, hi, grids, boxes, fill, items, item_key):
             x0, x1, y0, y1 = boxes[k, s, 0], boxes[k, s, 1], boxes[k, s, 2], boxes[k, s, 3]
             if x0 < 0:
                 continue
+            sphere, key = order[s], sorted_key[s]
             for y in range(y0, y1 + 1):
+                row = offset + y * nx
                 for x in range(x0, x1 + 1):
-                    cell = offset + y * nx + x
-                    items[fill[cell]] = order[s]
-                    item_key[fill[cell]] = sorted_key[s]
-                    fill[cell] += 1
+                    place = fill[row + x]
+                    items[place] = sphere
+                    item_key[place] = key
+                    fill[row + x] = place + 1
