@@ -94,12 +94,31 @@ def sphere_grids(eye, centers, radii, cells: int):
     """(grids, rotation): about ``cells`` cells over the box of the spheres' footprints on each
     face, in the frame of ``cube_rotation`` of the directions to the spheres: grids that hold
     every direction from eye that can meet a sphere (rays off them miss), for any ray set."""
+    _, rotation, g_cube = turned_offsets(eye, centers)
+    return footprint_grids(g_cube, radii, cells)[0], rotation
+
+
+def turned_offsets(eye, centers):
+    """(g, rotation, g_cube): the centres minus eye g (M, 3) float64, the ``cube_rotation`` of
+    their directions (None: the world axes) and g in that frame (M, 3) (g itself if None)."""
     g = np.asarray(centers, np.float64) - np.asarray(eye, np.float64)
-    r = np.asarray(radii, np.float64)
+    return g, *cube_frame(g)
+
+
+def cube_frame(g):
+    """(rotation, g_cube): the ``cube_rotation`` of directions g (M, 3) float64 (a sample of
+    them; None: the world axes) and g in that frame (g itself if None)."""
     rotation = cube_rotation(g[:: max(1, len(g) // 4096)])
-    g = rotated(g, rotation)
+    return rotation, rotated(g, rotation)
+
+
+def footprint_grids(g, radii, cells: int):
+    """(grids, kept): the face grids of ``sphere_grids`` for centres minus the eye g (M, 3) in
+    the cube's frame and radii (M,), and what the compiled build may reuse of the footprints
+    (core.kernels.cubemap_build.face_boxes_compiled; None in numpy)."""
+    r = np.asarray(radii, np.float64)
     compiled = face_boxes_compiled(g, r)  # the same boxes, compiled
-    boxes, counts = compiled if compiled is not None else ({}, {})
+    boxes, counts, kept = compiled if compiled is not None else ({}, {}, None)
     for f in range(6 if compiled is None else 0):
         _, lo_u, hi_u, lo_v, hi_v = face_footprints(f, g, r, (-1.0, 1.0, -1.0, 1.0))
         if len(lo_u):
@@ -111,7 +130,7 @@ def sphere_grids(eye, centers, radii, cells: int):
         grid = _grid(f, *boxes[f], max(1, cells * counts[f] // total), offset)
         grids.append(grid)
         offset += grid.nx * grid.ny
-    return grids, rotation
+    return grids, kept
 
 
 def covered_share(grids, d):
