@@ -61,42 +61,27 @@ def cube_cell(dx, dy, dz, rotation, turn, faces):
 
 
 @numba.njit(**JIT)
-def blocked_from_point(ux, uy, uz, size, t_lo, t_hi, cell, start, items, next_bound, rows, base):
-    """Whether the ray from a map's point along the unit (ux, uy, uz) (direction length
-    ``size``, interval (t_lo, t_hi)) in cell ``cell`` hits a sphere: ``trace_rays``' occlusion
-    test for rays from the point itself, its cell's spheres in (key, index) order until the
-    first hit or until the next item's bound lies past the interval. start, items, next_bound,
-    rows: the map's tables (``trace_rays``); base: the row of its sphere 0 in ``rows`` (tables
-    of several maps stacked)."""
+def blocked_in_cell(
+    own, ox, oy, oz, ux, uy, uz, size, t_lo, t_hi, cell, start, items, next_bound, rows, base
+):
+    """Whether a ray along the unit (ux, uy, uz) (direction length ``size``, interval (t_lo,
+    t_hi)) in cell ``cell`` hits a sphere: ``trace_rays``' occlusion test, its cell's spheres in
+    (key, index) order until the first hit or until the next item's bound lies past the
+    interval. The ray starts at the map's point (own False: the rows hold f = e - c and C), or
+    at its own origin (ox, oy, oz) within the reach of a map with reach (own True: the rows hold
+    -c and NaN, f = o + (-c), C per pair). start, items, next_bound, rows: the map's tables
+    (``trace_rays``); base: the row of its sphere 0 in ``rows`` (tables of several maps
+    stacked)."""
     s_max = t_hi * size  # no hit lies beyond it
     for s in range(start[cell], start[cell + 1]):
         j = base + int(items[s])
+        fx, fy, fz = rows[j, 0], rows[j, 1], rows[j, 2]
+        if own:
+            fx, fy, fz = ox + fx, oy + fy, oz + fz
         radius = rows[j, 3]
         t = sphere_root(
-            rows[j, 0], rows[j, 1], rows[j, 2], ux, uy, uz, radius,
-            radius * radius * (1 + MISS_SLACK), rows[j, 4], size, t_lo, t_hi,
-        )  # fmt: skip
-        if t < np.inf:
-            return True
-        if not next_bound[s] < s_max:
-            return False
-    return False
-
-
-@numba.njit(**JIT)
-def blocked_from_ray(
-    ox, oy, oz, ux, uy, uz, size, t_lo, t_hi, cell, start, items, next_bound, rows, base
-):
-    """``blocked_from_point`` for a ray from its own origin (ox, oy, oz) within the reach of a
-    map with reach (its rows hold -c and NaN: f = o + (-c), C per pair), as ``trace_rays``
-    tests such rays."""
-    s_max = t_hi * size
-    for s in range(start[cell], start[cell + 1]):
-        j = base + int(items[s])
-        radius = rows[j, 3]
-        t = sphere_root(
-            ox + rows[j, 0], oy + rows[j, 1], oz + rows[j, 2], ux, uy, uz, radius,
-            radius * radius * (1 + MISS_SLACK), rows[j, 4], size, t_lo, t_hi,
+            fx, fy, fz, ux, uy, uz, radius, radius * radius * (1 + MISS_SLACK), rows[j, 4], size,
+            t_lo, t_hi,
         )  # fmt: skip
         if t < np.inf:
             return True
@@ -171,23 +156,16 @@ def trace_rays(
             size = length[k]
             t_lo = t_min[k] if per_min else t_min[0]
             t_hi = t_max[k] if per_max else t_max[0]
-            if not nearest and not own:
-                if blocked_from_point(
-                    ux, uy, uz, size, t_lo, t_hi, cell, start, items, next_bound, rows, 0
-                ):
-                    blocked[k] = True
-                continue
-            if not nearest:
-                row = k if per_origin else 0
-                if blocked_from_ray(
-                    origins[row, 0], origins[row, 1], origins[row, 2], ux, uy, uz, size, t_lo,
-                    t_hi, cell, start, items, next_bound, rows, 0,
-                ):  # fmt: skip
-                    blocked[k] = True
-                continue
             if own:
                 row = k if per_origin else 0
                 ox, oy, oz = origins[row, 0], origins[row, 1], origins[row, 2]
+            if not nearest:
+                if blocked_in_cell(
+                    own, ox, oy, oz, ux, uy, uz, size, t_lo, t_hi, cell, start, items,
+                    next_bound, rows, 0,
+                ):  # fmt: skip
+                    blocked[k] = True
+                continue
             s_max = t_hi * size  # no hit lies beyond it
             best_t = np.inf
             best_i = -1

@@ -44,17 +44,22 @@ def sphere_hit_rows(lo, hi, index, width, rays, pinhole, t, prim, centers, radii
             oy = (o0[1] + y * ody[1]) + x * odx[1]
             oz = (o0[2] + y * ody[2]) + x * odx[2]
         j = prim[p]
-        tt = t[p]
-        cx, cy, cz = centers[j, 0], centers[j, 1], centers[j, 2]
-        vx = (ox - cx) + tt * dx
-        vy = (oy - cy) + tt * dy
-        vz = (oz - cz) + tt * dz
-        length = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if length == 0:
-            length = 1.0
-        nx, ny, nz = vx / length, vy / length, vz / length
-        r = radii[j]
+        (nx, ny, nz), (px, py, pz) = sphere_hit(
+            ox, oy, oz, dx, dy, dz, t[p], centers[j, 0], centers[j, 1], centers[j, 2], radii[j]
+        )
         normal[k, 0], normal[k, 1], normal[k, 2] = nx, ny, nz
-        position[k, 0] = nx * r + cx
-        position[k, 1] = ny * r + cy
-        position[k, 2] = nz * r + cz
+        position[k, 0], position[k, 1], position[k, 2] = px, py, pz
+
+
+@numba.njit(**JIT)
+def sphere_hit(ox, oy, oz, dx, dy, dz, t, cx, cy, cz, r):
+    """(unit outward normal, position) (3 floats each) of the hit at t of the ray o + t·d on
+    the sphere (c, r): v = (o - c) + t·d, n = v / |v| (|v| = 0: v), p = n·r + c."""
+    vx = (ox - cx) + t * dx
+    vy = (oy - cy) + t * dy
+    vz = (oz - cz) + t * dz
+    length = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if length == 0:
+        length = 1.0
+    nx, ny, nz = vx / length, vy / length, vz / length
+    return (nx, ny, nz), (nx * r + cx, ny * r + cy, nz * r + cz)

@@ -21,7 +21,7 @@ operations in the same order (no fastmath: LLVM contracts nothing into fused mul
   sun, walked through the grid of all spheres (core.kernels.grid_kernel);
 * a uniform world's light, as core.render.world_light.world_lighting gives it to Lambert
   points: the sample key of the pixel's sample, its rotation of the stratified set
-  (core.kernels.hashing_kernel), the cosine-weighted rays from the point lifted by ε·scale
+  (core.kernels.sampling_kernel), the cosine-weighted rays from the point lifted by ε·scale
   walked through the grid of all spheres (core.kernels.world_kernel.free_directions), the
   albedo as lambert_albedo computes it, times the unoccluded fraction and the world's radiance;
 * radiance = Σ_lights w·V·color·power, times albedo/π, as core.render.shading.direct_lighting;
@@ -38,10 +38,11 @@ import numba
 import numpy as np
 
 from .camera_kernel import MISS_SLACK, ray_length, sphere_root
-from .cubemap_kernel import blocked_from_point, blocked_from_ray, cube_cell
+from .cubemap_kernel import blocked_in_cell, cube_cell
 from .grid_kernel import walk
-from .hashing_kernel import hash_pair
+from .hit_rows_kernel import sphere_hit
 from .light_samples_kernel import disk_sample
+from .sampling_kernel import hash_pair, rotated
 from .world_kernel import free_directions
 
 JIT = {"nogil": True, "cache": True, "error_model": "numpy"}
@@ -160,16 +161,9 @@ def shade_rows(
             dx = (d0[0] + y * ddy[0]) + x * ddx[0]
             dy = (d0[1] + y * ddy[1]) + x * ddx[1]
             dz = (d0[2] + y * ddy[2]) + x * ddx[2]
-            tt = t[k]
-            cx, cy, cz = centers[j, 0], centers[j, 1], centers[j, 2]
-            vx = (ox - cx) + tt * dx
-            vy = (oy - cy) + tt * dy
-            vz = (oz - cz) + tt * dz
-            size = math.sqrt(vx * vx + vy * vy + vz * vz)
-            size = 1.0 if size == 0 else size
-            ax, ay, az = vx / size, vy / size, vz / size
-            r = radii[j]
-            qx, qy, qz = ax * r + cx, ay * r + cy, az * r + cz
+            (ax, ay, az), (qx, qy, qz) = sphere_hit(
+                ox, oy, oz, dx, dy, dz, t[k], centers[j, 0], centers[j, 1], centers[j, 2], radii[j]
+            )
             flip = -1.0 if ((0.0 + ax * (qx - ox)) + ay * (qy - oy)) + az * (qz - oz) > 0 else 1.0
             px[q], py[q], pz[q] = qx, qy, qz
             nx[q], ny[q], nz[q] = ax * flip, ay * flip, az * flip
@@ -232,9 +226,9 @@ def shade_rows(
                         if length > 0:
                             ux, uy, uz = sx / length, sy / length, sz / length
                             cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
-                            if cell >= 0 and blocked_from_point(
-                                ux, uy, uz, length, 0.0, 1.0, base_c + cell, start, items,
-                                next_bound, rows, base_r,
+                            if cell >= 0 and blocked_in_cell(
+                                False, 0.0, 0.0, 0.0, ux, uy, uz, length, 0.0, 1.0,
+                                base_c + cell, start, items, next_bound, rows, base_r,
                             ):  # fmt: skip
                                 weight[q] = 0.0
             pr, pg, pb = lights[li, 4], lights[li, 5], lights[li, 6]
@@ -326,7 +320,7 @@ def disk_light(
     radius of its sphere), as core.render.shading.soft_irradiance averages them: each sample's
     weight from core.kernels.light_samples_kernel.disk_sample, its shadow ray (``shadowed``)
     from the sample to p lifted by ε·(scale + |light|) along n, t in (0, 1), through the map
-    around the light (core.kernels.cubemap_kernel.blocked_from_ray), or all spheres for a
+    around the light (core.kernels.cubemap_kernel.blocked_in_cell), or all spheres for a
     sample outside the map's reach (as the map's own query declines such rays)."""
     cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
     radius, radiance, reach = lights[li, 9], lights[li, 10], lights[li, 11]
@@ -335,10 +329,7 @@ def disk_light(
     count = light_base.shape[1]
     total = 0.0
     for k in range(count):
-        u0 = light_base[li, k, 0] + su
-        u1 = light_base[li, k, 1] + sv
-        u0 = u0 - math.floor(u0)
-        u1 = u1 - math.floor(u1)
+        u0, u1 = rotated(light_base[li, k, 0], light_base[li, k, 1], su, sv)
         _, (qx, qy, qz), w = disk_sample(
             cx, cy, cz, radius, radiance, px, py, pz, nx, ny, nz, u0, u1
         )
@@ -350,9 +341,9 @@ def disk_light(
                 gx, gy, gz = qx - cx, qy - cy, qz - cz
                 if math.sqrt(gx * gx + gy * gy + gz * gz) <= reach:
                     cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
-                    blocked = cell >= 0 and blocked_from_ray(
-                        qx, qy, qz, ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell, start,
-                        items, next_bound, rows, row_base[li],
+                    blocked = cell >= 0 and blocked_in_cell(
+                        True, qx, qy, qz, ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell,
+                        start, items, next_bound, rows, row_base[li],
                     )  # fmt: skip
                 else:
                     blocked = blocked_by_any(qx, qy, qz, ux, uy, uz, length, centers, radii)

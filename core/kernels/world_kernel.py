@@ -17,6 +17,7 @@ import numpy as np
 
 from .camera_kernel import JIT, orthonormal_basis, ray_length
 from .grid_kernel import walk
+from .sampling_kernel import rotated
 
 TWO_PI = 2 * np.pi  # as numpy evaluates 2 * np.pi * u
 
@@ -91,10 +92,7 @@ def free_directions(
     count = 0.0
     for k in range(base.shape[0]):
         # core.sampling.rotated, then core.lights.cosine_hemisphere
-        u0 = base[k, 0] + shift_u
-        u1 = base[k, 1] + shift_v
-        u0 = u0 - math.floor(u0)
-        u1 = u1 - math.floor(u1)
+        u0, u1 = rotated(base[k, 0], base[k, 1], shift_u, shift_v)
         r = math.sqrt(u0)
         phi = TWO_PI * u1
         a = r * math.cos(phi)

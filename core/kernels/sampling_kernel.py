@@ -1,12 +1,14 @@
-"""Numba kernel functions: core.render.sampling's per-key hash in scalar form (uint64).
+"""Numba kernel functions: core.render.sampling's per-key hash and rotation in scalar form.
 
 Imported only by core.kernels.loader (it imports numba). ``splitmix64`` and ``hash_pair``
 compute what core.render.sampling.splitmix64 and hash_uniform compute for one key, bit for bit
-(wrapping uint64 arithmetic, the top 53 bits to [0, 1)), so kernels can draw a point's samples
-where they use them.
+(wrapping uint64 arithmetic, the top 53 bits to [0, 1)), and ``rotated`` one sample of
+core.render.sampling.rotated, so kernels can draw a point's samples where they use them.
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
@@ -35,3 +37,11 @@ def hash_pair(key, stream_hash):
     a = splitmix64(key ^ stream_hash)
     b = splitmix64(a + np.uint64(1))
     return float(a >> np.uint64(11)) * TO_UNIT, float(b >> np.uint64(11)) * TO_UNIT
+
+
+@numba.njit(**JIT)
+def rotated(b0, b1, s0, s1):
+    """The sample (b0, b1) Cranley-Patterson rotated by (s0, s1): (b + s) - floor(b + s)."""
+    u0 = b0 + s0
+    u1 = b1 + s1
+    return u0 - math.floor(u0), u1 - math.floor(u1)
