@@ -20,6 +20,9 @@ from .arrays import plain
 CHUNKS_PER_WORKER = 4  # rays are split into this many chunks per worker (load balance)
 CHUNK_RAYS = (1024, 1 << 15)  # ... of this many rays at least and at most
 SORTED_RAYS = 1 << 14  # from this many rays with origins of their own, walk them in Z-order
+SORTED_BYTES = 1 << 23  # ... when the grid's tables and spheres outgrow the caches (measured:
+# 2-3x faster walks at 100 k spheres, about 12 MB; a loss at 10 k, about 1 MB, and for
+# coherent camera rays)
 
 
 _constants = weakref.WeakKeyDictionary()  # grid -> (radii, miss_l2, scene), see sphere_constants
@@ -98,8 +101,10 @@ def traverse_compiled(grid, rays, centers, radii, t, index, blocked, workers=Non
 def ray_order(kern, grid, origins, n, workers):
     """(N,) int64: the rays in the Z-order of their origins (core.kernels.grid_kernel.
     morton_keys) over the grid's box, so that consecutive walks read nearby cells; of length 0
-    (the given order) below SORTED_RAYS rays. The order changes no answer."""
-    if n < SORTED_RAYS:
+    (the given order) below SORTED_RAYS rays or where the grid and its spheres fit in the cache
+    anyway (under SORTED_BYTES), where the sort would only cost. The sort is stable: rays of one
+    cell keep their order (camera rays stay coherent). The order changes no answer."""
+    if n < SORTED_RAYS or grid_bytes(grid) < SORTED_BYTES:
         return np.zeros(0, np.int64)
     top = float((1 << kern.grid.MORTON_BITS) - 1)
     inv_size = top / (grid.cell * grid.res)
@@ -109,4 +114,11 @@ def ray_order(kern, grid, origins, n, workers):
         ray_chunks(n, -(-n // max(workers, 1))),
         workers,
     )
-    return np.argsort(keys)
+    return np.argsort(keys, kind="stable")
+
+
+def grid_bytes(grid) -> int:
+    """What a walk reads of the grid: its cell table and lists, and per sphere its centre,
+    radius and r² bound (the kernel's arrays), in bytes."""
+    spheres = int(grid.cell_items.max(initial=-1)) + 1
+    return int(grid.cell_start.nbytes + grid.cell_items.nbytes) + 40 * spheres

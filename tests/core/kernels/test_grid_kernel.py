@@ -237,9 +237,10 @@ def test_equal_hits_go_to_the_smaller_index():
     assert (t[0], i[0]) == (12.0, 57)
 
 
-def test_many_rays_walk_in_z_order_with_the_same_answers():
-    """From SORTED_RAYS rays on, the kernel walks them in the Z-order of their origins (a
-    permutation of all rays, non-finite origins included); every answer stays brute force's."""
+def test_many_rays_walk_in_z_order_with_the_same_answers(monkeypatch):
+    """From SORTED_RAYS rays on, over a grid that outgrows the caches, the kernel walks them in
+    the Z-order of their origins (a stable permutation of all rays, non-finite origins
+    included); every answer stays brute force's."""
     rng = np.random.default_rng(11)
     n = grid_traverse.SORTED_RAYS + 3001
     o, d = random_rays(rng, n)
@@ -248,7 +249,14 @@ def test_many_rays_walk_in_z_order_with_the_same_answers():
     r = rng.uniform(0.2, 1.5, 600)
     assert_same(o, d, c, r, 0.0, np.inf, min_hits=0.3)
     grid = Grid.build(c, r)
+    assert grid_traverse.grid_bytes(grid) < grid_traverse.SORTED_BYTES  # small: not sorted
+    assert len(grid_traverse.ray_order(loader.kernels(), grid, np.ascontiguousarray(o), n, 2)) == 0
+    monkeypatch.setattr(grid_traverse, "SORTED_BYTES", 0)  # as if the grid outgrew the caches
+    assert_same(o, d, c, r, 0.0, np.inf, min_hits=0.3)
     order = grid_traverse.ray_order(loader.kernels(), grid, np.ascontiguousarray(o), n, 2)
     np.testing.assert_array_equal(np.sort(order), np.arange(n))
     assert not np.array_equal(order, np.arange(n))  # an order of its own
     assert len(grid_traverse.ray_order(loader.kernels(), grid, o[:100], 100, 2)) == 0
+    same = np.repeat(o[:1], n, axis=0)  # one origin for all (camera rays): the order kept
+    kept = grid_traverse.ray_order(loader.kernels(), grid, same, n, 2)
+    np.testing.assert_array_equal(kept, np.arange(n))
