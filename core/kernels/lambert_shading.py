@@ -87,10 +87,13 @@ class WorldLight:
 
 @dataclass(frozen=True)
 class LambertShading:
-    """A frame's Lambert shading in the compiled kernel (see the module)."""
+    """A frame's Lambert shading in the compiled kernel (see the module). spheres: the
+    backend's per-sphere arrays the kernel reads (centres, radii, colours, scales, pass indices,
+    object ids); not the backend itself, which keys the kept plans weakly and must not be kept
+    alive by them."""
 
     kern: object
-    backend: AnalyticBackend
+    spheres: tuple
     tables: LightTables
     world: WorldLight
     epsilon: float
@@ -114,7 +117,7 @@ class LambertShading:
         if traced is None:
             return False
         t, prim = traced
-        b, tab = self.backend, self.tables
+        tab = self.tables
         none_f, none_i = np.zeros(0, np.float32), np.zeros(0, np.int32)
         rgb, covered, normal_sum = np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3))
         if sums is not None:
@@ -131,11 +134,7 @@ class LambertShading:
             covered,
             normal_sum,
         )
-        spheres = b.spheres
-        arrays = tuple(
-            plain(a)
-            for a in (spheres.centers, spheres.radii, b.colors, b.scale, b.pass_index, b.object_id)
-        )
+        arrays = self.spheres
         rays = grid.vectors()
         world = self.world
         key_info = np.array(keys, np.int64)
@@ -214,7 +213,12 @@ def _plan(kern, backend, lights, shadowed, world, settings) -> LambertShading | 
     if _leaves_safe_range(s.centers, s.radii, lights):
         return None
     tables = light_tables(backend, lights, shadowed, settings, walks=len(world.base) > 0)
-    return LambertShading(kern, backend, tables, world, float(backend.capabilities.shadow_epsilon))
+    b = backend
+    spheres = tuple(
+        plain(a) for a in (s.centers, s.radii, b.colors, b.scale, b.pass_index, b.object_id)
+    )
+    epsilon = float(backend.capabilities.shadow_epsilon)
+    return LambertShading(kern, spheres, tables, world, epsilon)
 
 
 def _hard(light) -> bool:

@@ -11,7 +11,9 @@ really ran where it should.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import importlib
+import weakref
 
 import numpy as np
 import pytest
@@ -356,3 +358,16 @@ def test_disk_samples_outside_the_maps_reach_test_every_sphere():
     np.testing.assert_array_equal(means["map"], means["all spheres"])
     values = np.array(means["map"])
     assert (values == 0).mean() > 0.05 and (values > 0).mean() > 0.1  # shadowed and lit
+
+
+def test_a_kept_plan_does_not_keep_its_backend_alive():
+    """The plans are kept per backend (weakly): a frame's backend, with its cube maps and grid,
+    is freed once the frame is done, plan or not (else every render would leak its maps)."""
+    scene = scene_of(cluster(), [sun(), *two_lights(), soft()], world=SKY)
+    backend = AnalyticBackend.from_scene(scene)
+    plan = fused.lambert_shading(scene, RenderSettings(world_samples=1), backend)
+    assert plan is not None
+    gone = weakref.ref(backend)
+    del backend
+    gc.collect()
+    assert gone() is None
