@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import lights as lt
+from .. import passes as registry
 from ..backends.analytic import AnalyticBackend
 from ..render.environment import environment_map, uniform_radiance
 from ..render.sampling import splitmix64, stratified
@@ -43,6 +44,8 @@ from .grid_traverse import sphere_constants
 
 CHUNKS_PER_WORKER = 4  # pixel chunks per worker (load balance: shadowed pixels cost more)
 MIN_CHUNK = 1 << 13  # pixels per kernel call, at least
+DATA_PASSES = ("depth", "index_ob", "sphere_id")  # the data passes the kernel writes, in order
+MISS_VALUES = tuple(float(registry.by_key(key).background) for key in DATA_PASSES)
 
 _kept = weakref.WeakKeyDictionary()  # backend -> {lights key: LambertShading or None}, a frame's
 _kept_lock = threading.Lock()
@@ -99,17 +102,20 @@ class LambertShading:
     epsilon: float
 
     def shade(
-        self, camera_backend, grid, v, combined, normal, data, transparent, workers, keys, sums=None
-    ) -> bool:
+        self, camera_backend, grid, v, combined, normal, data, background, workers, keys,
+        sums=None, layout=None,
+    ) -> bool:  # fmt: skip
         """Trace a pinhole ``grid``'s camera rays (the tile's, through ``camera_backend``: the
         frame's backend or its restricted view; clip range of the core.render.camera.View ``v``)
-        and write the hits' passes: combined (N, 4) RGB (and alpha 1 where ``transparent``),
-        normal (N, 3) or None, data {key: (N,)} of "depth", "index_ob", "sphere_id" (those
-        asked for). keys: (x0, y0, frame width, samples per pixel, this sample): where the
-        tile lies and which sample this is (the world's sample keys). sums: (rgb (N, 3),
-        covered (N,), normal (N, 3) or None) float64, for one
-        sample of several: the hits are added into them instead (combined and normal unused).
-        Misses are left as they are. False (nothing written) where the camera kernel does not
+        and write every pixel's passes: combined (P, 4), normal (P, 3) or None, data {key: (P,)}
+        of "depth", "index_ob", "sphere_id" (those asked for), misses with their backgrounds
+        (``background``: Combined's RGBA). layout (base, stride): the tile's pixel (row, col)
+        is row base + row·stride + col of those passes (the frame's, flattened); None: the
+        tile's own passes (0, its width). keys: (x0, y0, frame width, samples per pixel, this
+        sample): where the tile lies and which sample this is (the world's sample keys). sums:
+        (rgb (N, 3), covered (N,), normal (N, 3) or None) float64, the tile's own, for one
+        sample of several: the hits are added into them instead (combined and normal unused,
+        misses left as they are). False (nothing written) where the camera kernel does not
         apply."""
         if not grid.pinhole:
             return False
@@ -134,6 +140,8 @@ class LambertShading:
             covered,
             normal_sum,
         )
+        base, stride = (0, int(grid.width)) if layout is None else (int(x) for x in layout)
+        miss = np.array([*background, *MISS_VALUES], np.float64)  # what misses get
         arrays = self.spheres
         rays = grid.vectors()
         world = self.world
@@ -148,7 +156,7 @@ class LambertShading:
                 tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
                 tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
                 tab.free, *tab.grid, world.radiance, world.base, world.stream_hash, key_info,
-                tab.base, tab.hashes, bool(transparent), *out,
+                tab.base, tab.hashes, base, stride, miss, *out,
             )  # fmt: skip
 
         try:

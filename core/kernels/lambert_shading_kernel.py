@@ -26,8 +26,8 @@ operations in the same order (no fastmath: LLVM contracts nothing into fused mul
   albedo as lambert_albedo computes it, times the unoccluded fraction and the world's radiance;
 * radiance = Σ_lights w·V·color·power, times albedo/π, as core.render.shading.direct_lighting;
 
-and writes Combined's RGB (alpha 1 under a transparent film), the normal, depth, object index
-and sphere id passes where they are asked for (arrays of length 0 where not).
+and writes Combined (alpha 1), the normal, depth, object index and sphere id passes where they
+are asked for (arrays of length 0 where not), at every pixel: misses get the backgrounds.
 """
 
 from __future__ import annotations
@@ -92,7 +92,9 @@ def shade_rows(
     key_info,
     light_base,
     light_hash,
-    transparent,
+    out_base,
+    out_stride,
+    miss,
     combined,
     normal,
     depth,
@@ -127,6 +129,10 @@ def shade_rows(
     the sums rgb (N, 3), covered (N,) and normal_sum (N, 3) float64 (of length 0 otherwise),
     as core.render.tile sums the samples (the data passes then come from the first sample:
     of length 0 for the others).
+    Outputs: every pixel of [lo, hi) is written (misses: ``miss`` (7,), combined's RGBA,
+    then the depth, index_ob and sphere id backgrounds; normal 0), pixel (row, col) of the tile
+    at out_base + row·out_stride + col of the flat passes: the tile's own (0, width) or the
+    frame's. The sums are the tile's own (N rows) and keep their misses as they are.
 
     Block by block: the hits' records first, then per light every hit's sample (one loop
     without branches, which LLVM vectorizes), its shadow rays, and the sums; then the writes.
@@ -139,6 +145,7 @@ def shade_rows(
     want_depth = depth.shape[0] > 0
     want_index = index_ob.shape[0] > 0
     want_id = sphere_id.shape[0] > 0
+    miss_rgba = miss[:4].astype(np.float32)
     at = np.empty(BLOCK, np.int64)
     px, py, pz = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
     nx, ny, nz = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
@@ -152,6 +159,19 @@ def shade_rows(
             if prim[k] >= 0:
                 at[count] = k
                 count += 1
+            elif not summed:  # a miss: the backgrounds
+                row = k // width
+                o = out_base + row * out_stride + (k - row * width)
+                combined[o, 0], combined[o, 1] = miss_rgba[0], miss_rgba[1]
+                combined[o, 2], combined[o, 3] = miss_rgba[2], miss_rgba[3]
+                if want_normal:
+                    normal[o, 0], normal[o, 1], normal[o, 2] = 0.0, 0.0, 0.0
+                if want_depth:
+                    depth[o] = miss[4]
+                if want_index:
+                    index_ob[o] = miss[5]
+                if want_id:
+                    sphere_id[o] = np.int32(miss[6])
         for q in range(count):
             k = at[q]
             j = prim[k]
@@ -263,7 +283,9 @@ def shade_rows(
                 r0 += ((f0 * cos_c) / pdf * fraction) * world_rgb[0]
                 r1 += ((f1 * cos_c) / pdf * fraction) * world_rgb[1]
                 r2 += ((f2 * cos_c) / pdf * fraction) * world_rgb[2]
-            if summed:  # one sample of several: into the sums
+            row = k // width
+            o = out_base + row * out_stride + (k - row * width)  # in the passes
+            if summed:  # one sample of several: into the (tile's) sums
                 rgb[k, 0] += r0
                 rgb[k, 1] += r1
                 rgb[k, 2] += r2
@@ -273,17 +295,16 @@ def shade_rows(
                     normal_sum[k, 1] += ny[q]
                     normal_sum[k, 2] += nz[q]
             else:
-                combined[k, 0], combined[k, 1], combined[k, 2] = r0, r1, r2
-                if transparent:
-                    combined[k, 3] = np.float32(1.0)
+                combined[o, 0], combined[o, 1], combined[o, 2] = r0, r1, r2
+                combined[o, 3] = np.float32(1.0)
                 if want_normal:
-                    normal[k, 0], normal[k, 1], normal[k, 2] = nx[q], ny[q], nz[q]
+                    normal[o, 0], normal[o, 1], normal[o, 2] = nx[q], ny[q], nz[q]
             if want_depth:
-                depth[k] = t[k]
+                depth[o] = t[k]
             if want_index:
-                index_ob[k] = pass_index[j]
+                index_ob[o] = pass_index[j]
             if want_id:
-                sphere_id[k] = object_id[j]
+                sphere_id[o] = object_id[j]
 
 
 @numba.njit(**JIT)

@@ -7,7 +7,8 @@ their own loop (the add-on's modal operator, F12, the viewport). ``render`` driv
 so every caller renders the same pixels through the one scheduler.
 
 * Tiles of ``settings.tile_size``² pixels are rendered independently by
-  ``core.render.tile.render_tile`` and written into the frame as they finish; at most 2 × workers
+  ``core.render.tile.render_tile`` and written into the frame by the thread that rendered them
+  (an executor's tiles: by the caller's thread, as they finish); at most 2 × workers
   tiles are in flight, so memory is the frame plus O(tiles in flight × tile pixels).
   ``on_tile`` + ``store=False`` drop the frame too: a 16k × 16k render then needs only the tiles
   in flight (the caller writes each tile out).
@@ -66,7 +67,7 @@ from .camera import View, ray_grid, screen_bounds, view
 from .lens import blur_margin, camera_lens, lens_reach
 from .pieces import PieceSizer
 from .sampling import filter_support
-from .tile import Tile, TileResult, render_tile
+from .tile import Tile, TileResult, place, render_tile
 
 #: The longest a threaded ``RenderJob.step()`` waits for a piece before it returns (the caller
 #: then shows progress and can cancel).
@@ -224,7 +225,8 @@ class RenderJob:
                 if self.pending:
                     tile, spheres = self._next_piece()
                     args = (self.scene, self.settings, tile, self.backend, 1, spheres)
-                    self._deliver(*timed_render_tile(*args, sample_range=self.sample_range))
+                    kwargs = dict(sample_range=self.sample_range, frame=self.frame)
+                    self._deliver(*timed_render_tile(*args, **kwargs))
             else:
                 self._fill()
                 if self._running:
@@ -278,15 +280,17 @@ class RenderJob:
             tile, spheres = self._next_piece()
             args = (self.scene, self.settings, tile, self.backend, 1, spheres)
             kwargs = dict(sample_range=self.sample_range)
-            if self._executor is None:  # this job's threads: progress and stop per sample
-                watch = PieceProgress(tile.width * tile.height, self._stop)
-                future = pool.submit(timed_render_tile, *args, on_sample=watch, **kwargs)
+            if self._executor is None:  # this job's threads: progress and stop per sample,
+                watch = PieceProgress(tile.width * tile.height, self._stop)  # into the frame
+                future = pool.submit(
+                    timed_render_tile, *args, on_sample=watch, frame=self.frame, **kwargs
+                )
                 self._running[future] = watch
             else:  # elsewhere: whole tiles, the task as picklable as render_tile
                 self._running[pool.submit(timed_render_tile, *args, **kwargs)] = None
 
     def _deliver(self, result: TileResult, seconds: float) -> None:
-        if self.frame is not None:
+        if self.frame is not None and not result.placed:
             place(self.frame, result)
         if self.on_tile is not None:
             self.on_tile(result)
@@ -392,16 +396,6 @@ def prepare_backend(backend, scene: Scene, settings: RenderSettings, v: View, wo
     if lens is not None and not v.ortho:  # perspective lens rays start within the aperture
         lights.append((v.position, lens_reach(lens)))
     backend.prepare_frame(eye, not v.ortho and lens is None, lights, workers)
-
-
-def place(frame: Frame, r: TileResult) -> None:
-    """Copy a tile's passes into the frame (the passes both carry)."""
-    t = r.tile
-    rows, cols = slice(t.y0, t.y0 + t.height), slice(t.x0, t.x0 + t.width)
-    for key, image in r.passes.items():
-        target = frame.passes.get(key)
-        if target is not None:
-            target[rows, cols] = image
 
 
 def tile_spheres(scene: Scene, settings: RenderSettings, tile_list: list[Tile]):

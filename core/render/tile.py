@@ -19,7 +19,7 @@ import numpy as np
 from .. import passes as registry
 from ..backends.analytic import AnalyticBackend
 from ..backends.protocol import Surface
-from ..frame import PassImages
+from ..frame import Frame, PassImages
 from ..kernels.lambert_shading import lambert_shading
 from ..lights import is_delta
 from ..materials import DIFFUSE
@@ -55,10 +55,26 @@ class Tile:
 @dataclass
 class TileResult(PassImages):
     """A rendered tile: ``passes`` maps each key of settings.passes (core.passes) to an array
-    shaped like the Frame's pass, cropped to the tile (height, width[, channels])."""
+    shaped like the Frame's pass, cropped to the tile (height, width[, channels]). placed: the
+    passes are already in the frame that render_tile was given (views of it, or copies)."""
 
     tile: Tile
     passes: dict[str, np.ndarray] = field(default_factory=dict)
+    placed: bool = False
+
+
+#: The passes the Lambert kernel writes straight into a frame.
+KERNEL_PASSES = frozenset(("combined", "normal", *FIRST_SAMPLE_PASSES))
+
+
+def place(frame: Frame, r: TileResult) -> None:
+    """Copy a tile's passes into the frame (the passes both carry)."""
+    t = r.tile
+    rows, cols = slice(t.y0, t.y0 + t.height), slice(t.x0, t.x0 + t.width)
+    for key, image in r.passes.items():
+        target = frame.passes.get(key)
+        if target is not None:
+            target[rows, cols] = image
 
 
 def render_tile(
@@ -70,13 +86,16 @@ def render_tile(
     spheres=None,
     on_sample=None,
     sample_range=None,
+    frame=None,
 ):
     """Render one tile (a top-level function, so executors can pickle it) → TileResult.
     spheres: the tile's candidate sphere indices (``tile_spheres``) for camera-ray culling with an
     analytic backend; None traces all. on_sample(done), if given, is called before each sample
     with the number of samples done (the scheduler's progress; it may raise to stop the tile).
     sample_range (start, stop): only those samples of the ``settings.samples`` sequence, their
-    mean in the passes (the data passes from sample ``start``); None: all of them."""
+    mean in the passes (the data passes from sample ``start``); None: all of them. frame: the
+    core.frame.Frame (of the whole view) to write the tile into, from this thread (the
+    result is then ``placed``); None: the result holds the tile's own passes alone."""
     backend = AnalyticBackend.from_scene(scene) if backend is None else backend
     camera_backend = backend
     if spheres is not None and backend.capabilities.restrictable:
@@ -94,12 +113,37 @@ def render_tile(
     count = stop - start  # the samples this call renders (k: the sequence's length, the seeds)
     world = scene.world.color * scene.world.strength
     transparent = scene.world.film_transparent
+    background = (0.0,) * 4 if transparent else (*world, 1.0)  # Combined where nothing is hit
     sky = None  # a textured background: the world along each missed ray, summed over samples
     textured = scene.world.texture is not None and not transparent
+    lens = camera_lens(scene.camera)
+    want_ao = "ao" in settings.passes
+    plain = bool(np.all(scene.materials.kind == DIFFUSE))  # Lambert only: no view directions
+    emits = bool(np.any(scene.materials.emissive()))
+    fused = None  # Lambert pixels shaded into the passes by one compiled kernel
+    if lens is None and not textured and not want_ao and not emits:
+        if plain and settings.shading == "SHADED":
+            fused = lambert_shading(scene, settings, backend)
+    if fused is not None and count == 1 and frame is not None:
+        if on_sample is not None:
+            on_sample(0)
+        placed = fused_into_frame(
+            fused,
+            camera_backend,
+            v,
+            tile,
+            frame,
+            offsets[start],
+            background,
+            workers,
+            (tile.x0, tile.y0, v.width, k, start),
+        )
+        if placed is not None:
+            return placed
     combined = np.empty((n, 4), dtype=np.float32)
     want_normal = "normal" in settings.passes
     if count == 1:  # one sample: colours and normals go straight into the float32 passes
-        for c, value in enumerate((0.0,) * 4 if transparent else (*world, 1.0)):
+        for c, value in enumerate(background):
             combined[:, c] = value  # column fills: numpy broadcasts rows of 3 slowly
         normal = np.zeros((n, 3), np.float32) if want_normal else None
     else:  # sums over the samples, averaged at the end
@@ -113,18 +157,11 @@ def render_tile(
         if key in settings.passes
     }
     depth_range = scene_depth_range(scene, v) if settings.shading == "DEPTH" else None
-    lens = camera_lens(scene.camera)
     if lens is not None:
         lens_set = lens_sample_set(k, settings.seed)
         pixels = sample_keys(np.arange(n), tile, v.width, 1, 0)  # global pixel indices
-    ao = np.zeros(n) if "ao" in settings.passes else None  # sums over the samples
+    ao = np.zeros(n) if want_ao else None  # sums over the samples
     sampled = lights_surfaces(scene.world, settings) or not all(is_delta(li) for li in scene.lights)
-    plain = bool(np.all(scene.materials.kind == DIFFUSE))  # Lambert only: no view directions
-    emits = bool(np.any(scene.materials.emissive()))
-    fused = None  # Lambert pixels shaded into the passes by one compiled kernel
-    if lens is None and not textured and ao is None and not emits:
-        if plain and settings.shading == "SHADED":
-            fused = lambert_shading(scene, settings, backend)
     for s in range(start, stop):
         offset = offsets[s]
         if on_sample is not None:
@@ -133,7 +170,7 @@ def render_tile(
             grid = ray_grid(v, tile.x0, tile.y0, w, h, offset)
             if fused is not None and fused.shade(
                 camera_backend, grid, v, combined, normal, data if s == start else {},
-                transparent, workers, (tile.x0, tile.y0, v.width, k, s),
+                background, workers, (tile.x0, tile.y0, v.width, k, s),
                 None if count == 1 else (rgb, covered, normal),
             ):  # fmt: skip
                 continue  # the kernel wrote the passes (or added to the sums)
@@ -223,9 +260,39 @@ def render_tile(
         images["ao"] = np.repeat((ao / count).astype(np.float32)[:, None], 3, axis=1)
     if normal is not None:
         images["normal"] = normal
-    return TileResult(
+    result = TileResult(
         tile, {key: images[key].reshape(registry.by_key(key).shape(h, w)) for key in images}
     )
+    if frame is not None:
+        place(frame, result)
+        result.placed = True
+    return result
+
+
+def fused_into_frame(fused, camera_backend, v, tile, frame, offset, background, workers, keys):
+    """The tile's one sample, pixel-filter ``offset``, shaded by ``fused``
+    (core.kernels.lambert_shading.LambertShading) straight into ``frame``'s passes (no copies
+    of the tile's): its TileResult, placed, its passes views of the frame; None where the kernel
+    declines or the frame has a pass the kernel does not write. background: Combined's RGBA
+    where nothing is hit; keys: the sample's (core.kernels.lambert_shading.LambertShading)."""
+    passes = frame.passes
+    if "combined" not in passes or not set(passes) <= KERNEL_PASSES:
+        return None
+    if not all(image.flags.c_contiguous for image in passes.values()):
+        return None
+    count = frame.width * frame.height
+    flat = {key: image.reshape(count, -1) if image.ndim == 3 else image.reshape(count)
+            for key, image in passes.items()}  # fmt: skip
+    data = {key: flat[key] for key in FIRST_SAMPLE_PASSES if key in flat}
+    grid = ray_grid(v, tile.x0, tile.y0, tile.width, tile.height, offset)
+    layout = (tile.y0 * frame.width + tile.x0, frame.width)
+    if not fused.shade(
+        camera_backend, grid, v, flat["combined"], flat.get("normal"), data, background,
+        workers, keys, layout=layout,
+    ):  # fmt: skip
+        return None
+    rows, cols = slice(tile.y0, tile.y0 + tile.height), slice(tile.x0, tile.x0 + tile.width)
+    return TileResult(tile, {key: image[rows, cols] for key, image in passes.items()}, True)
 
 
 def sample_keys(hit, tile: Tile, frame_width: int, samples: int, sample: int) -> np.ndarray:
