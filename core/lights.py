@@ -40,7 +40,7 @@ import numpy as np
 
 from .kernels.light_samples import disk_samples_compiled
 from .scene import AreaLight, PointLight, SphereLights, SpotLight, SunLight
-from .trace.products import cross, dot, transform
+from .trace.products import cross
 
 SHELL = 2.0**-20  # points within this relative depth of a sphere light's surface are outside it
 SAMPLE_LIFT = 2.0**-36  # a sphere light's samples off its surface, relative to its scale
@@ -187,8 +187,8 @@ def one_minus_cos(sin_sq):
 
 
 def _rows_dot(a, b):
-    """(N,) a·b of rows (N, 3), summed (x + y) + z: the order the compiled light samples use
-    (einsum's order depends on the machine's vector width)."""
+    """(N,) a·b of rows (N, 3) (or a row (1, 3) for all), summed (x + y) + z: the order the
+    compiled light samples use (einsum's order depends on the machine's vector width)."""
     return (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]) + a[:, 2] * b[:, 2]
 
 
@@ -298,17 +298,25 @@ def _spot(light: SpotLight, p, n, u) -> LightSample:
 
 def spot_attenuation(light: SpotLight, sources, points) -> np.ndarray:
     """(N,) Cycles' spot cone factor for light leaving ``sources`` (N, 3) towards points (N, 3)."""
-    m = light.matrix_world[:3, :3]
+    frame = spot_frame(light)
     ray = np.asarray(points) - sources
-    local = transform(ray, m / np.einsum("ij,ij->j", m, m))  # components in the light's frame
+    local = np.stack([_rows_dot(ray, frame[None, :, j]) for j in range(3)], axis=1)
     local[:, 2] *= -1  # the spot points along local -Z
-    z = local[:, 2] / np.maximum(np.linalg.norm(local, axis=1), 1e-300)
+    z = local[:, 2] / np.maximum(np.sqrt(_rows_dot(local, local)), 1e-300)
     cos_half = np.cos(light.spot_size / 2)
     x = z - cos_half
     if light.spot_blend == 0:
         return (x > 0).astype(np.float64)
     x = np.clip(x / ((1.0 - cos_half) * light.spot_blend), 0.0, 1.0)
     return x * x * (3 - 2 * x)
+
+
+def spot_frame(light: SpotLight) -> np.ndarray:
+    """(3, 3) the matrix whose columns j turn a world vector into its component along the
+    light's local axis j (the axes' lengths divided out twice: a scaled spot's cone is
+    elliptic), as Cycles."""
+    m = np.asarray(light.matrix_world[:3, :3], np.float64)
+    return m / (((m[0] * m[0]) + m[1] * m[1]) + m[2] * m[2])
 
 
 def area_extent(light: AreaLight):
@@ -363,8 +371,8 @@ def _area(light: AreaLight, p, n, u) -> LightSample:
     t = np.linalg.norm(v, axis=1)
     t = np.where(t > 0, t, np.inf)
     direction = v / t[:, None]
-    cos_l = -dot(direction, ng)  # > 0 where p is on the emitting side
-    front = dot(light.position - p, ng) <= 0
+    cos_l = -_rows_dot(direction, ng[None])  # > 0 where p is on the emitting side
+    front = _rows_dot(light.position - p, ng[None]) <= 0
     inv_area = 1.0 / area if light.normalize else 1.0
     w = inv_area / np.pi * spread_attenuation(light, cos_l)
     w = w * _cos(n, direction) * np.maximum(cos_l, 0) * area / (t * t)

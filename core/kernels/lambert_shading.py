@@ -35,7 +35,7 @@ from ..backends.analytic import AnalyticBackend
 from ..render.environment import environment_map, uniform_radiance
 from ..render.sampling import splitmix64, stratified
 from ..render.world_light import WORLD_STREAM, lights_surfaces
-from ..scene import PointLight, SunLight
+from ..scene import AreaLight, PointLight, SpotLight, SunLight
 from ..trace.roots import safe_range
 from ..trace.threads import default_workers, ray_chunks, run_chunks
 from . import loader
@@ -44,6 +44,10 @@ from .grid_traverse import sphere_constants
 
 CHUNKS_PER_WORKER = 4  # pixel chunks per worker (load balance: shadowed pixels cost more)
 MIN_CHUNK = 1 << 13  # pixels per kernel call, at least
+#: What, beside the matrix, power and colour, tells two lights apart.
+SHAPE_FIELDS = (
+    "radius", "soft_falloff", "spot_size", "spot_blend", "shape", "size", "size_y", "spread",
+)  # fmt: skip
 DATA_PASSES = ("depth", "index_ob", "sphere_id")  # the data passes the kernel writes, in order
 MISS_VALUES = tuple(float(registry.by_key(key).background) for key in DATA_PASSES)
 
@@ -174,7 +178,7 @@ def lambert_shading(scene, settings, backend) -> LambertShading | None:
     if kern is None or type(backend) is not AnalyticBackend or backend.k or not backend.m:
         return None
     lights = scene.lights
-    if not all(_hard(li) for li in lights):
+    if not all(_taken(li) for li in lights):
         return None
     world = scene.world
     lit_by_world = lights_surfaces(world, settings)
@@ -183,7 +187,7 @@ def lambert_shading(scene, settings, backend) -> LambertShading | None:
     shadowed = [bool(settings.shadows and li.cast_shadow) for li in lights]
     key = tuple(
         (type(li), tuple(li.matrix_world.ravel()), li.power, tuple(li.color), li.normalize, s)
-        + (getattr(li, "radius", 0.0), getattr(li, "soft_falloff", True))
+        + tuple(getattr(li, name, None) for name in SHAPE_FIELDS)
         for li, s in zip(lights, shadowed, strict=True)
     )
     key += (settings.light_samples, settings.seed)
@@ -211,7 +215,7 @@ NO_WORLD = WorldLight(np.zeros(3), np.zeros((0, 2)), np.uint64(0))
 
 def _plan(kern, backend, lights, shadowed, world, settings) -> LambertShading | None:
     """lambert_shading past the checks of the frame's kinds of lights and world."""
-    if any(s and type(li) is PointLight for li, s in zip(lights, shadowed, strict=True)):
+    if any(s and type(li) is not SunLight for li, s in zip(lights, shadowed, strict=True)):
         if not backend.point_maps:  # too few spheres for the kept cube maps
             return None
     s = backend.spheres
@@ -229,12 +233,14 @@ def _plan(kern, backend, lights, shadowed, world, settings) -> LambertShading | 
     return LambertShading(kern, spheres, tables, world, epsilon)
 
 
-def _hard(light) -> bool:
-    """A point light (without size, or with a radius and soft falloff: Cycles' disk) or a sun
-    of angle 0 (not a spot, an area light, a sphere-emitting point light, a sun with an
-    angle)."""
-    if type(light) is PointLight:
+def _taken(light) -> bool:
+    """A point or spot light (without size, or with a radius and soft falloff: Cycles' disk), an
+    area light or a sun of angle 0 (not a sphere-emitting point or spot light, a sun with an
+    angle, the spheres of emissive materials)."""
+    if type(light) in (PointLight, SpotLight):
         return light.radius == 0 or light.soft_falloff
+    if type(light) is AreaLight:
+        return True
     return type(light) is SunLight and light.angle == 0
 
 
@@ -243,8 +249,8 @@ def _leaves_safe_range(centers, radii, lights) -> bool:
     (core.trace.rays.prepare), with a margin: the kernel has only the unscaled ones (a point
     light's rays start at it, a sun's at the spheres)."""
     r_lo, big = safe_range(np.float64)
-    points = [li for li in lights if type(li) is PointLight]
-    reach = max((float(np.abs(li.position).max()) + li.radius for li in points), default=0.0)
+    points = [li for li in lights if type(li) is not SunLight]
+    reach = max((float(np.abs(li.position).max()) + lt.extent(li) for li in points), default=0.0)
     extent = float(np.abs(centers).max() + radii.max())
     return bool(radii.min() < r_lo * (1 + 1e-6) or (extent + reach) * (1 + 1e-6) > big)
 
@@ -256,8 +262,9 @@ def light_tables(backend, lights, shadowed, settings, walks=False) -> LightTable
     used as it is; several are stacked (copies). walks: rays other than the suns' walk the kept
     grid (the world's), so its tables are needed."""
     count = len(lights)
-    kinds = loader.kernels().lambert
-    table = np.zeros((count, 12))
+    kern = loader.kernels()
+    kinds, columns = kern.lambert, kern.light_samples
+    table = np.zeros((count, columns.COLUMNS))
     samples = settings.light_samples
     base = np.zeros((count, samples, 2))
     hashes = np.zeros(count, np.uint64)
@@ -278,15 +285,24 @@ def light_tables(backend, lights, shadowed, settings, walks=False) -> LightTable
         position = np.asarray(li.position, np.float64)
         table[i, :3] = position
         table[i, 7] = float(np.linalg.norm(position))  # core.render.shading.shadow_offset's
-        reach = 0.0
-        if li.radius == 0:
+        _, reach = lt.sample_ball(li)
+        if type(li) is SpotLight:
+            table[i, columns.SPOT_COLUMN : columns.COLUMNS] = spot_row(li)
+        if type(li) is AreaLight:
+            row = area_row(li)
+            if row is None:  # of area 0: it lights nothing, as Cycles
+                table[i, 8] = kinds.DARK
+                continue
+            table[i, 8], table[i, 11] = kinds.AREA, reach
+            table[i, columns.AREA_COLUMN : columns.SPOT_COLUMN] = row
+        elif li.radius == 0:
             inv_area = 0.25 if li.normalize else 1.0  # core.lights: a point light of radius 0
             table[i, 3] = inv_area / np.pi
         else:  # core.lights' disk, and core.render.shading.soft_irradiance's samples
             r = li.radius
             inv_area = 1.0 / (4 * np.pi * r * r) if li.normalize else 1.0
-            _, reach = lt.sample_ball(li)
             table[i, 8:12] = kinds.DISK, r, inv_area / np.pi, reach
+        if reach > 0:  # its samples: core.render.shading.soft_irradiance's
             base[i] = stratified(samples, settings.seed * 1000003 + i)
             hashes[i] = splitmix64(np.uint64((settings.seed * 7 + 1 + i) & 0xFFFFFFFFFFFFFFFF))
         if not traced:
@@ -324,6 +340,37 @@ def light_tables(backend, lights, shadowed, settings, walks=False) -> LightTable
         plain(map_rows, np.float64), plain(free, np.bool_), sun_grid(backend if walks else None),
         base, hashes,
     )  # fmt: skip
+
+
+def area_row(light: AreaLight):
+    """An area light's numbers for core.kernels.light_samples_kernel.area_sample (its module
+    lists them), computed as core.lights computes them; None for a light of area 0."""
+    axis_u, len_u, axis_v, len_v, area = lt.area_extent(light)
+    if area == 0:
+        return None
+    inv_area = 1.0 / area if light.normalize else 1.0
+    round_shape = float(light.shape in ("DISK", "ELLIPSE"))
+    half = 0.5 * light.spread
+    mode, tan_half, norm = 2.0, 0.0, 0.0  # core.lights.spread_attenuation's cases
+    if light.spread >= np.pi:
+        mode = 0.0
+    elif half == 0:
+        mode = 1.0
+    else:
+        tan_half = float(np.tan(half))
+        norm = 1.0 / (tan_half - half) if half > 0.05 else 3.0 / half**3
+    return np.array(
+        [len_u, *axis_u, len_v, *axis_v, *light.direction, round_shape, inv_area / np.pi, area,
+         mode, tan_half, norm],
+        np.float64,
+    )  # fmt: skip
+
+
+def spot_row(light: SpotLight) -> np.ndarray:
+    """A spot's numbers for core.kernels.light_samples_kernel.spot_cone: 1, its frame
+    (core.lights.spot_frame, row-major), cos(spot_size/2) and spot_blend."""
+    frame = lt.spot_frame(light).ravel()
+    return np.array([1.0, *frame, np.cos(light.spot_size / 2), light.spot_blend], np.float64)
 
 
 def sun_grid(backend) -> tuple:

@@ -1,6 +1,7 @@
-"""Numba kernel: a pinhole tile's camera hits on Lambert spheres, lit by point lights (without
-size, or with a radius), suns of angle 0 and a uniform world, with their shadows, shaded and
-written into the tile's float32 passes or added into its sums (float64 arithmetic).
+"""Numba kernel: a pinhole tile's camera hits on Lambert spheres, lit by point and spot lights
+(without size, or with a radius), area lights, suns of angle 0 and a uniform world, with their
+shadows, shaded and written into the tile's float32 passes or added into its sums (float64
+arithmetic).
 
 Imported only by core.kernels.loader (it imports numba). Per hit pixel it repeats, with the same
 operations in the same order (no fastmath: LLVM contracts nothing into fused multiply-adds):
@@ -8,12 +9,14 @@ operations in the same order (no fastmath: LLVM contracts nothing into fused mul
 * the hit record of core.kernels.hit_rows_kernel (v = (o - c) + t·d, n = v / |v|, p = n·r + c);
 * the normal turned towards the eye, as core.render.tile.facing_normals;
 * each light's sample, as core.lights for a point light of radius 0 (the unit direction to
-  the light, w = (invarea/π)·max(n·ω, 0)/d²);
+  the light, w = (invarea/π)·max(n·ω, 0)/d²), times a spot's cone
+  (core.kernels.light_samples_kernel.spot_cone);
 * a sun's (angle 0) sample: the direction towards it, w = max(n·ω, 0);
-* a point light with a radius: its settings.light_samples samples of the disk facing the point
-  (core.kernels.light_samples_kernel.disk_sample), each drawn by the pixel sample's key, each
-  sample's shadow ray from it to the lifted point through the light's kept map with reach,
-  their mean, as core.render.shading.soft_irradiance (``disk_light``);
+* a point or spot light with a radius, an area light: its settings.light_samples samples of
+  the disk facing the point or of its area (core.kernels.light_samples_kernel.disk_sample,
+  area_sample; a spot's cone), each drawn by the pixel sample's key, each sample's shadow ray
+  from it to the lifted point through the light's kept map with reach, their mean, as
+  core.render.shading.soft_irradiance (``soft_light``);
 * its shadow ray, as core.render.shading.visible_delta makes it: for a point light from the
   light to the point lifted by ε·(scale + |light|) along n, t in (0, 1), skipped on spheres
   that nothing shades (CubeMap.unshadowed), traced through the light's kept cube map with the
@@ -41,13 +44,15 @@ from .camera_kernel import MISS_SLACK, ray_length, sphere_root
 from .cubemap_kernel import blocked_in_cell, cube_cell
 from .grid_kernel import walk
 from .hit_rows_kernel import sphere_hit
-from .light_samples_kernel import disk_sample
+from .light_samples_kernel import area_sample, disk_sample, spot_cone
 from .sampling_kernel import hash_pair, rotated
 from .world_kernel import free_directions
 
 JIT = {"nogil": True, "cache": True, "error_model": "numpy"}
-SUN = 1.0  # lights[:, 8]: 0 for a point light without size, SUN for a sun,
-DISK = 2.0  # DISK for a point light with a radius (its disk facing the point, soft falloff)
+SUN = 1.0  # lights[:, 8]: 0 for a point or spot light without size, SUN for a sun,
+DISK = 2.0  # DISK for a point or spot light with a radius (its disk facing the point, soft
+AREA = 3.0  # falloff), AREA for an area light,
+DARK = 4.0  # DARK for a light that lights nothing (an area light of size 0, as Cycles')
 BLOCK = 128  # pixels whose hits are gathered, then lit light by light (loops LLVM vectorizes)
 
 
@@ -109,9 +114,13 @@ def shade_rows(
     rays (6, 3): the grid's vectors (core.trace.raygrid.RayGrid; the origin is the eye);
     t (N,) float64, prim (N,) int64: each pixel's nearest hit (-1: a miss, left as it is).
     centers (M, 3), radii (M,), colors (M, 3) (the albedo), scale (M,) (|centre| + radius),
-    pass_index (M,), object_id (M,): the spheres. lights (L, 9): per point light its position
-    (3), invarea/π, color·power (3), |position| and 0; per sun the unit direction towards it
-    (3), 0, color·strength (3), 0 and SUN. shadowed (L,) bool: its shadow rays are traced;
+    pass_index (M,), object_id (M,): the spheres. lights (L, COLUMNS of
+    core.kernels.light_samples_kernel): per point or spot light its position (3), invarea/π,
+    color·power (3), |position|, 0 or DISK, then for a disk its radius, radiance and kept
+    map's reach; per sun the unit direction towards it (3), 0, color·strength (3), 0 and SUN;
+    per area light its position, 0, color·power, |position|, AREA, 0, 0 and its reach, then
+    its extent; a spot's cone (see light_samples_kernel). shadowed (L,) bool: its shadow rays
+    are traced;
     epsilon: the backend's shadow epsilon. A sun's shadow rays walk the grid of all spheres
     (core.kernels.grid_kernel.walk: grid_lo, grid_cell, grid_res, grid_start, grid_items,
     grid_big, miss_l2 (M,), grid_scene), from the point lifted by ε·scale along n towards
@@ -196,16 +205,19 @@ def shade_rows(
         for li in range(lights.shape[0]):
             lx, ly, lz = lights[li, 0], lights[li, 1], lights[li, 2]
             factor = lights[li, 3]
-            if lights[li, 8] == DISK:  # samples of its disk, their shadows, their mean
+            kind = lights[li, 8]
+            if kind == DARK:
+                continue
+            if kind == DISK or kind == AREA:  # its samples, their shadows, their mean
                 for q in range(count):
                     j = prim[at[q]]
                     su, sv = hash_pair(keys[q], light_hash[li])
-                    weight[q] = disk_light(
+                    weight[q] = soft_light(
                         li, px[q], py[q], pz[q], nx[q], ny[q], nz[q], scale[j], su, sv, lights,
                         shadowed[li], epsilon, light_base, rotation, turn, faces, cell_base,
                         row_base, start, items, next_bound, rows, centers, radii,
                     )  # fmt: skip
-            elif lights[li, 8] == SUN:  # (lx, ly, lz): the unit direction towards the sun
+            elif kind == SUN:  # (lx, ly, lz): the unit direction towards the sun
                 for q in range(count):
                     cos = ((0.0 + nx[q] * lx) + ny[q] * ly) + nz[q] * lz
                     weight[q] = max(cos, 0.0)
@@ -217,8 +229,9 @@ def shade_rows(
                     vx, vy, vz = vx * inv_d, vy * inv_d, vz * inv_d
                     cos = ((0.0 + nx[q] * vx) + ny[q] * vy) + nz[q] * vz
                     cos = max(cos, 0.0)
-                    weight[q] = ((factor * cos) * inv_d) * inv_d
-            if shadowed[li] and lights[li, 8] == SUN:  # from the lifted point towards the sun
+                    w = ((factor * cos) * inv_d) * inv_d
+                    weight[q] = w * spot_cone(lights, li, lx, ly, lz, px[q], py[q], pz[q])
+            if shadowed[li] and kind == SUN:  # from the lifted point towards the sun
                 length = ray_length(0.0, 0.0, 0.0, lx, ly, lz, 0.0, np.inf)
                 ux, uy, uz = lx / length, ly / length, lz / length
                 for q in range(count):
@@ -232,7 +245,7 @@ def shade_rows(
                         )  # fmt: skip
                         if blocker >= 0:
                             weight[q] = 0.0
-            elif shadowed[li] and lights[li, 8] != DISK:
+            elif shadowed[li] and kind != DISK and kind != AREA:
                 lift = lights[li, 7]
                 base_c, base_r = cell_base[li], row_base[li]
                 for q in range(count):
@@ -308,7 +321,7 @@ def shade_rows(
 
 
 @numba.njit(**JIT)
-def disk_light(
+def soft_light(
     li,
     px,
     py,
@@ -336,10 +349,12 @@ def disk_light(
     radii,
 ):
     """The mean of w·V over the S samples light_base[li] (S, 2), rotated by (su, sv), of the
-    point light li with a radius (lights[li]: position, 9: radius, 10: radiance per unit power,
-    11: its kept cube map's reach) at the point p with unit normal n (its scale: |centre| +
-    radius of its sphere), as core.render.shading.soft_irradiance averages them: each sample's
-    weight from core.kernels.light_samples_kernel.disk_sample, its shadow ray (``shadowed``)
+    light li with a size (lights[li]: position, 9: a point or spot light's radius, 10: its
+    radiance per unit power, 11: its kept cube map's reach; an area light's extent from
+    core.kernels.light_samples_kernel.AREA_COLUMN) at the point p with unit normal n (its
+    scale: |centre| + radius of its sphere), as core.render.shading.soft_irradiance averages
+    them: each sample's weight from core.kernels.light_samples_kernel.disk_sample or
+    area_sample, times a spot's cone (spot_cone), its shadow ray (``shadowed``)
     from the sample to p lifted by ε·(scale + |light|) along n, t in (0, 1), through the map
     around the light (core.kernels.cubemap_kernel.blocked_in_cell), or all spheres for a
     sample outside the map's reach (as the map's own query declines such rays)."""
@@ -351,9 +366,13 @@ def disk_light(
     total = 0.0
     for k in range(count):
         u0, u1 = rotated(light_base[li, k, 0], light_base[li, k, 1], su, sv)
-        _, (qx, qy, qz), w = disk_sample(
-            cx, cy, cz, radius, radiance, px, py, pz, nx, ny, nz, u0, u1
-        )
+        if lights[li, 8] == AREA:
+            (qx, qy, qz), w = area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1)
+        else:
+            _, (qx, qy, qz), w = disk_sample(
+                cx, cy, cz, radius, radiance, px, py, pz, nx, ny, nz, u0, u1
+            )
+            w *= spot_cone(lights, li, qx, qy, qz, px, py, pz)
         if w > 0 and shadowed:
             dx, dy, dz = hx - qx, hy - qy, hz - qz
             length = ray_length(qx, qy, qz, dx, dy, dz, 0.0, 1.0)

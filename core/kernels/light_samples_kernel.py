@@ -1,9 +1,17 @@
 """Numba kernel: samples of a point or spot light with a radius and soft falloff (Cycles' disk
-facing the shaded point), one point at a time.
+facing the shaded point) and of an area light, and a spot's cone, one point at a time.
 
 Imported only by core.kernels.loader (it imports numba). The arithmetic is core.lights'
-``_sphere_or_disk`` (soft falloff) with its operations in the same order, so directions,
-sample points and weights are the numpy path's, without its dozen passes over (N, 3) arrays.
+(``_sphere_or_disk`` with soft falloff, ``_area`` with ``spread_attenuation``,
+``spot_attenuation``) with its operations in the same order, so directions, sample points and
+weights are the numpy path's, without its dozen passes over (N, 3) arrays.
+
+An area or spot light is one row of floats (``lights`` (L, COLUMNS), the rest of the row the
+caller's): from AREA_COLUMN its world extent (core.lights.area_extent: len_u, axis_u (3),
+len_v, axis_v (3)), its emitting side's normal (3), 1 for a disk or ellipse, invarea/π, its
+area and its spread (0: none, 1: a spread of 0, 2: tan(spread/2) and the soft box's norm
+follow); from SPOT_COLUMN 1 for a spot, its frame (core.lights.spot_frame, row-major),
+cos(spot_size/2) and spot_blend.
 """
 
 from __future__ import annotations
@@ -58,3 +66,75 @@ def disk_sample(cx, cy, cz, r, radiance, px, py, pz, nx, ny, nz, u0, u1):
     cos_l = abs((ax * dx + ay * dy) + az * dz)
     cos_p = max((nx * dx + ny * dy) + nz * dz, 0.0)
     return (dx, dy, dz), (qx, qy, qz), radiance * cos_p * cos_l * area / (t * t)
+
+
+AREA_COLUMN = 12  # where an area light's numbers start in its row (see the module)
+SPOT_COLUMN = 29  # where a spot's start
+COLUMNS = 41  # the row's length
+
+
+@numba.njit(**JIT)
+def area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1):
+    """The sample of area light ``li`` (its row of ``lights``: position (3) first) picked by
+    (u0, u1) in [0, 1)² for the point p with unit normal n: its position (3 floats) and weight
+    (radiance per unit power × spread × cos at p × cos at the light × area / distance²; 0 on
+    the light's back side), as core.lights._area."""
+    a = AREA_COLUMN
+    cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
+    if lights[li, a + 11] > 0:  # a disk or an ellipse
+        rho = math.sqrt(u0) * 0.5
+        phi = TWO_PI * u1
+        su, sv = rho * math.cos(phi), rho * math.sin(phi)
+    else:
+        su, sv = u0 - 0.5, u1 - 0.5
+    fu, fv = su * lights[li, a], sv * lights[li, a + 4]
+    qx = (cx + fu * lights[li, a + 1]) + fv * lights[li, a + 5]
+    qy = (cy + fu * lights[li, a + 2]) + fv * lights[li, a + 6]
+    qz = (cz + fu * lights[li, a + 3]) + fv * lights[li, a + 7]
+    vx, vy, vz = qx - px, qy - py, qz - pz
+    t = math.sqrt((vx * vx + vy * vy) + vz * vz)
+    if not t > 0:
+        t = np.inf
+    dx, dy, dz = vx / t, vy / t, vz / t
+    gx, gy, gz = lights[li, a + 8], lights[li, a + 9], lights[li, a + 10]
+    cos_l = -((dx * gx + dy * gy) + dz * gz)
+    if not ((cx - px) * gx + (cy - py) * gy) + (cz - pz) * gz <= 0:  # behind the light
+        return (qx, qy, qz), 0.0
+    w = lights[li, a + 12] * spread(
+        lights[li, a + 14], lights[li, a + 15], lights[li, a + 16], cos_l
+    )
+    cos_p = max((nx * dx + ny * dy) + nz * dz, 0.0)
+    return (qx, qy, qz), (((w * cos_p) * max(cos_l, 0.0)) * lights[li, a + 13]) / (t * t)
+
+
+@numba.njit(**JIT)
+def spread(mode, tan_half, norm, cos_a):
+    """core.lights.spread_attenuation at emission cosine cos_a: mode 0 (spread π) 1, mode 1
+    (spread 0) π within the normal's direction, mode 2 Cycles' soft box."""
+    if mode == 0:
+        return 1.0
+    if mode == 1:
+        return np.pi if cos_a > 0.9999997 else 0.0
+    tan_a = math.sqrt(max(0.0, 1.0 - cos_a * cos_a)) / cos_a
+    return max((tan_half - tan_a) * norm, 0.0)
+
+
+@numba.njit(**JIT)
+def spot_cone(lights, li, sx, sy, sz, px, py, pz):
+    """Spot ``li``'s cone factor for light leaving (sx, sy, sz) towards p, as
+    core.lights.spot_attenuation (1 for a light that is no spot)."""
+    b = SPOT_COLUMN
+    if not lights[li, b] > 0:
+        return 1.0
+    rx, ry, rz = px - sx, py - sy, pz - sz
+    f = b + 1  # the frame, row-major: f + 3·i + j
+    l0 = (rx * lights[li, f] + ry * lights[li, f + 3]) + rz * lights[li, f + 6]
+    l1 = (rx * lights[li, f + 1] + ry * lights[li, f + 4]) + rz * lights[li, f + 7]
+    l2 = -((rx * lights[li, f + 2] + ry * lights[li, f + 5]) + rz * lights[li, f + 8])
+    z = l2 / max(math.sqrt((l0 * l0 + l1 * l1) + l2 * l2), 1e-300)
+    cos_half, blend = lights[li, b + 10], lights[li, b + 11]
+    x = z - cos_half
+    if blend == 0:
+        return 1.0 if x > 0 else 0.0
+    x = min(max(x / ((1.0 - cos_half) * blend), 0.0), 1.0)
+    return x * x * (3 - 2 * x)

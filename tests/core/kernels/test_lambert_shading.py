@@ -206,7 +206,7 @@ def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatc
 @pytest.mark.parametrize(
     "change",
     [
-        "spot",
+        "sphere spot",
         "sun with an angle",
         "sphere light",
         "glossy",
@@ -225,8 +225,8 @@ def test_other_frames_are_left_to_numpy(monkeypatch, change):
     kw = {}
     ellipsoids = Ellipsoids(np.zeros((0, 4, 4)))
     camera_type = "PERSP"
-    if change == "spot":
-        lights = [SpotLight(at(4.0, 5.0, 6.0), energy=900.0)]
+    if change == "sphere spot":  # a spot with a radius that emits as a sphere
+        lights = [SpotLight(at(4.0, 5.0, 6.0), energy=900.0, radius=0.3, soft_falloff=False)]
     elif change == "sun with an angle":
         lights = [SunLight(sun().matrix_world, energy=3.0, angle=0.05)]
     elif change == "sphere light":  # a point light with a radius that emits as a sphere
@@ -280,7 +280,7 @@ def test_not_applicable_without_kernels_or_lights_of_another_kind():
         loader.switch_off(False)
     wide = scene_of(cluster(), [SunLight(at(0.0, 0.0, 0.0), angle=0.1)])
     assert fused.lambert_shading(wide, settings, AnalyticBackend.from_scene(wide)) is None
-    spot = scene_of(cluster(), [SpotLight(at(0.0, 0.0, 5.0))])
+    spot = scene_of(cluster(), [SpotLight(at(0.0, 0.0, 5.0), radius=0.3, soft_falloff=False)])
     assert fused.lambert_shading(spot, settings, AnalyticBackend.from_scene(spot)) is None
 
 
@@ -330,7 +330,7 @@ def test_disk_samples_outside_the_maps_reach_test_every_sphere():
     means = {}
     for name, lights in (("map", tab.lights), ("all spheres", nowhere)):
         means[name] = [
-            kernel.disk_light(
+            kernel.soft_light(
                 0,
                 *p[i],
                 *n[i],
