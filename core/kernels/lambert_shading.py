@@ -235,13 +235,11 @@ def _plan(kern, backend, lights, shadowed, world, settings) -> LambertShading | 
 
 def _taken(light) -> bool:
     """A point or spot light (without size, or with a radius and soft falloff: Cycles' disk), an
-    area light or a sun of angle 0 (not a sphere-emitting point or spot light, a sun with an
-    angle, the spheres of emissive materials)."""
+    area light or a sun (not a sphere-emitting point or spot light, nor the spheres of emissive
+    materials)."""
     if type(light) in (PointLight, SpotLight):
         return light.radius == 0 or light.soft_falloff
-    if type(light) is AreaLight:
-        return True
-    return type(light) is SunLight and light.angle == 0
+    return type(light) in (AreaLight, SunLight)
 
 
 def _leaves_safe_range(centers, radii, lights) -> bool:
@@ -281,6 +279,11 @@ def light_tables(backend, lights, shadowed, settings, walks=False) -> LightTable
         if type(li) is SunLight:  # core.lights' sun: the direction towards it
             table[i, :3] = -li.direction
             table[i, 8] = kinds.SUN
+            if li.angle > 0:  # directions in its cone: soft_irradiance's samples
+                table[i, 8] = kinds.CONE
+                table[i, columns.AREA_COLUMN : columns.AREA_COLUMN + 8] = sun_row(li)
+                base[i] = stratified(samples, settings.seed * 1000003 + i)
+                hashes[i] = splitmix64(np.uint64((settings.seed * 7 + 1 + i) & 0xFFFFFFFFFFFFFFFF))
             continue
         position = np.asarray(li.position, np.float64)
         table[i, :3] = position
@@ -364,6 +367,19 @@ def area_row(light: AreaLight):
          mode, tan_half, norm],
         np.float64,
     )  # fmt: skip
+
+
+def sun_row(light: SunLight) -> np.ndarray:
+    """A sun's cone for core.kernels.light_samples_kernel.sun_sample: the basis e1, e2 of the
+    direction towards it, the cosine of its half angle, its weight per unit cos θ, as
+    core.lights._sun and cone_directions compute them."""
+    to_sun = -light.direction
+    half = light.angle / 2
+    area = np.pi * np.sin(half) ** 2
+    radiance = 1.0 / area if light.normalize else 1.0
+    omc = lt.one_minus_cos(np.sin(half) ** 2)
+    e1, e2 = (e[0] for e in lt.orthonormal_basis(to_sun[None]))
+    return np.array([*e1, *e2, 1.0 - omc, radiance * 2 * np.pi * omc], np.float64)
 
 
 def spot_row(light: SpotLight) -> np.ndarray:

@@ -44,7 +44,7 @@ from .camera_kernel import MISS_SLACK, ray_length, sphere_root
 from .cubemap_kernel import blocked_in_cell, cube_cell
 from .grid_kernel import walk
 from .hit_rows_kernel import sphere_hit
-from .light_samples_kernel import area_sample, disk_sample, spot_cone
+from .light_samples_kernel import area_sample, disk_sample, spot_cone, sun_sample
 from .sampling_kernel import hash_pair, rotated
 from .world_kernel import free_directions
 
@@ -52,7 +52,8 @@ JIT = {"nogil": True, "cache": True, "error_model": "numpy"}
 SUN = 1.0  # lights[:, 8]: 0 for a point or spot light without size, SUN for a sun,
 DISK = 2.0  # DISK for a point or spot light with a radius (its disk facing the point, soft
 AREA = 3.0  # falloff), AREA for an area light,
-DARK = 4.0  # DARK for a light that lights nothing (an area light of size 0, as Cycles')
+DARK = 4.0  # DARK for a light that lights nothing (an area light of size 0, as Cycles'),
+CONE = 5.0  # CONE for a sun with an angle (directions in its cone)
 BLOCK = 128  # pixels whose hits are gathered, then lit light by light (loops LLVM vectorizes)
 
 
@@ -147,6 +148,8 @@ def shade_rows(
     without branches, which LLVM vectorizes), its shadow rays, and the sums; then the writes.
     """
     o0, d0, ddx, ddy = rays[0], rays[3], rays[4], rays[5]
+    cube = (rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows)
+    grid = (grid_lo, grid_cell, grid_res, grid_start, grid_items, grid_big, miss_l2, grid_scene)
     ox, oy, oz = o0[0], o0[1], o0[2]
     summed = rgb.shape[0] > 0
     world_count = world_base.shape[0]
@@ -208,14 +211,13 @@ def shade_rows(
             kind = lights[li, 8]
             if kind == DARK:
                 continue
-            if kind == DISK or kind == AREA:  # its samples, their shadows, their mean
+            if kind == DISK or kind == AREA or kind == CONE:  # samples, shadows, their mean
                 for q in range(count):
                     j = prim[at[q]]
                     su, sv = hash_pair(keys[q], light_hash[li])
                     weight[q] = soft_light(
                         li, px[q], py[q], pz[q], nx[q], ny[q], nz[q], scale[j], su, sv, lights,
-                        shadowed[li], epsilon, light_base, rotation, turn, faces, cell_base,
-                        row_base, start, items, next_bound, rows, centers, radii,
+                        shadowed[li], epsilon, light_base, cube, grid, centers, radii,
                     )  # fmt: skip
             elif kind == SUN:  # (lx, ly, lz): the unit direction towards the sun
                 for q in range(count):
@@ -232,20 +234,13 @@ def shade_rows(
                     w = ((factor * cos) * inv_d) * inv_d
                     weight[q] = w * spot_cone(lights, li, lx, ly, lz, px[q], py[q], pz[q])
             if shadowed[li] and kind == SUN:  # from the lifted point towards the sun
-                length = ray_length(0.0, 0.0, 0.0, lx, ly, lz, 0.0, np.inf)
-                ux, uy, uz = lx / length, ly / length, lz / length
                 for q in range(count):
                     if weight[q] > 0:
                         off = epsilon * (scale[prim[at[q]]] + 0.0) + 1e-300
                         sx, sy, sz = nx[q] * off + px[q], ny[q] * off + py[q], nz[q] * off + pz[q]
-                        _, blocker = walk(
-                            sx, sy, sz, ux, uy, uz, length, 0.0, np.inf, grid_lo, grid_cell,
-                            grid_res, grid_start, grid_items, grid_big, centers, radii, miss_l2,
-                            grid_scene, True,
-                        )  # fmt: skip
-                        if blocker >= 0:
+                        if sun_blocked(sx, sy, sz, lx, ly, lz, grid, centers, radii):
                             weight[q] = 0.0
-            elif shadowed[li] and kind != DISK and kind != AREA:
+            elif shadowed[li] and kind == 0.0:  # a point or spot light without size
                 lift = lights[li, 7]
                 base_c, base_r = cell_base[li], row_base[li]
                 for q in range(count):
@@ -321,52 +316,39 @@ def shade_rows(
 
 
 @numba.njit(**JIT)
-def soft_light(
-    li,
-    px,
-    py,
-    pz,
-    nx,
-    ny,
-    nz,
-    scale,
-    su,
-    sv,
-    lights,
-    shadowed,
-    epsilon,
-    light_base,
-    rotation,
-    turn,
-    faces,
-    cell_base,
-    row_base,
-    start,
-    items,
-    next_bound,
-    rows,
-    centers,
-    radii,
-):
+def soft_light(li, px, py, pz, nx, ny, nz, scale, su, sv, lights, shadowed, epsilon, light_base,
+               cube, grid, centers, radii):  # fmt: skip
     """The mean of w·V over the S samples light_base[li] (S, 2), rotated by (su, sv), of the
     light li with a size (lights[li]: position, 9: a point or spot light's radius, 10: its
-    radiance per unit power, 11: its kept cube map's reach; an area light's extent from
-    core.kernels.light_samples_kernel.AREA_COLUMN) at the point p with unit normal n (its
-    scale: |centre| + radius of its sphere), as core.render.shading.soft_irradiance averages
-    them: each sample's weight from core.kernels.light_samples_kernel.disk_sample or
-    area_sample, times a spot's cone (spot_cone), its shadow ray (``shadowed``)
-    from the sample to p lifted by ε·(scale + |light|) along n, t in (0, 1), through the map
-    around the light (core.kernels.cubemap_kernel.blocked_in_cell), or all spheres for a
-    sample outside the map's reach (as the map's own query declines such rays)."""
+    radiance per unit power, 11: its kept cube map's reach; an area light's extent or a sun's
+    cone from core.kernels.light_samples_kernel.AREA_COLUMN) at the point p with unit normal n
+    (its scale: |centre| + radius of its sphere), as core.render.shading.soft_irradiance
+    averages them: each sample's weight from core.kernels.light_samples_kernel.disk_sample,
+    area_sample or sun_sample, times a spot's cone (spot_cone), and its shadow ray
+    (``shadowed``). A point, spot or area light's ray runs from the sample to p lifted by
+    ε·(scale + |light|) along n, t in (0, 1), through the map around the light (``cube``:
+    rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows as shade_rows
+    takes them; core.kernels.cubemap_kernel.blocked_in_cell), or all spheres for a sample
+    outside the map's reach (as the map's own query declines such rays); a sun's from p lifted
+    by ε·scale along the sample's direction through the grid of all spheres (``grid``: lo,
+    cell, res, start, items, big, miss_l2, scene; core.kernels.grid_kernel.walk)."""
+    rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows = cube
     cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
     radius, radiance, reach = lights[li, 9], lights[li, 10], lights[li, 11]
+    kind = lights[li, 8]
     off = epsilon * (scale + lights[li, 7]) + 1e-300
     hx, hy, hz = px + nx * off, py + ny * off, pz + nz * off  # soft_irradiance's lift
     count = light_base.shape[1]
     total = 0.0
     for k in range(count):
         u0, u1 = rotated(light_base[li, k, 0], light_base[li, k, 1], su, sv)
-        if lights[li, 8] == AREA:
+        if kind == CONE:  # a direction towards the sun, from the lifted point
+            (ux, uy, uz), w = sun_sample(lights, li, nx, ny, nz, u0, u1)
+            if w > 0 and shadowed and sun_blocked(hx, hy, hz, ux, uy, uz, grid, centers, radii):
+                w = 0.0
+            total += w
+            continue
+        if kind == AREA:
             (qx, qy, qz), w = area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1)
         else:
             _, (qx, qy, qz), w = disk_sample(
@@ -391,6 +373,23 @@ def soft_light(
                     w = 0.0
         total += w
     return total / count
+
+
+@numba.njit(**JIT)
+def sun_blocked(ox, oy, oz, dx, dy, dz, grid, centers, radii):
+    """Whether a sphere lies on the ray from (ox, oy, oz) along (dx, dy, dz), t in (0, ∞),
+    walked through the grid of all spheres (``grid``: lo, cell, res, start, items, big,
+    miss_l2, scene), as the occlusion queries of a sun's shadow rays test it."""
+    lo, cell, res, cell_start, cell_items, big, miss_l2, scene = grid
+    length = ray_length(ox, oy, oz, dx, dy, dz, 0.0, np.inf)
+    if not length > 0:
+        return False
+    ux, uy, uz = dx / length, dy / length, dz / length
+    _, blocker = walk(
+        ox, oy, oz, ux, uy, uz, length, 0.0, np.inf, lo, cell, res, cell_start, cell_items, big,
+        centers, radii, miss_l2, scene, True,
+    )  # fmt: skip
+    return blocker >= 0
 
 
 @numba.njit(**JIT)

@@ -11,7 +11,10 @@ caller's): from AREA_COLUMN its world extent (core.lights.area_extent: len_u, ax
 len_v, axis_v (3)), its emitting side's normal (3), 1 for a disk or ellipse, invarea/π, its
 area and its spread (0: none, 1: a spread of 0, 2: tan(spread/2) and the soft box's norm
 follow); from SPOT_COLUMN 1 for a spot, its frame (core.lights.spot_frame, row-major),
-cos(spot_size/2) and spot_blend.
+cos(spot_size/2) and spot_blend. A sun with an angle: the direction towards it first, from
+AREA_COLUMN its cone's basis e1, e2 (core.lights.orthonormal_basis of that direction), the
+cosine of its half angle and its weight per unit cos θ (core.lights._sun's
+radiance·2π·(1 - cos)).
 """
 
 from __future__ import annotations
@@ -138,3 +141,21 @@ def spot_cone(lights, li, sx, sy, sz, px, py, pz):
         return 1.0 if x > 0 else 0.0
     x = min(max(x / ((1.0 - cos_half) * blend), 0.0), 1.0)
     return x * x * (3 - 2 * x)
+
+
+@numba.njit(**JIT)
+def sun_sample(lights, li, nx, ny, nz, u0, u1):
+    """The direction (3 floats) in the cone of sun ``li`` (see the module) picked by (u0, u1)
+    in [0, 1)² and its weight at a point of unit normal n, as core.lights._sun
+    (core.lights.cone_directions)."""
+    a = AREA_COLUMN
+    cos_max = lights[li, a + 6]
+    cos_t = 1.0 - u0 * (1.0 - cos_max)
+    sin_t = math.sqrt(max(0.0, 1.0 - cos_t * cos_t))
+    phi = TWO_PI * u1
+    x, y = sin_t * math.cos(phi), sin_t * math.sin(phi)
+    dx = (lights[li, a] * x + lights[li, a + 3] * y) + lights[li, 0] * cos_t
+    dy = (lights[li, a + 1] * x + lights[li, a + 4] * y) + lights[li, 1] * cos_t
+    dz = (lights[li, a + 2] * x + lights[li, a + 5] * y) + lights[li, 2] * cos_t
+    cos = max((nx * dx + ny * dy) + nz * dz, 0.0)
+    return (dx, dy, dz), lights[li, a + 7] * cos

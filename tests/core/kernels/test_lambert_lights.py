@@ -1,7 +1,8 @@
-"""The Lambert kernel's spot and area lights against the numpy shading path.
+"""The Lambert kernel's spot lights, area lights and suns with an angle against the numpy path.
 
-Spots (radius 0 or a disk, any blend, a scaled cone) and area lights (every shape, spread,
-normalize, size 0) must give frames equal, pass for pass, to the compiled camera followed by
+Spots (radius 0 or a disk, any blend, a scaled cone), area lights (every shape, spread,
+normalize, size 0) and suns with an angle (Blender's default, wide, not normalized) must give
+frames equal, pass for pass, to the compiled camera followed by
 the numpy shading, and to the all-numpy frames within rounding, as the kernel's other lights
 (test_lambert_shading); the tests check that the kernel really shaded the tiles, and that the
 lights both lit and shadowed pixels.
@@ -24,6 +25,7 @@ from test_lambert_shading import (  # noqa: E402
     numpy_only,
     scene_of,
     sun,
+    two_lights,
     unfused,
 )
 
@@ -31,7 +33,7 @@ from core import lights as lt  # noqa: E402
 from core.backends.analytic import AnalyticBackend  # noqa: E402
 from core.kernels import lambert_shading as fused  # noqa: E402
 from core.render import render  # noqa: E402
-from core.scene import AreaLight, PointLight, RenderSettings, SpotLight  # noqa: E402
+from core.scene import AreaLight, PointLight, RenderSettings, SpotLight, SunLight  # noqa: E402
 
 
 def aimed(position, target, scale=(1.0, 1.0, 1.0)):
@@ -61,7 +63,21 @@ def area(**kw):
     return AreaLight(aimed(where, (0.0, 0.0, 0.0), scale), **{"energy": 1500.0, **kw})
 
 
+BLENDER_SUN_ANGLE = np.radians(0.526)  # a new sun's angle in Blender
+
+
+def wide_sun(angle=BLENDER_SUN_ANGLE, **kw):
+    """A sun with an angle shining down and sideways (soft shadow edges across the cluster)."""
+    return SunLight(sun().matrix_world, **{"energy": 2.5, "angle": angle, **kw})
+
+
 CASES = {
+    "Blender's default sun": dict(lights=lambda: [wide_sun()], light_samples=2),
+    "a wide sun": dict(lights=lambda: [wide_sun(0.3)], light_samples=4),
+    "a wide sun, not normalized, and a point light": dict(
+        lights=lambda: [wide_sun(0.2, normalize=False, energy=0.05), two_lights()[0]],
+        light_samples=3,
+    ),
     "a spot": dict(lights=lambda: [spot()]),
     "a hard-edged spot": dict(lights=lambda: [spot(spot_blend=0.0)]),
     "a scaled spot (an elliptic cone)": dict(lights=lambda: [spot(scale=(1.0, 2.5, 1.0))]),
@@ -82,8 +98,8 @@ CASES = {
     "a narrow spread": dict(lights=lambda: [area(size=2.0, spread=0.6)], light_samples=4),
     "a tiny spread": dict(lights=lambda: [area(size=2.0, spread=0.05)], light_samples=4),
     "an area light of size 0 and a spot": dict(lights=lambda: [area(size=0.0), spot()]),
-    "area, spot and sun, world light, anti-aliased": dict(
-        lights=lambda: [area(size=1.0), spot(radius=0.2), sun()],
+    "area, spot and suns, world light, anti-aliased": dict(
+        lights=lambda: [area(size=1.0), spot(radius=0.2), sun(), wide_sun(0.1)],
         light_samples=2,
         samples=3,
         world_samples=1,

@@ -207,7 +207,6 @@ def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatc
     "change",
     [
         "sphere spot",
-        "sun with an angle",
         "sphere light",
         "glossy",
         "environment texture",
@@ -227,8 +226,6 @@ def test_other_frames_are_left_to_numpy(monkeypatch, change):
     camera_type = "PERSP"
     if change == "sphere spot":  # a spot with a radius that emits as a sphere
         lights = [SpotLight(at(4.0, 5.0, 6.0), energy=900.0, radius=0.3, soft_falloff=False)]
-    elif change == "sun with an angle":
-        lights = [SunLight(sun().matrix_world, energy=3.0, angle=0.05)]
     elif change == "sphere light":  # a point light with a radius that emits as a sphere
         lights = [PointLight(at(4.0, 5.0, 6.0), energy=900.0, radius=0.3, soft_falloff=False)]
     elif change == "glossy":
@@ -278,8 +275,6 @@ def test_not_applicable_without_kernels_or_lights_of_another_kind():
         assert fused.lambert_shading(scene, settings, backend) is None
     finally:
         loader.switch_off(False)
-    wide = scene_of(cluster(), [SunLight(at(0.0, 0.0, 0.0), angle=0.1)])
-    assert fused.lambert_shading(wide, settings, AnalyticBackend.from_scene(wide)) is None
     spot = scene_of(cluster(), [SpotLight(at(0.0, 0.0, 5.0), radius=0.3, soft_falloff=False)])
     assert fused.lambert_shading(spot, settings, AnalyticBackend.from_scene(spot)) is None
 
@@ -328,6 +323,8 @@ def test_disk_samples_outside_the_maps_reach_test_every_sphere():
     nowhere = tab.lights.copy()
     nowhere[:, 11] = -1.0  # no sample within reach: every one tested against all spheres
     means = {}
+    cube = (tab.rotation, tab.turn, tab.faces, tab.cell_base, tab.row_base, tab.start, tab.items)
+    cube += (tab.next_bound, tab.rows)
     for name, lights in (("map", tab.lights), ("all spheres", nowhere)):
         means[name] = [
             kernel.soft_light(
@@ -341,15 +338,8 @@ def test_disk_samples_outside_the_maps_reach_test_every_sphere():
                 True,
                 2**-40,
                 tab.base,
-                tab.rotation,
-                tab.turn,
-                tab.faces,
-                tab.cell_base,
-                tab.row_base,
-                tab.start,
-                tab.items,
-                tab.next_bound,
-                tab.rows,
+                cube,
+                tab.grid,
                 s.centers,
                 s.radii,
             )  # fmt: skip
