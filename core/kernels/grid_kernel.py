@@ -63,6 +63,44 @@ def morton_keys(first, last, origins, lo, inv_size, keys):
         keys[n] = code
 
 
+KEY_DIGIT_BITS = 8  # a radix pass of key_order sorts by 8 bits of the Morton codes
+KEY_PASSES = -(-3 * MORTON_BITS // KEY_DIGIT_BITS)
+
+
+@numba.njit(**JIT)
+def key_order(keys, order):
+    """order (N,) int64: the stable ascending order of keys (N,) int64 in [0, 2**(3 ·
+    MORTON_BITS)), as np.argsort(keys, kind="stable") gives it: a radix sort, KEY_DIGIT_BITS a
+    pass, the counts of every pass taken in one read (numpy's stable sort of 64-bit integers
+    is a merge sort, several times slower)."""
+    n = len(keys)
+    digits = 1 << KEY_DIGIT_BITS
+    mask = digits - 1
+    count = np.zeros((KEY_PASSES, digits), np.int64)
+    for i in range(n):
+        k = keys[i]
+        for p in range(KEY_PASSES):
+            count[p, (k >> (p * KEY_DIGIT_BITS)) & mask] += 1
+    src, dst = np.arange(n), np.empty(n, np.int64)
+    src_key, dst_key = keys.copy(), np.empty(n, np.int64)  # read in order, not gathered
+    for p in range(KEY_PASSES):
+        shift = p * KEY_DIGIT_BITS
+        place = count[p]
+        if n == 0 or place[(src_key[0] >> shift) & mask] == n:
+            continue  # every key has this digit: the pass keeps the order
+        total = 0
+        for d in range(digits):
+            total, place[d] = total + place[d], total
+        for i in range(n):
+            d = (src_key[i] >> shift) & mask
+            dst[place[d]] = src[i]
+            dst_key[place[d]] = src_key[i]
+            place[d] += 1
+        src, dst = dst, src
+        src_key, dst_key = dst_key, src_key
+    order[:] = src
+
+
 @numba.njit(**JIT)
 def traverse(
     first,

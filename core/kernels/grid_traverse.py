@@ -114,7 +114,9 @@ def ray_order(kern, grid, origins, n, workers):
         ray_chunks(n, -(-n // max(workers, 1))),
         workers,
     )
-    return np.argsort(keys, kind="stable")
+    order = np.empty(n, np.int64)
+    kern.grid.key_order(keys, order)
+    return order
 
 
 def grid_bytes(grid) -> int:

@@ -95,10 +95,11 @@ def warm_up(on_compile=None) -> WarmUp | None:
 
 def call_unrendered(kern) -> None:
     """Compile the kernels a tiny frame never reaches, with the argument types renders give
-    them: the Z-order of many rays (core.kernels.grid_traverse.ray_order, from thousands of
-    rays on)."""
+    them: the Z-order of many rays and its sort (core.kernels.grid_traverse.ray_order, from
+    thousands of rays on)."""
     keys = np.empty(1, np.int64)
     kern.grid.morton_keys(0, 1, np.zeros((1, 3)), np.zeros(3), np.ones(3), keys)
+    kern.grid.key_order(keys, np.empty(1, np.int64))
 
 
 #: The passes each warm scene renders: the AO pass keeps the diffuse scene's shading in numpy

@@ -260,3 +260,17 @@ def test_many_rays_walk_in_z_order_with_the_same_answers(monkeypatch):
     same = np.repeat(o[:1], n, axis=0)  # one origin for all (camera rays): the order kept
     kept = grid_traverse.ray_order(loader.kernels(), grid, same, n, 2)
     np.testing.assert_array_equal(kept, np.arange(n))
+
+
+@pytest.mark.parametrize("bits", [30, 17, 8, 3])
+def test_the_z_order_is_numpys_stable_sort(bits):
+    """key_order (a radix sort that skips passes whose digit all keys share) gives the order of
+    np.argsort(kind="stable"): ties keep their rays' order."""
+    rng = np.random.default_rng(bits)
+    kern = loader.kernels().grid
+    for n in (0, 1, 7, 5000, 300_000):
+        keys = rng.integers(0, 1 << bits, n).astype(np.int64)
+        keys[::5] = keys[:1] if n else keys[::5]  # many ties
+        order = np.empty(n, np.int64)
+        kern.key_order(keys, order)
+        np.testing.assert_array_equal(order, np.argsort(keys, kind="stable"))
