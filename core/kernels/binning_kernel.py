@@ -111,3 +111,28 @@ def bin_pinhole(eye, d0, dx, dy, width, height, tile_w, tile_h, centers, radii, 
             for k in range(s1 - s0):
                 items[s0 + k] = part[order[k]]
     return start, items, always
+
+
+@numba.njit(**JIT)
+def box_lists(items, lo, hi, nx, ny, start, out):
+    """core.trace.binning.bin_boxes in two passes over the boxes: items (K,) int64, each
+    covering the inclusive box of cells lo[:, k]..hi[:, k] (3, K) int64 (x first) of a grid of
+    nx × ny × nz cells (row-major, x fastest). start (cells + 1,) int64 zeros in, the CSR
+    starts out; out (P,) int64 the items per cell, in the given order (P: the boxes' cells)."""
+    for k in range(len(items)):
+        for z in range(lo[2, k], hi[2, k] + 1):
+            for y in range(lo[1, k], hi[1, k] + 1):
+                row = (z * ny + y) * nx
+                for x in range(lo[0, k], hi[0, k] + 1):
+                    start[row + x + 1] += 1
+    for c in range(1, len(start)):
+        start[c] += start[c - 1]
+    fill = start[:-1].copy()
+    for k in range(len(items)):
+        item = items[k]
+        for z in range(lo[2, k], hi[2, k] + 1):
+            for y in range(lo[1, k], hi[1, k] + 1):
+                row = (z * ny + y) * nx
+                for x in range(lo[0, k], hi[0, k] + 1):
+                    out[fill[row + x]] = item
+                    fill[row + x] += 1

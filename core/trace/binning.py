@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from ..kernels.box_binning import bin_boxes_compiled
+
 RADIX_CELLS = 1 << 16  # up to this many cells, ids fit 16 bits: numpy's stable sort is a radix sort
 PACKED_KEYS = 1 << 62  # cells × pairs below this: one sort of int64 keys cell · P + position
 
@@ -93,4 +95,7 @@ def bin_boxes(items, lo, hi, shape, max_pairs=None):
     sizes, count = _box_sizes(lo, hi)
     if max_pairs is not None and int(count.sum()) > max_pairs:
         return None
+    compiled = bin_boxes_compiled(items, lo, hi, shape)
+    if compiled is not None:  # the same lists, without the pairs and their sort
+        return compiled
     return cell_lists(*_expand(items, lo, sizes, count, shape), math.prod(int(n) for n in shape))
