@@ -47,6 +47,7 @@ MIN_CHUNK = 1 << 13  # pixels per kernel call, at least
 #: What, beside the matrix, power and colour, tells two lights apart.
 SHAPE_FIELDS = (
     "radius", "soft_falloff", "spot_size", "spot_blend", "shape", "size", "size_y", "spread",
+    "angle",
 )  # fmt: skip
 DATA_PASSES = ("depth", "index_ob", "sphere_id")  # the data passes the kernel writes, in order
 MISS_VALUES = tuple(float(registry.by_key(key).background) for key in DATA_PASSES)

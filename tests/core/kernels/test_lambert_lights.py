@@ -151,3 +151,19 @@ def test_the_light_rows_are_the_numpy_lights_numbers():
     assert fused.area_row(area(size=0.0)) is None
     cone = spot(scale=(1.0, 2.0, 1.0))
     np.testing.assert_array_equal(fused.spot_row(cone)[1:10], lt.spot_frame(cone).ravel())
+
+
+def test_a_lights_shape_makes_a_plan_of_its_own():
+    """Plans are kept per backend and lights: lights that differ only in their shape (a sun's
+    angle, a spot's cone, an area light's size) get plans of their own."""
+    base = scene_of(cluster(), [wide_sun(0.0)])
+    backend = AnalyticBackend.from_scene(base)
+    settings = RenderSettings(world_samples=0)
+    seen = set()
+    for lights in ([wide_sun(0.0)], [wide_sun(0.2)], [spot()], [spot(spot_size=1.0)]):
+        plan = fused.lambert_shading(scene_of(cluster(), lights), settings, backend)
+        seen.add(tuple(plan.tables.lights[0]))
+    for size in (1.0, 2.0):
+        plan = fused.lambert_shading(scene_of(cluster(), [area(size=size)]), settings, backend)
+        seen.add(tuple(plan.tables.lights[0]))
+    assert len(seen) == 6
