@@ -349,7 +349,7 @@ def soft_light(li, px, py, pz, nx, ny, nz, scale, su, sv, lights, shadowed, epsi
             total += w
             continue
         if kind == AREA:
-            (qx, qy, qz), w = area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1)
+            _, (qx, qy, qz), w = area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1)
         else:
             _, (qx, qy, qz), w = disk_sample(
                 cx, cy, cz, radius, radiance, px, py, pz, nx, ny, nz, u0, u1

@@ -79,9 +79,10 @@ COLUMNS = 41  # the row's length
 @numba.njit(**JIT)
 def area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1):
     """The sample of area light ``li`` (its row of ``lights``: position (3) first) picked by
-    (u0, u1) in [0, 1)² for the point p with unit normal n: its position (3 floats) and weight
-    (radiance per unit power × spread × cos at p × cos at the light × area / distance²; 0 on
-    the light's back side), as core.lights._area."""
+    (u0, u1) in [0, 1)² for the point p with unit normal n: the unit direction from p towards
+    it and its position (3 floats each) and its weight (radiance per unit power × spread × cos
+    at p × cos at the light × area / distance²; 0 on the light's back side), as
+    core.lights._area."""
     a = AREA_COLUMN
     cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
     if lights[li, a + 11] > 0:  # a disk or an ellipse
@@ -102,12 +103,13 @@ def area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1):
     gx, gy, gz = lights[li, a + 8], lights[li, a + 9], lights[li, a + 10]
     cos_l = -((dx * gx + dy * gy) + dz * gz)
     if not ((cx - px) * gx + (cy - py) * gy) + (cz - pz) * gz <= 0:  # behind the light
-        return (qx, qy, qz), 0.0
+        return (dx, dy, dz), (qx, qy, qz), 0.0
     w = lights[li, a + 12] * spread(
         lights[li, a + 14], lights[li, a + 15], lights[li, a + 16], cos_l
     )
     cos_p = max((nx * dx + ny * dy) + nz * dz, 0.0)
-    return (qx, qy, qz), (((w * cos_p) * max(cos_l, 0.0)) * lights[li, a + 13]) / (t * t)
+    w = (((w * cos_p) * max(cos_l, 0.0)) * lights[li, a + 13]) / (t * t)
+    return (dx, dy, dz), (qx, qy, qz), w
 
 
 @numba.njit(**JIT)
