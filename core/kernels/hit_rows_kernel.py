@@ -28,27 +28,35 @@ def sphere_hit_rows(lo, hi, index, width, rays, pinhole, t, prim, centers, radii
     prim (H·W,) int64: the hit sphere per pixel (>= 0 at the given pixels); centers (M, 3),
     radii (M,) float64: the spheres prim indexes.
     """
-    o0, odx, ody, d0, ddx, ddy = rays[0], rays[1], rays[2], rays[3], rays[4], rays[5]
     for k in range(lo, hi):
         p = index[k]
-        row = p // width
-        y = float(row)
-        x = float(p - row * width)
-        dx = (d0[0] + y * ddy[0]) + x * ddx[0]
-        dy = (d0[1] + y * ddy[1]) + x * ddx[1]
-        dz = (d0[2] + y * ddy[2]) + x * ddx[2]
-        if pinhole:
-            ox, oy, oz = o0[0], o0[1], o0[2]
-        else:
-            ox = (o0[0] + y * ody[0]) + x * odx[0]
-            oy = (o0[1] + y * ody[1]) + x * odx[1]
-            oz = (o0[2] + y * ody[2]) + x * odx[2]
+        (ox, oy, oz), (dx, dy, dz) = grid_ray(rays, pinhole, p, width)
         j = prim[p]
         (nx, ny, nz), (px, py, pz) = sphere_hit(
             ox, oy, oz, dx, dy, dz, t[p], centers[j, 0], centers[j, 1], centers[j, 2], radii[j]
         )
         normal[k, 0], normal[k, 1], normal[k, 2] = nx, ny, nz
         position[k, 0], position[k, 1], position[k, 2] = px, py, pz
+
+
+@numba.njit(**JIT)
+def grid_ray(rays, pinhole, p, width):
+    """(origin, direction) (3 floats each) of pixel p (flat, row-major, ``width`` a row) of the
+    grid whose vectors are rays (6, 3) (core.trace.raygrid.RayGrid.vectors; pinhole: every ray
+    starts at the origin), as RayGrid.rays makes them: (v0 + y·v_dy) + x·v_dx."""
+    o0, odx, ody, d0, ddx, ddy = rays[0], rays[1], rays[2], rays[3], rays[4], rays[5]
+    row = p // width
+    y = float(row)
+    x = float(p - row * width)
+    dx = (d0[0] + y * ddy[0]) + x * ddx[0]
+    dy = (d0[1] + y * ddy[1]) + x * ddx[1]
+    dz = (d0[2] + y * ddy[2]) + x * ddx[2]
+    if pinhole:
+        return (o0[0], o0[1], o0[2]), (dx, dy, dz)
+    ox = (o0[0] + y * ody[0]) + x * odx[0]
+    oy = (o0[1] + y * ody[1]) + x * odx[1]
+    oz = (o0[2] + y * ody[2]) + x * odx[2]
+    return (ox, oy, oz), (dx, dy, dz)
 
 
 @numba.njit(**JIT)

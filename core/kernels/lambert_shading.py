@@ -110,9 +110,9 @@ class LambertShading:
         self, camera_backend, grid, v, combined, normal, data, background, workers, keys,
         sums=None, layout=None,
     ) -> bool:  # fmt: skip
-        """Trace a pinhole ``grid``'s camera rays (the tile's, through ``camera_backend``: the
-        frame's backend or its restricted view; clip range of the core.render.camera.View ``v``)
-        and write every pixel's passes: combined (P, 4), normal (P, 3) or None, data {key: (P,)}
+        """Trace a pinhole or orthographic ``grid``'s camera rays (the tile's, through
+        ``camera_backend``: the frame's backend or its restricted view; clip range of the
+        core.render.camera.View ``v``) and write every pixel's passes: combined (P, 4), normal (P, 3) or None, data {key: (P,)}
         of "depth", "index_ob", "sphere_id" (those asked for), misses with their backgrounds
         (``background``: Combined's RGBA). layout (base, stride): the tile's pixel (row, col)
         is row base + row·stride + col of those passes (the frame's, flattened); None: the
@@ -122,8 +122,9 @@ class LambertShading:
         sample of several: the hits are added into them instead (combined and normal unused,
         misses left as they are). False (nothing written) where the camera kernel does not
         apply."""
-        if not grid.pinhole:
-            return False
+        pinhole = grid.pinhole
+        if not pinhole and (np.any(grid.direction_dx) or np.any(grid.direction_dy)):
+            return False  # neither pinhole nor orthographic
         traced = camera_backend.compiled_grid(grid, v.clip_start, v.clip_end, workers=workers)
         if traced is None:
             return False
@@ -157,7 +158,7 @@ class LambertShading:
 
         def run(part: slice):
             self.kern.lambert.shade_rows(
-                part.start, part.stop, int(grid.width), rays, t, prim, *arrays,
+                part.start, part.stop, int(grid.width), rays, bool(pinhole), t, prim, *arrays,
                 tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
                 tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
                 tab.free, *tab.grid, world.radiance, world.base, world.stream_hash, key_info,

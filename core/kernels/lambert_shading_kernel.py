@@ -43,7 +43,7 @@ import numpy as np
 from .camera_kernel import MISS_SLACK, ray_length, sphere_root
 from .cubemap_kernel import blocked_in_cell, cube_cell
 from .grid_kernel import walk
-from .hit_rows_kernel import sphere_hit
+from .hit_rows_kernel import grid_ray, sphere_hit
 from .light_samples_kernel import area_sample, disk_sample, spot_cone, sun_sample
 from .sampling_kernel import hash_pair, rotated
 from .world_kernel import free_directions
@@ -63,6 +63,7 @@ def shade_rows(
     hi,
     width,
     rays,
+    pinhole,
     t,
     prim,
     centers,
@@ -110,9 +111,10 @@ def shade_rows(
     covered,
     normal_sum,
 ):
-    """Shade the pixels [lo, hi) (flat, row-major, ``width`` a row) of a pinhole tile.
+    """Shade the pixels [lo, hi) (flat, row-major, ``width`` a row) of a camera tile.
 
-    rays (6, 3): the grid's vectors (core.trace.raygrid.RayGrid; the origin is the eye);
+    rays (6, 3): the grid's vectors (core.trace.raygrid.RayGrid.vectors), pinhole (every ray
+    starts at its origin, the eye) or orthographic (one direction, pinhole False);
     t (N,) float64, prim (N,) int64: each pixel's nearest hit (-1: a miss, left as it is).
     centers (M, 3), radii (M,), colors (M, 3) (the albedo), scale (M,) (|centre| + radius),
     pass_index (M,), object_id (M,): the spheres. lights (L, COLUMNS of
@@ -147,10 +149,8 @@ def shade_rows(
     Block by block: the hits' records first, then per light every hit's sample (one loop
     without branches, which LLVM vectorizes), its shadow rays, and the sums; then the writes.
     """
-    o0, d0, ddx, ddy = rays[0], rays[3], rays[4], rays[5]
     cube = (rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows)
     grid = (grid_lo, grid_cell, grid_res, grid_start, grid_items, grid_big, miss_l2, grid_scene)
-    ox, oy, oz = o0[0], o0[1], o0[2]
     summed = rgb.shape[0] > 0
     world_count = world_base.shape[0]
     want_normal = normal_sum.shape[0] > 0 if summed else normal.shape[0] > 0
@@ -188,15 +188,15 @@ def shade_rows(
             k = at[q]
             j = prim[k]
             row = k // width
-            y = float(row)
-            x = float(k - row * width)
-            dx = (d0[0] + y * ddy[0]) + x * ddx[0]
-            dy = (d0[1] + y * ddy[1]) + x * ddx[1]
-            dz = (d0[2] + y * ddy[2]) + x * ddx[2]
+            (ox, oy, oz), (dx, dy, dz) = grid_ray(rays, pinhole, k, width)
             (ax, ay, az), (qx, qy, qz) = sphere_hit(
                 ox, oy, oz, dx, dy, dz, t[k], centers[j, 0], centers[j, 1], centers[j, 2], radii[j]
             )
-            flip = -1.0 if ((0.0 + ax * (qx - ox)) + ay * (qy - oy)) + az * (qz - oz) > 0 else 1.0
+            if pinhole:  # core.render.tile.facing_normals: seen from inside, turned to the eye
+                back = ((0.0 + ax * (qx - ox)) + ay * (qy - oy)) + az * (qz - oz) > 0
+            else:  # orthographic: against the one direction
+                back = ((0.0 + ax * dx) + ay * dy) + az * dz > 0
+            flip = -1.0 if back else 1.0
             px[q], py[q], pz[q] = qx, qy, qz
             nx[q], ny[q], nz[q] = ax * flip, ay * flip, az * flip
             red[q], green[q], blue[q] = 0.0, 0.0, 0.0

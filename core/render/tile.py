@@ -336,8 +336,9 @@ def facing_normals(normals, positions, grid) -> np.ndarray:
     if not (np.any(grid.origin_dx) or np.any(grid.origin_dy)):  # pinhole: d ∝ p - origin
         o = grid.origin  # column by column: (K, 3) x (3,) broadcasts are numpy's slow case
         back = sum(normals[:, k] * (positions[:, k] - o[k]) for k in range(3)) > 0
-    else:  # orthographic: one direction
-        back = dot(normals, grid.direction) > 0
+    else:  # orthographic: one direction (summed in the Lambert kernel's order)
+        d = grid.direction
+        back = sum(normals[:, k] * d[k] for k in range(3)) > 0
     if back.any():
         normals = normals.copy()
         normals[back] *= -1

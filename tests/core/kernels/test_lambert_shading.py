@@ -213,7 +213,6 @@ def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatc
         "ao",
         "ellipsoid",
         "few spheres",
-        "ortho",
     ],
 )
 def test_other_frames_are_left_to_numpy(monkeypatch, change):
@@ -240,8 +239,6 @@ def test_other_frames_are_left_to_numpy(monkeypatch, change):
         ellipsoids = Ellipsoids(at(0.0, 0.0, -2.0)[None] * np.array([1.5, 1.0, 0.5, 1.0]))
     elif change == "few spheres":  # too few for the kept cube maps that shadows need
         spheres = cluster(m=20)
-    elif change == "ortho":
-        camera_type = "ORTHO"
     camera = Camera(at(0.0, -1.0, 11.0), type=camera_type, ortho_scale=9.0, lens=30,
                     resolution_x=64, resolution_y=48)  # fmt: skip
     world = kw.pop("world", World((0.0, 0.0, 0.0)))
