@@ -112,8 +112,9 @@ class LambertShading:
     ) -> bool:  # fmt: skip
         """Trace a pinhole or orthographic ``grid``'s camera rays (the tile's, through
         ``camera_backend``: the frame's backend or its restricted view; clip range of the
-        core.render.camera.View ``v``) and write every pixel's passes: combined (P, 4), normal (P, 3) or None, data {key: (P,)}
-        of "depth", "index_ob", "sphere_id" (those asked for), misses with their backgrounds
+        core.render.camera.View ``v``) and write every pixel's passes: combined (P, 4), normal
+        (P, 3) or None, data {key: (P,)} of "depth", "index_ob", "sphere_id" (those asked
+        for), misses with their backgrounds
         (``background``: Combined's RGBA). layout (base, stride): the tile's pixel (row, col)
         is row base + row·stride + col of those passes (the frame's, flattened); None: the
         tile's own passes (0, its width). keys: (x0, y0, frame width, samples per pixel, this
@@ -281,11 +282,10 @@ def light_tables(backend, lights, shadowed, settings, walks=False) -> LightTable
         if type(li) is SunLight:  # core.lights' sun: the direction towards it
             table[i, :3] = -li.direction
             table[i, 8] = kinds.SUN
-            if li.angle > 0:  # directions in its cone: soft_irradiance's samples
+            if li.angle > 0:  # directions in its cone
                 table[i, 8] = kinds.CONE
                 table[i, columns.AREA_COLUMN : columns.AREA_COLUMN + 8] = sun_row(li)
-                base[i] = stratified(samples, settings.seed * 1000003 + i)
-                hashes[i] = splitmix64(np.uint64((settings.seed * 7 + 1 + i) & 0xFFFFFFFFFFFFFFFF))
+                base[i], hashes[i] = light_samples(i, settings)
             continue
         position = np.asarray(li.position, np.float64)
         table[i, :3] = position
@@ -307,9 +307,8 @@ def light_tables(backend, lights, shadowed, settings, walks=False) -> LightTable
             r = li.radius
             inv_area = 1.0 / (4 * np.pi * r * r) if li.normalize else 1.0
             table[i, 8:12] = kinds.DISK, r, inv_area / np.pi, reach
-        if reach > 0:  # its samples: core.render.shading.soft_irradiance's
-            base[i] = stratified(samples, settings.seed * 1000003 + i)
-            hashes[i] = splitmix64(np.uint64((settings.seed * 7 + 1 + i) & 0xFFFFFFFFFFFFFFFF))
+        if reach > 0:
+            base[i], hashes[i] = light_samples(i, settings)
         if not traced:
             continue
         cube = backend.point_map(li.position, reach)
@@ -345,6 +344,15 @@ def light_tables(backend, lights, shadowed, settings, walks=False) -> LightTable
         plain(map_rows, np.float64), plain(free, np.bool_), sun_grid(backend if walks else None),
         base, hashes,
     )  # fmt: skip
+
+
+def light_samples(index: int, settings):
+    """(base (S, 2), stream hash) of the lights' ``index``-th's samples, as
+    core.render.shading.soft_irradiance draws them: its stratified set of settings.light_samples
+    and the splitmix64 of its stream (each point's rotation of the set is hashed from it)."""
+    base = stratified(settings.light_samples, settings.seed * 1000003 + index)
+    stream = np.uint64((settings.seed * 7 + 1 + index) & 0xFFFFFFFFFFFFFFFF)
+    return base, splitmix64(stream)
 
 
 def area_row(light: AreaLight):
