@@ -112,17 +112,8 @@ class LambertShading:
     ) -> bool:  # fmt: skip
         """Trace a pinhole or orthographic ``grid``'s camera rays (the tile's, through
         ``camera_backend``: the frame's backend or its restricted view; clip range of the
-        core.render.camera.View ``v``) and write every pixel's passes: combined (P, 4), normal
-        (P, 3) or None, data {key: (P,)} of "depth", "index_ob", "sphere_id" (those asked
-        for), misses with their backgrounds
-        (``background``: Combined's RGBA). layout (base, stride): the tile's pixel (row, col)
-        is row base + row·stride + col of those passes (the frame's, flattened); None: the
-        tile's own passes (0, its width). keys: (x0, y0, frame width, samples per pixel, this
-        sample): where the tile lies and which sample this is (the world's sample keys). sums:
-        (rgb (N, 3), covered (N,), normal (N, 3) or None) float64, the tile's own, for one
-        sample of several: the hits are added into them instead (combined and normal unused,
-        misses left as they are). False (nothing written) where the camera kernel does not
-        apply."""
+        core.render.camera.View ``v``) and write every pixel's passes (``write``). False
+        (nothing written) where the camera kernel does not apply."""
         pinhole = grid.pinhole
         if not pinhole and (np.any(grid.direction_dx) or np.any(grid.direction_dy)):
             return False  # neither pinhole nor orthographic
@@ -130,6 +121,39 @@ class LambertShading:
         if traced is None:
             return False
         t, prim = traced
+        camera = (grid.vectors(), bool(pinhole), NO_RAYS, int(grid.width))
+        return self.write(t, prim, camera, combined, normal, data, background, workers, keys,
+                          sums, layout)  # fmt: skip
+
+    def shade_hits(
+        self, hits, origins, directions, width, combined, normal, data, background, workers,
+        keys, sums=None,
+    ) -> bool:  # fmt: skip
+        """Shade the nearest ``hits`` (core.backends.hits.Hits of the analytic backend, N rays)
+        of a tile's own camera rays, origins and directions (N, 3) (a lens's: ray k is pixel k
+        of the tile, ``width`` a row) and write every pixel's passes (``write``)."""
+        own = np.concatenate([origins, directions], axis=1)
+        camera = (np.zeros((6, 3)), False, plain(own, np.float64), int(width))
+        t, prim = plain(hits.t, np.float64), plain(hits.primitive, np.int64)
+        return self.write(t, prim, camera, combined, normal, data, background, workers, keys,
+                          sums)  # fmt: skip
+
+    def write(
+        self, t, prim, camera, combined, normal, data, background, workers, keys, sums=None,
+        layout=None,
+    ) -> bool:  # fmt: skip
+        """The passes of the tile's camera hits t (N,) float64, prim (N,) int64 (-1: a miss)
+        of the rays ``camera`` (grid vectors (6, 3), pinhole, own rays (N, 6) or of length 0,
+        row width): combined (P, 4), normal (P, 3) or None, data {key: (P,)} of "depth",
+        "index_ob", "sphere_id" (those asked for), misses with their backgrounds
+        (``background``: Combined's RGBA). layout (base, stride): the tile's pixel (row, col)
+        is row base + row·stride + col of those passes (the frame's, flattened); None: the
+        tile's own passes (0, its width). keys: (x0, y0, frame width, samples per pixel, this
+        sample): where the tile lies and which sample this is (the world's sample keys). sums:
+        (rgb (N, 3), covered (N,), normal (N, 3) or None) float64, the tile's own, for one
+        sample of several: the hits are added into them instead (combined and normal unused,
+        misses left as they are). False where the kernel failed (nothing written)."""
+        rays, pinhole, own, width = camera
         tab = self.tables
         none_f, none_i = np.zeros(0, np.float32), np.zeros(0, np.int32)
         rgb, covered, normal_sum = np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3))
@@ -147,10 +171,9 @@ class LambertShading:
             covered,
             normal_sum,
         )
-        base, stride = (0, int(grid.width)) if layout is None else (int(x) for x in layout)
+        base, stride = (0, width) if layout is None else (int(x) for x in layout)
         miss = np.array([*background, *MISS_VALUES], np.float64)  # what misses get
         arrays = self.spheres
-        rays = grid.vectors()
         world = self.world
         key_info = np.array(keys, np.int64)
         n = len(t)
@@ -159,7 +182,7 @@ class LambertShading:
 
         def run(part: slice):
             self.kern.lambert.shade_rows(
-                part.start, part.stop, int(grid.width), rays, bool(pinhole), t, prim, *arrays,
+                part.start, part.stop, width, rays, pinhole, own, t, prim, *arrays,
                 tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
                 tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
                 tab.free, *tab.grid, world.radiance, world.base, world.stream_hash, key_info,
@@ -172,6 +195,9 @@ class LambertShading:
             loader.disable(f"a kernel failed ({type(exc).__name__}: {exc})")
             return False  # (it failed before writing: nopython code raises nothing later)
         return True
+
+
+NO_RAYS = np.zeros((0, 6))  # the grid's rays, not a tile's own
 
 
 def lambert_shading(scene, settings, backend) -> LambertShading | None:

@@ -64,6 +64,7 @@ def shade_rows(
     width,
     rays,
     pinhole,
+    own_rays,
     t,
     prim,
     centers,
@@ -114,7 +115,8 @@ def shade_rows(
     """Shade the pixels [lo, hi) (flat, row-major, ``width`` a row) of a camera tile.
 
     rays (6, 3): the grid's vectors (core.trace.raygrid.RayGrid.vectors), pinhole (every ray
-    starts at its origin, the eye) or orthographic (one direction, pinhole False);
+    starts at its origin, the eye) or orthographic (one direction, pinhole False); or own_rays
+    (N, 6): each pixel's ray itself, origin and direction (a lens's rays; length 0: the grid's);
     t (N,) float64, prim (N,) int64: each pixel's nearest hit (-1: a miss, left as it is).
     centers (M, 3), radii (M,), colors (M, 3) (the albedo), scale (M,) (|centre| + radius),
     pass_index (M,), object_id (M,): the spheres. lights (L, COLUMNS of
@@ -152,6 +154,7 @@ def shade_rows(
     cube = (rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows)
     grid = (grid_lo, grid_cell, grid_res, grid_start, grid_items, grid_big, miss_l2, grid_scene)
     summed = rgb.shape[0] > 0
+    explicit = own_rays.shape[0] > 0
     world_count = world_base.shape[0]
     want_normal = normal_sum.shape[0] > 0 if summed else normal.shape[0] > 0
     want_depth = depth.shape[0] > 0
@@ -188,13 +191,17 @@ def shade_rows(
             k = at[q]
             j = prim[k]
             row = k // width
-            (ox, oy, oz), (dx, dy, dz) = grid_ray(rays, pinhole, k, width)
+            if explicit:  # a lens ray
+                ox, oy, oz = own_rays[k, 0], own_rays[k, 1], own_rays[k, 2]
+                dx, dy, dz = own_rays[k, 3], own_rays[k, 4], own_rays[k, 5]
+            else:
+                (ox, oy, oz), (dx, dy, dz) = grid_ray(rays, pinhole, k, width)
             (ax, ay, az), (qx, qy, qz) = sphere_hit(
                 ox, oy, oz, dx, dy, dz, t[k], centers[j, 0], centers[j, 1], centers[j, 2], radii[j]
             )
-            if pinhole:  # core.render.tile.facing_normals: seen from inside, turned to the eye
-                back = ((0.0 + ax * (qx - ox)) + ay * (qy - oy)) + az * (qz - oz) > 0
-            else:  # orthographic: against the one direction
+            if pinhole and not explicit:  # core.render.tile.facing_normals: seen from inside,
+                back = ((0.0 + ax * (qx - ox)) + ay * (qy - oy)) + az * (qz - oz) > 0  # turned
+            else:  # orthographic, lens rays: against the ray's direction (facing_directions)
                 back = ((0.0 + ax * dx) + ay * dy) + az * dz > 0
             flip = -1.0 if back else 1.0
             px[q], py[q], pz[q] = qx, qy, qz

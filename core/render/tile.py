@@ -121,10 +121,10 @@ def render_tile(
     plain = bool(np.all(scene.materials.kind == DIFFUSE))  # Lambert only: no view directions
     emits = bool(np.any(scene.materials.emissive()))
     fused = None  # Lambert pixels shaded into the passes by one compiled kernel
-    if lens is None and not textured and not want_ao and not emits:
+    if not textured and not want_ao and not emits:
         if plain and settings.shading == "SHADED":
             fused = lambert_shading(scene, settings, backend)
-    if fused is not None and count == 1 and frame is not None:
+    if fused is not None and count == 1 and frame is not None and lens is None:
         if on_sample is not None:
             on_sample(0)
         placed = fused_into_frame(
@@ -179,6 +179,12 @@ def render_tile(
             u = lens_samples(lens_set, s, pixels, settings.seed)
             o, d, t_min, t_max = lens_rays(v, lens, tile.x0, tile.y0, w, h, offset, u)
             hits = lens_hits(camera_backend, v, lens, o, d, t_min, t_max, workers)
+            if fused is not None and fused.shade_hits(
+                hits, o, d, w, combined, normal, data if s == start else {}, background,
+                workers, (tile.x0, tile.y0, v.width, k, s),
+                None if count == 1 else (rgb, covered, normal),
+            ):  # fmt: skip
+                continue  # the kernel wrote the passes (or added to the sums)
         if textured:
             rays = dict(grid=grid) if lens is None else dict(directions=d)
             missed, background = missed_background(scene.world, hits, **rays)
