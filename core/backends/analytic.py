@@ -203,7 +203,9 @@ class AnalyticBackend:
         centers, radii, ids = self._spheres()
         eye = None if near is not None else self._shared_origin(o)
         if near is not None and self.point_maps and n:
-            t, prim = from_point(self.point_map(*near), o, d, t_min, t_max, occlusion=False)
+            t, prim = from_point(
+                self.point_map(*near), o, d, t_min, t_max, occlusion=False, workers=workers
+            )
             t = t.astype(np.float64)
         elif eye is not None:
             t, prim = from_point(
