@@ -42,7 +42,8 @@ class Kernels:
     samples of lights with a radius (core.kernels.light_samples_kernel), a cube map's query
     tables and unshadowed spheres (core.kernels.cubemap_tables_kernel), the spheres' pixel
     rectangles binned into the render's tiles (core.kernels.screen_tiles_kernel) and the
-    shading of Lambert tiles (core.kernels.lambert_shading_kernel)."""
+    shading of Lambert tiles (core.kernels.lambert_shading_kernel) and the camera rays from a
+    lens (core.kernels.lens_kernel)."""
 
     camera: ModuleType
     binning: ModuleType
@@ -55,6 +56,7 @@ class Kernels:
     cubemap_tables: ModuleType
     screen_tiles: ModuleType
     lambert: ModuleType
+    lens: ModuleType
 
 
 def mode() -> str:
@@ -101,6 +103,7 @@ def _load() -> dict:
             grid_kernel,
             hit_rows_kernel,
             lambert_shading_kernel,
+            lens_kernel,
             light_samples_kernel,
             screen_tiles_kernel,
             world_kernel,
@@ -109,7 +112,7 @@ def _load() -> dict:
         return {"reason": f"numba could not be loaded ({type(exc).__name__}: {exc})"}
     kernels = (camera_kernel, binning_kernel, hit_rows_kernel, grid_kernel, world_kernel)
     more = (cubemap_kernel, cubemap_build_kernel, light_samples_kernel, cubemap_tables_kernel)
-    more += (screen_tiles_kernel, lambert_shading_kernel)
+    more += (screen_tiles_kernel, lambert_shading_kernel, lens_kernel)
     return {"module": Kernels(*kernels, *more)}
 
 

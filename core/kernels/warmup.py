@@ -96,10 +96,13 @@ def warm_up(on_compile=None) -> WarmUp | None:
 def call_unrendered(kern) -> None:
     """Compile the kernels a tiny frame never reaches, with the argument types renders give
     them: the Z-order of many rays and its sort (core.kernels.grid_traverse.ray_order, from
-    thousands of rays on)."""
+    thousands of rays on), a lens's camera rays (the warm scenes have no depth of field)."""
     keys = np.empty(1, np.int64)
     kern.grid.morton_keys(0, 1, np.zeros((1, 3)), np.zeros(3), np.ones(3), keys)
     kern.grid.key_order(keys, np.empty(1, np.int64))
+    rays = (np.empty((1, 3)), np.empty((1, 3)), np.empty(1), np.empty(1))  # a lens's
+    frame, optics = np.ones(13), np.ones(22)
+    kern.lens.lens_rays(0, 1, 1, frame, optics, np.zeros(2), np.uint64(1), *rays)
 
 
 #: The passes each warm scene renders: the AO pass keeps the diffuse scene's shading in numpy

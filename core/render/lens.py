@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kernels.lens_rays import lens_rays_compiled
 from ..scene import Camera
 from .camera import View
 from .sampling import hash_uniform, stratified
@@ -156,6 +157,20 @@ def lens_rays(v: View, lens: Lens, x0: int, y0: int, width: int, height: int, of
         scale = np.sqrt(image_x * image_x + image_y * image_y + 1.0) * cosine
         t_min, t_max = v.clip_start * scale, v.clip_end * scale
     return origins, directions, t_min, t_max
+
+
+def sample_rays(v: View, lens: Lens, x0, y0, width, height, offset, sample_set, sample, seed):
+    """``lens_rays`` of the pixel block through ``offset`` for sample ``sample`` of the lens
+    sample set (lens_sample_set), each pixel's point turned by its own hash (lens_samples):
+    the compiled kernel's rays where it is loaded (the same bits), else numpy's."""
+    stream = seed * 7 + LENS_STREAM + 1  # lens_samples' per-pixel stream
+    rays = lens_rays_compiled(v, lens, x0, y0, width, height, offset, sample_set[sample], stream)
+    if rays is not None:
+        return rays
+    rows = np.repeat(np.arange(y0, y0 + height, dtype=np.uint64), width)
+    pixels = rows * np.uint64(v.width) + np.tile(np.arange(x0, x0 + width, dtype=np.uint64), height)
+    u = lens_samples(sample_set, sample, pixels, seed)
+    return lens_rays(v, lens, x0, y0, width, height, offset, u)
 
 
 def blur_margin(v: View, lens: Lens, centers, radii) -> np.ndarray:

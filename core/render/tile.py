@@ -28,7 +28,7 @@ from ..trace.products import dot
 from .bsdf import SurfaceBsdf
 from .camera import View, ray_grid, view
 from .environment import missed_background
-from .lens import camera_lens, lens_rays, lens_reach, lens_sample_set, lens_samples
+from .lens import camera_lens, lens_reach, lens_sample_set, sample_rays
 from .sampling import filter_offsets
 from .shading import direct_lighting, false_color, shadow_offset
 from .world_light import ambient_occlusion, lights_surfaces
@@ -159,7 +159,6 @@ def render_tile(
     depth_range = scene_depth_range(scene, v) if settings.shading == "DEPTH" else None
     if lens is not None:
         lens_set = lens_sample_set(k, settings.seed)
-        pixels = sample_keys(np.arange(n), tile, v.width, 1, 0)  # global pixel indices
     ao = np.zeros(n) if want_ao else None  # sums over the samples
     sampled = lights_surfaces(scene.world, settings) or not all(is_delta(li) for li in scene.lights)
     for s in range(start, stop):
@@ -176,8 +175,9 @@ def render_tile(
                 continue  # the kernel wrote the passes (or added to the sums)
             hits = camera_hits(camera_backend, grid, v, workers)
         else:
-            u = lens_samples(lens_set, s, pixels, settings.seed)
-            o, d, t_min, t_max = lens_rays(v, lens, tile.x0, tile.y0, w, h, offset, u)
+            o, d, t_min, t_max = sample_rays(
+                v, lens, tile.x0, tile.y0, w, h, offset, lens_set, s, settings.seed
+            )
             hits = lens_hits(camera_backend, v, lens, o, d, t_min, t_max, workers)
             if fused is not None and fused.shade_hits(
                 hits, o, d, w, combined, normal, data if s == start else {}, background,
