@@ -197,6 +197,15 @@ class AnalyticBackend:
         map."""
         o = np.asarray(origins, dtype=np.float64)
         d = np.asarray(directions, dtype=np.float64)
+        t, prim = self.nearest_primitives(o, d, t_min, t_max, workers, near)
+        h = np.flatnonzero(prim >= 0)
+        return self._hits(h, o[h], d[h], t, prim)
+
+    def nearest_primitives(self, origins, directions, t_min, t_max, workers=None, near=None):
+        """``nearest``'s (t (N,) float64, primitive (N,) int64: -1 where nothing is hit) alone,
+        without the hit record (for callers that make the record themselves)."""
+        o = np.asarray(origins, dtype=np.float64)
+        d = np.asarray(directions, dtype=np.float64)
         n = len(o)
         t = np.full(n, np.inf)
         prim = np.full(n, -1, dtype=np.int64)
@@ -223,8 +232,7 @@ class AnalyticBackend:
             t = t.astype(np.float64)
             prim = _globalize(prim, ids)
         self._merge_ellipsoids(o, d, t, prim, t_min, t_max, workers)
-        h = np.flatnonzero(prim >= 0)
-        return self._hits(h, o[h], d[h], t, prim)
+        return t, prim
 
     def nearest_grid(self, grid: RayGrid, t_min, t_max, workers=None) -> Hits:
         """Nearest hits of a camera grid, flattened row-major (grid row 0 first). The compiled

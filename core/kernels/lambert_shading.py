@@ -126,15 +126,17 @@ class LambertShading:
                           sums, layout)  # fmt: skip
 
     def shade_hits(
-        self, hits, origins, directions, width, combined, normal, data, background, workers,
+        self, t, prim, origins, directions, width, combined, normal, data, background, workers,
         keys, sums=None,
     ) -> bool:  # fmt: skip
-        """Shade the nearest ``hits`` (core.backends.hits.Hits of the analytic backend, N rays)
-        of a tile's own camera rays, origins and directions (N, 3) (a lens's: ray k is pixel k
-        of the tile, ``width`` a row) and write every pixel's passes (``write``)."""
-        own = np.concatenate([origins, directions], axis=1)
-        camera = (np.zeros((6, 3)), False, plain(own, np.float64), int(width))
-        t, prim = plain(hits.t, np.float64), plain(hits.primitive, np.int64)
+        """Shade the nearest hits t (N,), prim (N,) (the analytic backend's
+        ``nearest_primitives``) of a tile's own camera rays, origins and directions (N, 3) (a
+        lens's: ray k is pixel k of the tile, ``width`` a row) and write every pixel's passes
+        (``write``)."""
+        own = np.empty((len(t), 6))
+        own[:, :3], own[:, 3:] = origins, directions
+        camera = (np.zeros((6, 3)), False, own, int(width))
+        t, prim = plain(t, np.float64), plain(prim, np.int64)
         return self.write(t, prim, camera, combined, normal, data, background, workers, keys,
                           sums)  # fmt: skip
 

@@ -178,13 +178,16 @@ def render_tile(
             o, d, t_min, t_max = sample_rays(
                 v, lens, tile.x0, tile.y0, w, h, offset, lens_set, s, settings.seed
             )
+            if fused is not None:  # the kernel makes the hit record itself
+                near = lens_near(camera_backend, v, lens)
+                t, prim = camera_backend.nearest_primitives(o, d, t_min, t_max, workers, near)
+                if fused.shade_hits(
+                    t, prim, o, d, w, combined, normal, data if s == start else {}, background,
+                    workers, (tile.x0, tile.y0, v.width, k, s),
+                    None if count == 1 else (rgb, covered, normal),
+                ):  # fmt: skip
+                    continue  # the kernel wrote the passes (or added to the sums)
             hits = lens_hits(camera_backend, v, lens, o, d, t_min, t_max, workers)
-            if fused is not None and fused.shade_hits(
-                hits, o, d, w, combined, normal, data if s == start else {}, background,
-                workers, (tile.x0, tile.y0, v.width, k, s),
-                None if count == 1 else (rgb, covered, normal),
-            ):  # fmt: skip
-                continue  # the kernel wrote the passes (or added to the sums)
         if textured:
             rays = dict(grid=grid) if lens is None else dict(directions=d)
             missed, background = missed_background(scene.world, hits, **rays)
@@ -374,12 +377,19 @@ def facing_directions(normals, directions) -> np.ndarray:
 
 
 def lens_hits(backend, v: View, lens, origins, directions, t_min, t_max, workers):
-    """Nearest hits of lens rays (N, 3): ``nearest``, told (where the backend takes the hint)
-    that perspective rays all start within the aperture around the camera's position."""
-    if getattr(backend, "near_queries", False) and not v.ortho:
-        near = (v.position, lens_reach(lens))
+    """Nearest hits of lens rays (N, 3): ``nearest``, told where its rays start (lens_near)."""
+    near = lens_near(backend, v, lens)
+    if near is not None:
         return backend.nearest(origins, directions, t_min, t_max, workers=workers, near=near)
     return backend.nearest(origins, directions, t_min, t_max, workers=workers)
+
+
+def lens_near(backend, v: View, lens):
+    """The hint (point, reach) that perspective lens rays all start within the aperture around
+    the camera's position, for a backend that takes it; None otherwise."""
+    if getattr(backend, "near_queries", False) and not v.ortho:
+        return v.position, lens_reach(lens)
+    return None
 
 
 def camera_hits(backend, grid, v: View, workers):
