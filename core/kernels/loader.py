@@ -41,8 +41,9 @@ class Kernels:
     the binning of spheres into a cube map's cells (core.kernels.cubemap_build_kernel), the
     samples of lights with a radius (core.kernels.light_samples_kernel), a cube map's query
     tables and unshadowed spheres (core.kernels.cubemap_tables_kernel), the spheres' pixel
-    rectangles binned into the render's tiles (core.kernels.screen_tiles_kernel) and the
-    shading of Lambert tiles (core.kernels.lambert_shading_kernel)."""
+    rectangles binned into the render's tiles (core.kernels.screen_tiles_kernel), the
+    shading of Lambert, Principled and Glossy tiles (core.kernels.lambert_shading_kernel) and
+    the BSDF it evaluates at non-Lambert points (core.kernels.bsdf_kernel)."""
 
     camera: ModuleType
     binning: ModuleType
@@ -55,6 +56,7 @@ class Kernels:
     cubemap_tables: ModuleType
     screen_tiles: ModuleType
     lambert: ModuleType
+    bsdf: ModuleType
 
 
 def mode() -> str:
@@ -94,6 +96,7 @@ def _load() -> dict:
 
         from . import (
             binning_kernel,
+            bsdf_kernel,
             camera_kernel,
             cubemap_build_kernel,
             cubemap_kernel,
@@ -109,7 +112,7 @@ def _load() -> dict:
         return {"reason": f"numba could not be loaded ({type(exc).__name__}: {exc})"}
     kernels = (camera_kernel, binning_kernel, hit_rows_kernel, grid_kernel, world_kernel)
     more = (cubemap_kernel, cubemap_build_kernel, light_samples_kernel, cubemap_tables_kernel)
-    more += (screen_tiles_kernel, lambert_shading_kernel)
+    more += (screen_tiles_kernel, lambert_shading_kernel, bsdf_kernel)
     return {"module": Kernels(*kernels, *more)}
 
 
