@@ -18,7 +18,7 @@ import math
 import numba
 import numpy as np
 
-from ..render.bsdf import COS_FLOOR
+from ..render.microfacet import COS_FLOOR
 from .bsdf_tables import (
     ALPHA,
     E_AVG,
@@ -224,19 +224,3 @@ def f(s, nx, ny, nz, ix, iy, iz):
 def _f82(f0, b, t, t5):
     """core.render.microfacet.fresnel_f82 for one channel, t = clip(1 - cos, 0, 1), t5 = t⁵."""
     return min(max(f0 + (1.0 - f0) * t5 - b * ((1.0 - t) * t) * t5, 0.0), 1.0)
-
-
-@numba.njit(**JIT)
-def reflectance(rows, material, colors, n, wo, wi, e_table, s_table, out):
-    """The BSDF out (N, 3) at points with material rows ``material`` (N,) of ``rows`` (K, C)
-    (Principled or Glossy), base colours (N, 3), unit normals n (N, 3), view directions wo
-    (N, 3) and light directions wi (N, 3): ``setup`` and ``f`` per point (for tests)."""
-    s = np.empty(SETUP_COLUMNS)
-    for i in range(n.shape[0]):
-        setup(
-            s, rows[material[i]], colors[i, 0], colors[i, 1], colors[i, 2], n[i, 0], n[i, 1],
-            n[i, 2], wo[i, 0], wo[i, 1], wo[i, 2], e_table, s_table,
-        )  # fmt: skip
-        out[i, 0], out[i, 1], out[i, 2] = f(
-            s, n[i, 0], n[i, 1], n[i, 2], wi[i, 0], wi[i, 1], wi[i, 2]
-        )

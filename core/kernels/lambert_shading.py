@@ -31,6 +31,7 @@ import numpy as np
 
 from .. import lights as lt
 from ..backends.analytic import AnalyticBackend
+from ..materials import DIFFUSE, GLOSSY, PRINCIPLED
 from ..render.environment import environment_map, uniform_radiance
 from ..render.sampling import splitmix64, stratified
 from ..render.world_light import WORLD_STREAM, lights_surfaces
@@ -39,6 +40,7 @@ from ..trace.roots import safe_range
 from ..trace.threads import default_workers, ray_chunks, run_chunks
 from . import loader
 from .arrays import plain
+from .bsdf_tables import albedo_tables, row_constants
 from .grid_traverse import sphere_constants
 
 CHUNKS_PER_WORKER = 4  # pixel chunks per worker (load balance: shadowed pixels cost more)
@@ -90,10 +92,13 @@ class LambertShading:
     """A frame's Lambert shading in the compiled kernel (see the module). spheres: the
     backend's per-sphere arrays the kernel reads (centres, radii, colours, scales, pass indices,
     object ids); not the backend itself, which keys the kept plans weakly and must not be kept
-    alive by them."""
+    alive by them. surfaces: the spheres' material rows, the rows' BSDF constants and the
+    albedo tables (core.kernels.bsdf_tables), the rows of length 0 where every sphere is
+    Lambert."""
 
     kern: object
     spheres: tuple
+    surfaces: tuple
     tables: LightTables
     world: WorldLight
     epsilon: float
@@ -144,7 +149,7 @@ class LambertShading:
 
         def run(part: slice):
             self.kern.lambert.shade_rows(
-                part.start, part.stop, int(grid.width), rays, t, prim, *arrays,
+                part.start, part.stop, int(grid.width), rays, t, prim, *arrays, *self.surfaces,
                 tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
                 tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
                 tab.free, *tab.grid, world.radiance, world.base, world.stream_hash, key_info,
@@ -172,6 +177,12 @@ def lambert_shading(scene, settings, backend) -> LambertShading | None:
     lit_by_world = lights_surfaces(world, settings)
     if lit_by_world and environment_map(world) is not None:  # a map: sampled with the BSDF
         return None
+    materials = scene.materials
+    kinds = np.take(materials.kind, backend.material)
+    lambert = bool(np.all(kinds == DIFFUSE))
+    if not lambert:  # Principled and Glossy BSDFs under lights without a world light
+        if lit_by_world or not np.all(np.isin(kinds, (DIFFUSE, PRINCIPLED, GLOSSY))):
+            return None
     shadowed = [bool(settings.shadows and li.cast_shadow) for li in lights]
     key = tuple(
         (type(li), tuple(li.matrix_world.ravel()), li.power, tuple(li.color), li.normalize, s)
@@ -179,13 +190,17 @@ def lambert_shading(scene, settings, backend) -> LambertShading | None:
         for li, s in zip(lights, shadowed, strict=True)
     )
     key += (settings.light_samples, settings.seed)
+    surfaces = None
+    if not lambert:
+        surfaces = row_constants(materials)
+        key += (surfaces.tobytes(),)
     if lit_by_world:
         key += (tuple(uniform_radiance(world)), settings.world_samples, settings.seed)
     with _kept_lock:
         per_backend = _kept.setdefault(backend, {})
         if key not in per_backend:
             light = world_light(world, settings) if lit_by_world else NO_WORLD
-            per_backend[key] = _plan(kern, backend, lights, shadowed, light, settings)
+            per_backend[key] = _plan(kern, backend, lights, shadowed, light, settings, surfaces)
         return per_backend[key]
 
 
@@ -201,8 +216,10 @@ def world_light(world, settings) -> WorldLight:
 NO_WORLD = WorldLight(np.zeros(3), np.zeros((0, 2)), np.uint64(0))
 
 
-def _plan(kern, backend, lights, shadowed, world, settings) -> LambertShading | None:
-    """lambert_shading past the checks of the frame's kinds of lights and world."""
+def _plan(kern, backend, lights, shadowed, world, settings, rows) -> LambertShading | None:
+    """lambert_shading past the checks of the frame's kinds of lights, world and materials;
+    rows: core.kernels.bsdf_tables.row_constants of the frame's materials, None where every
+    sphere is Lambert."""
     if any(s and type(li) is PointLight for li, s in zip(lights, shadowed, strict=True)):
         if not backend.point_maps:  # too few spheres for the kept cube maps
             return None
@@ -218,7 +235,12 @@ def _plan(kern, backend, lights, shadowed, world, settings) -> LambertShading | 
         plain(a) for a in (s.centers, s.radii, b.colors, b.scale, b.pass_index, b.object_id)
     )
     epsilon = float(backend.capabilities.shadow_epsilon)
-    return LambertShading(kern, spheres, tables, world, epsilon)
+    if rows is None:
+        material, rows = np.zeros(0, np.int64), np.zeros((0, 0))
+    else:
+        material = b.material
+    surfaces = (plain(material, np.int64), plain(rows, np.float64), *albedo_tables())
+    return LambertShading(kern, spheres, surfaces, tables, world, epsilon)
 
 
 def _hard(light) -> bool:

@@ -1,6 +1,7 @@
-"""Numba kernel: a pinhole tile's camera hits on Lambert spheres, lit by point lights (without
-size, or with a radius), suns of angle 0 and a uniform world, with their shadows, shaded and
-written into the tile's float32 passes or added into its sums (float64 arithmetic).
+"""Numba kernel: a pinhole tile's camera hits on Lambert, Principled and Glossy spheres, lit by
+point lights (without size, or with a radius), suns of angle 0 and a uniform world (Lambert
+spheres only), with their shadows, shaded and written into the tile's float32 passes or added
+into its sums (float64 arithmetic).
 
 Imported only by core.kernels.loader (it imports numba). Per hit pixel it repeats, with the same
 operations in the same order (no fastmath: LLVM contracts nothing into fused multiply-adds):
@@ -25,6 +26,10 @@ operations in the same order (no fastmath: LLVM contracts nothing into fused mul
   walked through the grid of all spheres (core.kernels.world_kernel.free_directions), the
   albedo as lambert_albedo computes it, times the unoccluded fraction and the world's radiance;
 * radiance = Σ_lights w·V·color·power, times albedo/π, as core.render.shading.direct_lighting;
+  at a Principled or Glossy point (its BSDF set up once per hit from the view direction, the
+  material row and the sphere's colour: core.kernels.bsdf_kernel) Σ_lights f(ω)·w·V·color·power,
+  f at each sample's direction ω (the disk's: ``disk_light_bsdf``), as direct_lighting with a
+  core.render.bsdf.SurfaceBsdf (frames whose world lights surfaces keep such points in numpy);
 
 and writes Combined's RGB (alpha 1 under a transparent film), the normal, depth, object index
 and sphere id passes where they are asked for (arrays of length 0 where not).
@@ -37,6 +42,8 @@ import math
 import numba
 import numpy as np
 
+from .bsdf_kernel import SETUP_COLUMNS, f, setup
+from .bsdf_tables import KIND
 from .camera_kernel import MISS_SLACK, ray_length, sphere_root
 from .cubemap_kernel import blocked_in_cell, cube_cell
 from .grid_kernel import walk
@@ -65,6 +72,10 @@ def shade_rows(
     scale,
     pass_index,
     object_id,
+    material,
+    bsdf_rows,
+    e_table,
+    s_table,
     lights,
     shadowed,
     epsilon,
@@ -107,7 +118,10 @@ def shade_rows(
     rays (6, 3): the grid's vectors (core.trace.raygrid.RayGrid; the origin is the eye);
     t (N,) float64, prim (N,) int64: each pixel's nearest hit (-1: a miss, left as it is).
     centers (M, 3), radii (M,), colors (M, 3) (the albedo), scale (M,) (|centre| + radius),
-    pass_index (M,), object_id (M,): the spheres. lights (L, 9): per point light its position
+    pass_index (M,), object_id (M,): the spheres. material (M,) int64: each sphere's row of
+    bsdf_rows (K, C) (core.kernels.bsdf_tables.row_constants), read where a row is not Lambert
+    (length 0: every sphere is Lambert; the world then lights Lambert points alone); e_table,
+    s_table: core.kernels.bsdf_tables' albedo_tables. lights (L, 9): per point light its position
     (3), invarea/π, color·power (3), |position| and 0; per sun the unit direction towards it
     (3), 0, color·strength (3), 0 and SUN. shadowed (L,) bool: its shadow rays are traced;
     epsilon: the backend's shadow epsilon. A sun's shadow rays walk the grid of all spheres
@@ -145,9 +159,14 @@ def shade_rows(
     weight = np.empty(BLOCK)
     red, green, blue = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
     keys = np.empty(BLOCK, np.uint64)
+    with_bsdf = material.shape[0] > 0
+    layered = np.zeros(BLOCK, np.bool_)  # a Principled or Glossy point: f per light direction
+    surface = np.empty((BLOCK, SETUP_COLUMNS))  # its BSDF's set-up
+    fr, fg, fb = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)  # its f·w·V of one light
     for b0 in range(lo, hi, BLOCK):
         b1 = min(b0 + BLOCK, hi)
         count = 0
+        block_bsdf = False
         for k in range(b0, b1):
             if prim[k] >= 0:
                 at[count] = k
@@ -173,6 +192,15 @@ def shade_rows(
                 k - row * width + key_info[0]
             )
             keys[q] = pixel * np.uint64(key_info[3]) + np.uint64(key_info[4])
+            layered[q] = with_bsdf and bsdf_rows[material[j], KIND] != 0
+            if layered[q]:  # core.render.tile.view_directions: towards the eye
+                wx, wy, wz = ox - qx, oy - qy, oz - qz
+                wl = math.sqrt((wx * wx + wy * wy) + wz * wz)
+                setup(
+                    surface[q], bsdf_rows[material[j]], colors[j, 0], colors[j, 1], colors[j, 2],
+                    nx[q], ny[q], nz[q], wx / wl, wy / wl, wz / wl, e_table, s_table,
+                )  # fmt: skip
+                block_bsdf = True
         for li in range(lights.shape[0]):
             lx, ly, lz = lights[li, 0], lights[li, 1], lights[li, 2]
             factor = lights[li, 3]
@@ -180,6 +208,14 @@ def shade_rows(
                 for q in range(count):
                     j = prim[at[q]]
                     su, sv = hash_pair(keys[q], light_hash[li])
+                    if block_bsdf and layered[q]:
+                        fr[q], fg[q], fb[q] = disk_light_bsdf(
+                            li, px[q], py[q], pz[q], nx[q], ny[q], nz[q], scale[j], su, sv,
+                            lights, shadowed[li], epsilon, light_base, rotation, turn, faces,
+                            cell_base, row_base, start, items, next_bound, rows, centers, radii,
+                            surface[q],
+                        )  # fmt: skip
+                        continue
                     weight[q] = disk_light(
                         li, px[q], py[q], pz[q], nx[q], ny[q], nz[q], scale[j], su, sv, lights,
                         shadowed[li], epsilon, light_base, rotation, turn, faces, cell_base,
@@ -232,17 +268,45 @@ def shade_rows(
                             ):  # fmt: skip
                                 weight[q] = 0.0
             pr, pg, pb = lights[li, 4], lights[li, 5], lights[li, 6]
+            if not block_bsdf:
+                for q in range(count):
+                    w = weight[q]
+                    red[q] += w * pr
+                    green[q] += w * pg
+                    blue[q] += w * pb
+                continue
+            if lights[li, 8] != DISK:  # f at the sample's direction, times w·V
+                for q in range(count):
+                    if layered[q]:
+                        if lights[li, 8] == SUN:
+                            vx, vy, vz = lx, ly, lz
+                        else:  # as the weight's loop: the unit direction to the light
+                            vx, vy, vz = lx - px[q], ly - py[q], lz - pz[q]
+                            d2 = vx * vx + vy * vy + vz * vz
+                            inv_d = 1.0 / math.sqrt(d2) if d2 > 0 else 0.0
+                            vx, vy, vz = vx * inv_d, vy * inv_d, vz * inv_d
+                        f0, f1, f2 = f(surface[q], nx[q], ny[q], nz[q], vx, vy, vz)
+                        w = weight[q]
+                        fr[q], fg[q], fb[q] = f0 * w, f1 * w, f2 * w
             for q in range(count):
-                w = weight[q]
-                red[q] += w * pr
-                green[q] += w * pg
-                blue[q] += w * pb
+                if layered[q]:  # core.render.shading.direct_lighting: f·w·V × color·power
+                    red[q] += fr[q] * pr
+                    green[q] += fg[q] * pg
+                    blue[q] += fb[q] * pb
+                else:
+                    w = weight[q]
+                    red[q] += w * pr
+                    green[q] += w * pg
+                    blue[q] += w * pb
         for q in range(count):
             k = at[q]
             j = prim[k]
-            r0 = red[q] * (colors[j, 0] / np.pi)
-            r1 = green[q] * (colors[j, 1] / np.pi)
-            r2 = blue[q] * (colors[j, 2] / np.pi)
+            if block_bsdf and layered[q]:  # f in the sums already
+                r0, r1, r2 = red[q], green[q], blue[q]
+            else:
+                r0 = red[q] * (colors[j, 0] / np.pi)
+                r1 = green[q] * (colors[j, 1] / np.pi)
+                r2 = blue[q] * (colors[j, 2] / np.pi)
             if world_count:  # the uniform world's light: cosine-weighted rays through the grid
                 su, sv = hash_pair(keys[q], stream_hash)
                 h = epsilon * (scale[j] + 0.0) + 1e-300
@@ -351,6 +415,73 @@ def disk_light(
                     w = 0.0
         total += w
     return total / count
+
+
+@numba.njit(**JIT)
+def disk_light_bsdf(
+    li,
+    px,
+    py,
+    pz,
+    nx,
+    ny,
+    nz,
+    scale,
+    su,
+    sv,
+    lights,
+    shadowed,
+    epsilon,
+    light_base,
+    rotation,
+    turn,
+    faces,
+    cell_base,
+    row_base,
+    start,
+    items,
+    next_bound,
+    rows,
+    centers,
+    radii,
+    surface,
+):
+    """``disk_light`` at a point with a BSDF (core.kernels.bsdf_kernel's set-up ``surface``):
+    the mean of f(ω)·w·V over the same samples and shadow rays (r, g, b), ω the direction to
+    each sample, as core.render.shading.soft_irradiance with a bsdf. (Its own loop: a call per
+    sample would slow disk_light's.)"""
+    cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
+    radius, radiance, reach = lights[li, 9], lights[li, 10], lights[li, 11]
+    off = epsilon * (scale + lights[li, 7]) + 1e-300
+    hx, hy, hz = px + nx * off, py + ny * off, pz + nz * off  # soft_irradiance's lift
+    count = light_base.shape[1]
+    total_r, total_g, total_b = 0.0, 0.0, 0.0
+    for k in range(count):
+        u0, u1 = rotated(light_base[li, k, 0], light_base[li, k, 1], su, sv)
+        (ix, iy, iz), (qx, qy, qz), w = disk_sample(
+            cx, cy, cz, radius, radiance, px, py, pz, nx, ny, nz, u0, u1
+        )
+        if w > 0 and shadowed:
+            dx, dy, dz = hx - qx, hy - qy, hz - qz
+            length = ray_length(qx, qy, qz, dx, dy, dz, 0.0, 1.0)
+            if length > 0:
+                ux, uy, uz = dx / length, dy / length, dz / length
+                gx, gy, gz = qx - cx, qy - cy, qz - cz
+                if math.sqrt(gx * gx + gy * gy + gz * gz) <= reach:
+                    cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
+                    blocked = cell >= 0 and blocked_in_cell(
+                        True, qx, qy, qz, ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell,
+                        start, items, next_bound, rows, row_base[li],
+                    )  # fmt: skip
+                else:
+                    blocked = blocked_by_any(qx, qy, qz, ux, uy, uz, length, centers, radii)
+                if blocked:
+                    w = 0.0
+        f0, f1, f2 = f(surface, nx, ny, nz, ix, iy, iz)
+        total_r += f0 * w
+        total_g += f1 * w
+        total_b += f2 * w
+    return total_r / count, total_g / count, total_b / count
 
 
 @numba.njit(**JIT)

@@ -49,6 +49,7 @@ import numpy as np
 from .. import lights as lt
 from ..materials import DIFFUSE, DISTRIBUTIONS, GLOSSY, PRINCIPLED, Materials
 from .microfacet import (
+    COS_FLOOR,
     SINGULAR_ALPHA_SQ,
     f0_from_ior,
     f82_average,
@@ -65,7 +66,6 @@ from .microfacet import (
 from .microfacet_tables import ggx_albedo, ggx_average_albedo, schlick_ior_albedo_blend
 
 MULTI_GGX = DISTRIBUTIONS.index("MULTI_GGX")
-COS_FLOOR = 1e-9  # cos θo of a point seen edge-on, kept off 0 (the GGX lobe divides by it)
 
 
 def _dot(a, b) -> np.ndarray:

@@ -28,6 +28,8 @@ import numpy as np
 
 #: Below this α_x·α_y Cycles treats a microfacet lobe as a perfect mirror (no evaluation).
 SINGULAR_ALPHA_SQ = 2e-10
+#: cos θo of a point seen edge-on, kept off 0 (the GGX lobe divides by it).
+COS_FLOOR = 1e-9
 
 
 def ggx_d(alpha2, cos_nh) -> np.ndarray:

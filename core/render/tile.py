@@ -121,9 +121,9 @@ def render_tile(
     sampled = lights_surfaces(scene.world, settings) or not all(is_delta(li) for li in scene.lights)
     plain = bool(np.all(scene.materials.kind == DIFFUSE))  # Lambert only: no view directions
     emits = bool(np.any(scene.materials.emissive()))
-    fused = None  # Lambert pixels shaded into the passes by one compiled kernel
+    fused = None  # Lambert, Principled and Glossy pixels shaded into the passes by one kernel
     if lens is None and not textured and ao is None and not emits:
-        if plain and settings.shading == "SHADED":
+        if settings.shading == "SHADED":  # (it checks the materials)
             fused = lambert_shading(scene, settings, backend)
     for s in range(start, stop):
         offset = offsets[s]

@@ -8,7 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("numba", reason="numba is not installed: the numpy path is the only one")
+numba = pytest.importorskip(
+    "numba", reason="numba is not installed: the numpy path is the only one"
+)
 
 from core.kernels import bsdf_tables, loader  # noqa: E402
 from core.materials import DIFFUSE, GLOSSY, PRINCIPLED, Materials  # noqa: E402
@@ -62,12 +64,24 @@ def points(rng, n, grazing=0.1):
 
 
 def kernel_reflectance(materials, rows, colors, normal, wo, wi):
+    """(N, 3) the kernel's f: ``setup`` and ``f`` per point."""
     kern = loader.kernels().bsdf
     table = bsdf_tables.row_constants(materials)
     e, s = bsdf_tables.albedo_tables()
     out = np.empty((len(rows), 3))
-    kern.reflectance(table, rows, colors, normal, wo, wi, e, s, out)
+    surface = np.empty(kern.SETUP_COLUMNS)
+    each_point(kern.setup, kern.f, surface, table, rows, colors, normal, wo, wi, e, s, out)
     return out
+
+
+@numba.njit(cache=True)
+def each_point(setup, f, surface, table, rows, colors, n, wo, wi, e, s, out):
+    for i in range(n.shape[0]):
+        setup(
+            surface, table[rows[i]], colors[i, 0], colors[i, 1], colors[i, 2], n[i, 0], n[i, 1],
+            n[i, 2], wo[i, 0], wo[i, 1], wo[i, 2], e, s,
+        )  # fmt: skip
+        out[i] = f(surface, n[i, 0], n[i, 1], n[i, 2], wi[i, 0], wi[i, 1], wi[i, 2])
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -23,7 +23,7 @@ pytest.importorskip("numba", reason="numba is not installed: the numpy path is t
 from core.backends.analytic import AnalyticBackend  # noqa: E402
 from core.kernels import lambert_shading as fused  # noqa: E402
 from core.kernels import loader  # noqa: E402
-from core.materials import PRINCIPLED, Materials  # noqa: E402
+from core.materials import EMISSION, PRINCIPLED, Materials  # noqa: E402
 from core.render import render  # noqa: E402
 from core.scene import (  # noqa: E402
     DEFAULT_PASSES,
@@ -209,7 +209,8 @@ def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatc
         "spot",
         "sun with an angle",
         "sphere light",
-        "glossy",
+        "principled under the world's light",
+        "emission BSDF",
         "environment texture",
         "ao",
         "ellipsoid",
@@ -231,9 +232,11 @@ def test_other_frames_are_left_to_numpy(monkeypatch, change):
         lights = [SunLight(sun().matrix_world, energy=3.0, angle=0.05)]
     elif change == "sphere light":  # a point light with a radius that emits as a sphere
         lights = [PointLight(at(4.0, 5.0, 6.0), energy=900.0, radius=0.3, soft_falloff=False)]
-    elif change == "glossy":
-        spheres = dataclasses.replace(spheres)
+    elif change == "principled under the world's light":  # the BSDF's world light: numpy's
         kw["materials"] = Materials(kind=[PRINCIPLED], roughness=0.3)
+        kw["world"] = World(SKY)
+    elif change == "emission BSDF":  # an Emission shader of strength 0: no reflection
+        kw["materials"] = Materials(kind=[EMISSION])
     elif change == "environment texture":  # its light is sampled with the BSDF
         sky = np.linspace(0.1, 1.0, 8 * 16 * 3).reshape(8, 16, 3)
         kw["world"] = World(texture=sky, film_transparent=True)

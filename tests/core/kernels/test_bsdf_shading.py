@@ -1,0 +1,127 @@
+"""The Lambert tiles' kernel (core.kernels.lambert_shading) on Principled and Glossy spheres:
+frames with those BSDFs (one material, or a mix with Diffuse spheres, a row per sphere) under
+hard point lights, a point light with a radius and a sun, with one sample per pixel or four,
+must equal the numpy shading's frames (the kernel's tiles switched off) within 1e-6 in colour
+and exactly in every other pass, the kernel having shaded the tiles; a world that lights the
+surfaces leaves such frames to numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba", reason="numba is not installed: the numpy path is the only one")
+
+from test_lambert_shading import (  # noqa: E402
+    ALL_PASSES,
+    SKY,
+    Spy,
+    cluster,
+    numpy_only,
+    scene_of,
+    soft,
+    sun,
+    two_lights,
+    unfused,
+)
+
+from core.materials import DIFFUSE, GLOSSY, PRINCIPLED, Materials  # noqa: E402
+from core.render import render  # noqa: E402
+from core.scene import RenderSettings, Scene, Spheres  # noqa: E402
+
+MATERIALS = {
+    "default Principled": (Materials(kind=[PRINCIPLED]), None),
+    "Principled, varied": (
+        Materials(
+            kind=[PRINCIPLED] * 5,
+            metallic=[0.0, 0.5, 1.0, 0.0, 0.2],
+            roughness=[0.3, 0.6, 0.2, 0.0, 1.0],
+            ior=[1.5, 2.2, 1.5, 0.8, 1.33],
+            specular_ior_level=[0.5, 0.8, 0.5, 0.3, 0.5],
+            specular_tint=[(1, 1, 1), (1, 0.6, 0.3), (0.9, 0.9, 1.0), (1, 1, 1), (1, 1, 1)],
+            distribution=[1, 1, 1, 0, 0],
+        ),
+        5,
+    ),
+    "Glossy": (Materials(kind=[GLOSSY, GLOSSY], roughness=[0.25, 0.7], distribution=[1, 0]), 2),
+    "Diffuse, Principled and Glossy": (
+        Materials(
+            kind=[DIFFUSE, PRINCIPLED, GLOSSY, PRINCIPLED], roughness=0.4, metallic=[0, 0, 0, 1]
+        ),
+        4,
+    ),
+}
+LIGHTS = {"hard point lights": two_lights, "disk light": lambda: [soft()], "sun": lambda: [sun()]}
+
+
+def spheres_with(materials, rows):
+    """The cluster, each sphere given one of ``rows`` material rows (None: all row 0)."""
+    s = cluster()
+    material = None if rows is None else np.random.default_rng(7).integers(0, rows, len(s))
+    return Spheres(s.centers, s.radii, s.colors, s.pass_index, s.object_id, material)
+
+
+def frame(materials, rows, lights, world=(0.02, 0.03, 0.04)):
+    base = scene_of(cluster(), lights, world=world)
+    spheres = spheres_with(materials, rows)
+    return Scene(base.camera, spheres, lights=lights, world=base.world, materials=materials)
+
+
+def assert_close_frames(ours, reference, tol=1e-6):
+    assert set(ours.passes) == set(reference.passes)
+    for key, image in ours.passes.items():
+        expected = reference.passes[key]
+        assert image.dtype == expected.dtype, key
+        if key in ("combined", "normal"):
+            np.testing.assert_allclose(image, expected, rtol=tol, atol=tol, err_msg=key)
+        else:
+            np.testing.assert_array_equal(image, expected, err_msg=key)
+
+
+@pytest.mark.parametrize("samples", [1, 4])
+@pytest.mark.parametrize("light", list(LIGHTS))
+@pytest.mark.parametrize("material", list(MATERIALS))
+def test_frames_equal_the_numpy_shading(monkeypatch, material, light, samples):
+    materials, rows = MATERIALS[material]
+    scene = frame(materials, rows, LIGHTS[light]())
+    settings = RenderSettings(passes=ALL_PASSES, world_samples=0, samples=samples, light_samples=3)
+    spy = Spy(monkeypatch)
+    ours = render(scene, settings, workers=2)
+    assert spy.shaded > 0  # the kernel shaded the tiles
+    assert_close_frames(ours, unfused(monkeypatch, scene, settings))
+    lit = ours.combined[..., :3][ours.sphere_id >= 0]
+    assert lit.max() > 0.05 and (lit.sum(axis=1) == 0).mean() > 0.01  # lit and shadowed
+
+
+def test_all_numpy_frame():
+    """Against the frame without any compiled kernel (numpy camera too)."""
+    materials, rows = MATERIALS["Diffuse, Principled and Glossy"]
+    scene = frame(materials, rows, [soft(), sun(), *two_lights()])
+    settings = RenderSettings(passes=ALL_PASSES, world_samples=0, samples=2, light_samples=2)
+    assert_close_frames(render(scene, settings, workers=2), numpy_only(scene, settings))
+
+
+@pytest.mark.parametrize("material", ["default Principled", "Glossy"])
+def test_the_worlds_light_leaves_them_to_numpy(monkeypatch, material):
+    """A world that lights the surfaces: the BSDF's world light is numpy's (BSDF samples)."""
+    materials, rows = MATERIALS[material]
+    scene = frame(materials, rows, two_lights(), world=SKY)
+    settings = RenderSettings(passes=ALL_PASSES, world_samples=1)
+    spy = Spy(monkeypatch)
+    ours = render(scene, settings, workers=2)
+    assert spy.shaded == 0
+    assert_close_frames(ours, unfused(monkeypatch, scene, settings), tol=0)
+    lambert = Scene(scene.camera, cluster(), lights=scene.lights, world=scene.world)
+    render(lambert, settings, workers=2)
+    assert spy.shaded > 0  # the same frame on Diffuse spheres: the kernel's
+
+
+def test_a_black_world_still_takes_the_kernel(monkeypatch):
+    """World samples asked for but a black world: it lights nothing, the kernel shades."""
+    materials, rows = MATERIALS["default Principled"]
+    scene = frame(materials, rows, two_lights(), world=(0.0, 0.0, 0.0))
+    settings = RenderSettings(passes=ALL_PASSES, world_samples=1)
+    spy = Spy(monkeypatch)
+    ours = render(scene, settings, workers=2)
+    assert spy.shaded > 0
+    assert_close_frames(ours, unfused(monkeypatch, scene, settings))
