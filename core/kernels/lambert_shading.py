@@ -3,7 +3,11 @@
 The commonest frame, a pinhole camera on diffuse spheres lit by point lights (without size, or
 with a radius: Cycles' disk), suns of angle 0 and a uniform world, takes a dozen numpy passes per
 pixel and sample after the camera kernel (hit record, facing normals, light samples, shadow
-rays, the world's samples and rays, shading, scatters into the passes).
+rays, the world's samples and rays, shading, scatters into the passes). Principled and Glossy
+spheres (any mix with Diffuse ones, a material row per sphere) take the kernel too under those
+lights, their BSDF evaluated at each light sample's direction (core.kernels.bsdf_kernel), within
+rounding of core.render.bsdf (the colours within 1e-6), except where the world lights the
+surfaces (its light on them is sampled with the BSDF: numpy).
 ``LambertShading.shade`` does them in core.kernels.lambert_shading_kernel, pixel by pixel, with
 the numpy code's arithmetic in its order and the same sample keys, so the passes equal the
 numpy path's (colours within rounding of the float32 cast, everything else bit for bit).
@@ -13,10 +17,11 @@ where it does not apply and core.render.tile's numpy path runs: no kernel loaded
 (core.kernels.loader), a backend other than spheres alone (core.backends.analytic without
 ellipsoids), a light that is none of those (spots, area lights, point lights emitting as a
 sphere, suns with an angle, emissive spheres), a world lighting the surfaces through an
-environment texture (sampled with the BSDF), point lights' shadows on fewer spheres than the
-kept cube maps need (core.backends.analytic.POINT_MAP_SPHERES), data outside
-core.trace.roots.safe_range. The caller checks what the frame asks for (no lens, Lambert
-surfaces without emission, no AO pass, no textured background); with several samples per pixel
+environment texture (sampled with the BSDF), a sphere whose material is an Emission BSDF or,
+under a world that lights the surfaces, anything but a Diffuse BSDF, point lights' shadows on
+fewer spheres than the kept cube maps need (core.backends.analytic.POINT_MAP_SPHERES), data
+outside core.trace.roots.safe_range. The caller checks what the frame asks for (no lens, surfaces
+without emission, no AO pass, no textured background); with several samples per pixel
 each sample's hits are added into the tile's sums. Per tile, ``shade`` declines (False) where
 the camera kernel does.
 """
