@@ -16,6 +16,7 @@ from test_lambert_shading import (  # noqa: E402
     ALL_PASSES,
     SKY,
     Spy,
+    at,
     cluster,
     numpy_only,
     scene_of,
@@ -125,3 +126,31 @@ def test_a_black_world_still_takes_the_kernel(monkeypatch):
     ours = render(scene, settings, workers=2)
     assert spy.shaded > 0
     assert_close_frames(ours, unfused(monkeypatch, scene, settings))
+
+
+@pytest.mark.parametrize("samples", [1, 4])
+def test_back_faces_and_a_transparent_film(monkeypatch, samples):
+    """The eye inside a metallic sphere (its inside seen: normals and view directions on the
+    eye's side), a transparent film, a light among the spheres."""
+    s = cluster(m=200, seed=3)
+    centers = np.vstack([s.centers, [[0.0, -1.0, 11.0]]])
+    radii = np.append(s.radii, 30.0)  # holds the eye and every other sphere
+    colors = np.vstack([s.colors, [[0.9, 0.6, 0.3]]])
+    material = np.append(np.random.default_rng(2).integers(0, 3, 200), 3)
+    materials = Materials(
+        kind=[DIFFUSE, PRINCIPLED, GLOSSY, PRINCIPLED], roughness=[0.5, 0.3, 0.2, 0.4],
+        metallic=[0.0, 0.0, 0.0, 1.0],
+    )  # fmt: skip
+    lights = [soft(0.3, at(0.2, 0.1, 0.3)), *two_lights()]
+    base = scene_of(cluster(), lights, film_transparent=True)
+    scene = Scene(
+        base.camera, Spheres(centers, radii, colors, material=material), lights=lights,
+        world=base.world, materials=materials,
+    )  # fmt: skip
+    settings = RenderSettings(passes=ALL_PASSES, world_samples=0, samples=samples, light_samples=2)
+    spy = Spy(monkeypatch)
+    ours = render(scene, settings, workers=2)
+    assert spy.shaded > 0
+    assert_close_frames(ours, unfused(monkeypatch, scene, settings))
+    inside = ours.sphere_id == len(radii) - 1
+    assert inside.any() and ours.combined[..., :3][inside].max() > 0
