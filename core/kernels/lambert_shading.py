@@ -52,7 +52,11 @@ CHUNKS_PER_WORKER = 4  # pixel chunks per worker (load balance: shadowed pixels 
 MIN_CHUNK = 1 << 13  # pixels per kernel call, at least
 
 _kept = weakref.WeakKeyDictionary()  # backend -> {lights key: LambertShading or None}, a frame's
+# (and {("kinds", the kinds' bytes): the kinds its spheres' materials have})
 _kept_lock = threading.Lock()
+#: the columns of core.materials.Materials that the kernel's BSDF reads (a frame's plan keys)
+MATERIAL_COLUMNS = ("kind", "metallic", "roughness", "ior", "specular_ior_level", "specular_tint")
+MATERIAL_COLUMNS += ("distribution",)
 
 
 @dataclass(frozen=True)
@@ -183,10 +187,10 @@ def lambert_shading(scene, settings, backend) -> LambertShading | None:
     if lit_by_world and environment_map(world) is not None:  # a map: sampled with the BSDF
         return None
     materials = scene.materials
-    kinds = np.take(materials.kind, backend.material)
-    lambert = bool(np.all(kinds == DIFFUSE))
+    kinds = used_kinds(backend, materials)
+    lambert = kinds <= {DIFFUSE}
     if not lambert:  # Principled and Glossy BSDFs under lights without a world light
-        if lit_by_world or not np.all(np.isin(kinds, (DIFFUSE, PRINCIPLED, GLOSSY))):
+        if lit_by_world or not kinds <= {DIFFUSE, PRINCIPLED, GLOSSY}:
             return None
     shadowed = [bool(settings.shadows and li.cast_shadow) for li in lights]
     key = tuple(
@@ -195,18 +199,31 @@ def lambert_shading(scene, settings, backend) -> LambertShading | None:
         for li, s in zip(lights, shadowed, strict=True)
     )
     key += (settings.light_samples, settings.seed)
-    surfaces = None
     if not lambert:
-        surfaces = row_constants(materials)
-        key += (surfaces.tobytes(),)
+        key += tuple(np.asarray(getattr(materials, name)).tobytes() for name in MATERIAL_COLUMNS)
     if lit_by_world:
         key += (tuple(uniform_radiance(world)), settings.world_samples, settings.seed)
     with _kept_lock:
         per_backend = _kept.setdefault(backend, {})
         if key not in per_backend:
             light = world_light(world, settings) if lit_by_world else NO_WORLD
-            per_backend[key] = _plan(kern, backend, lights, shadowed, light, settings, surfaces)
+            rows = None if lambert else row_constants(materials)
+            per_backend[key] = _plan(kern, backend, lights, shadowed, light, settings, rows)
         return per_backend[key]
+
+
+def used_kinds(backend, materials) -> frozenset:
+    """The kinds (core.materials) of the materials ``backend``'s spheres use, found once per
+    backend and table of kinds (every tile asks; a million spheres take milliseconds)."""
+    key = ("kinds", materials.kind.tobytes())
+    with _kept_lock:
+        kinds = _kept.setdefault(backend, {}).get(key)
+    if kinds is None:
+        rows = np.flatnonzero(np.bincount(backend.material, minlength=len(materials.kind)))
+        kinds = frozenset(int(k) for k in np.take(materials.kind, rows))
+        with _kept_lock:
+            _kept[backend][key] = kinds
+    return kinds
 
 
 def world_light(world, settings) -> WorldLight:

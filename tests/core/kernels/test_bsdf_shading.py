@@ -7,6 +7,8 @@ surfaces leaves such frames to numpy."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -26,6 +28,8 @@ from test_lambert_shading import (  # noqa: E402
     unfused,
 )
 
+from core.backends.analytic import AnalyticBackend  # noqa: E402
+from core.kernels import lambert_shading as fused  # noqa: E402
 from core.materials import DIFFUSE, GLOSSY, PRINCIPLED, Materials  # noqa: E402
 from core.render import render  # noqa: E402
 from core.scene import RenderSettings, Scene, Spheres  # noqa: E402
@@ -154,3 +158,22 @@ def test_back_faces_and_a_transparent_film(monkeypatch, samples):
     assert_close_frames(ours, unfused(monkeypatch, scene, settings))
     inside = ours.sphere_id == len(radii) - 1
     assert inside.any() and ours.combined[..., :3][inside].max() > 0
+
+
+def test_plans_are_kept_per_material_table():
+    """Every tile asks for the frame's plan: the same table gives the kept plan, a table with
+    other parameters its own (the BSDF constants are the plan's)."""
+    materials, rows = MATERIALS["Principled, varied"]
+    scene = frame(materials, rows, two_lights())
+    backend = AnalyticBackend.from_scene(scene)
+    settings = RenderSettings(world_samples=0)
+    plan = fused.lambert_shading(scene, settings, backend)
+    assert plan is not None and plan is fused.lambert_shading(scene, settings, backend)
+    rougher = dataclasses.replace(materials, roughness=materials.roughness * 0.5)
+    other = Scene(scene.camera, scene.spheres, lights=scene.lights, materials=rougher)
+    again = fused.lambert_shading(other, settings, backend)
+    assert again is not None and again is not plan
+    assert not np.array_equal(again.surfaces[1], plan.surfaces[1])
+    lambert = Scene(scene.camera, cluster(), lights=scene.lights)
+    plain = fused.lambert_shading(lambert, settings, AnalyticBackend.from_scene(lambert))
+    assert plain.surfaces[1].shape == (0, 0)  # Lambert spheres alone: no BSDF rows
