@@ -143,7 +143,7 @@ def setup(out, row, base_r, base_g, base_b, nx, ny, nz, wx, wy, wz, e_table, s_t
     out[WO], out[WO + 1], out[WO + 2] = wx, wy, wz
     metallic = row[METALLIC]
     out[METAL] = 1.0 if metallic > 0 else 0.0
-    for c in range(3):
+    for c in range(3 if metallic > 0 else 0):  # (not read without a metal lobe)
         f0 = min(base[c], 1.0)
         schlick = f0 + (1.0 - f0) * F82_F5
         b = schlick * F82_SCALE * (1.0 - row[TINT + c])
