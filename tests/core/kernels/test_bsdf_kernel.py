@@ -74,7 +74,7 @@ def kernel_reflectance(materials, rows, colors, normal, wo, wi):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached: a cached copy would keep an edited kernel's old code
 def each_point(setup, f, surface, table, rows, colors, n, wo, wi, e, s, out):
     for i in range(n.shape[0]):
         setup(
