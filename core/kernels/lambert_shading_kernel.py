@@ -297,7 +297,9 @@ def shade_rows(
                 continue
             if lights[li, 8] != DISK:  # f at the sample's direction, times w·V
                 for q in range(count):
-                    if layered[q]:
+                    if layered[q] and not weight[q] > 0:  # unlit: f·0 (f is finite)
+                        fr[q], fg[q], fb[q] = 0.0, 0.0, 0.0
+                    elif layered[q]:
                         if lights[li, 8] == SUN:
                             vx, vy, vz = lx, ly, lz
                         else:  # as the weight's loop: the unit direction to the light
@@ -498,10 +500,11 @@ def disk_light_bsdf(
                     blocked = blocked_by_any(qx, qy, qz, ux, uy, uz, length, centers, radii)
                 if blocked:
                     w = 0.0
-        f0, f1, f2 = f(surface, nx, ny, nz, ix, iy, iz)
-        total_r += f0 * w
-        total_g += f1 * w
-        total_b += f2 * w
+        if w > 0:  # (unlit: f·0, f finite)
+            f0, f1, f2 = f(surface, nx, ny, nz, ix, iy, iz)
+            total_r += f0 * w
+            total_g += f1 * w
+            total_b += f2 * w
     return total_r / count, total_g / count, total_b / count
 
 
