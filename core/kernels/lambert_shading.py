@@ -5,9 +5,9 @@ with a radius: Cycles' disk), suns of angle 0 and a uniform world, takes a dozen
 pixel and sample after the camera kernel (hit record, facing normals, light samples, shadow
 rays, the world's samples and rays, shading, scatters into the passes). Principled and Glossy
 spheres (any mix with Diffuse ones, a material row per sphere) take the kernel too under those
-lights, their BSDF evaluated at each light sample's direction (core.kernels.bsdf_kernel), within
-rounding of core.render.bsdf (the colours within 1e-6), except where the world lights the
-surfaces (its light on them is sampled with the BSDF: numpy).
+lights and a uniform world, their BSDF evaluated at each light sample's direction and sampled
+for the world's light (core.kernels.bsdf_kernel), within rounding of core.render.bsdf (the
+colours within 1e-6).
 ``LambertShading.shade`` does them in core.kernels.lambert_shading_kernel, pixel by pixel, with
 the numpy code's arithmetic in its order and the same sample keys, so the passes equal the
 numpy path's (colours within rounding of the float32 cast, everything else bit for bit).
@@ -17,11 +17,11 @@ where it does not apply and core.render.tile's numpy path runs: no kernel loaded
 (core.kernels.loader), a backend other than spheres alone (core.backends.analytic without
 ellipsoids), a light that is none of those (spots, area lights, point lights emitting as a
 sphere, suns with an angle, emissive spheres), a world lighting the surfaces through an
-environment texture (sampled with the BSDF), a sphere whose material is an Emission BSDF or,
-under a world that lights the surfaces, anything but a Diffuse BSDF, point lights' shadows on
-fewer spheres than the kept cube maps need (core.backends.analytic.POINT_MAP_SPHERES), data
-outside core.trace.roots.safe_range. The caller checks what the frame asks for (no lens, surfaces
-without emission, no AO pass, no textured background); with several samples per pixel
+environment texture (sampled with the BSDF), a sphere whose material is an Emission BSDF,
+point lights' shadows on fewer spheres than the kept cube maps need
+(core.backends.analytic.POINT_MAP_SPHERES), data outside core.trace.roots.safe_range. The
+caller checks what the frame asks for (no lens, surfaces without emission, no AO pass, no
+textured background); with several samples per pixel
 each sample's hits are added into the tile's sums. Per tile, ``shade`` declines (False) where
 the camera kernel does.
 """
@@ -40,13 +40,13 @@ from ..backends.analytic import AnalyticBackend
 from ..materials import DIFFUSE, GLOSSY, PRINCIPLED
 from ..render.environment import environment_map, uniform_radiance
 from ..render.sampling import splitmix64, stratified
-from ..render.world_light import WORLD_STREAM, lights_surfaces
+from ..render.world_light import LOBE_STREAM, WORLD_STREAM, lights_surfaces
 from ..scene import PointLight, SunLight
 from ..trace.roots import safe_range
 from ..trace.threads import default_workers, ray_chunks, run_chunks
 from . import loader
 from .arrays import plain
-from .bsdf_tables import albedo_tables, row_constants
+from .bsdf_tables import KIND, albedo_tables, row_constants
 from .grid_traverse import sphere_constants
 
 CHUNKS_PER_WORKER = 4  # pixel chunks per worker (load balance: shadowed pixels cost more)
@@ -92,11 +92,13 @@ class LightTables:
 @dataclass(frozen=True)
 class WorldLight:
     """A uniform world's light as the kernel takes it: radiance (3,), the stratified sample set
-    base (S, 2) (S = 0: the world lights nothing) and splitmix64 of its stream (uint64)."""
+    base (S, 2) (S = 0: the world lights nothing), splitmix64 of its stream (uint64) and of the
+    stream that picks BSDF lobes (uint64)."""
 
     radiance: np.ndarray
     base: np.ndarray
     stream_hash: np.uint64
+    lobe_hash: np.uint64
 
 
 @dataclass(frozen=True)
@@ -106,11 +108,13 @@ class LambertShading:
     object ids); not the backend itself, which keys the kept plans weakly and must not be kept
     alive by them. surfaces: the spheres' material rows, the rows' BSDF constants and the
     albedo tables (core.kernels.bsdf_tables), the rows of length 0 where every sphere is
-    Lambert."""
+    Lambert; layered (M,) bool: the spheres with a BSDF (None where every sphere is
+    Lambert)."""
 
     kern: object
     spheres: tuple
     surfaces: tuple
+    layered: np.ndarray | None
     tables: LightTables
     world: WorldLight
     epsilon: float
@@ -160,6 +164,9 @@ class LambertShading:
         rays = grid.vectors()
         world = self.world
         key_info = np.array(keys, np.int64)
+        world_bsdf = False  # numpy's world light takes BSDF samples if any hit has a BSDF
+        if len(world.base) and self.layered is not None:
+            world_bsdf = bool(np.any(self.layered[prim[prim >= 0]]))
         n = len(t)
         n_workers = default_workers() if workers is None else int(workers)
         parts = max(1, min(CHUNKS_PER_WORKER * n_workers, n // MIN_CHUNK))
@@ -169,7 +176,8 @@ class LambertShading:
                 part.start, part.stop, int(grid.width), rays, t, prim, *arrays, *self.surfaces,
                 tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
                 tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
-                tab.free, *tab.grid, world.radiance, world.base, world.stream_hash, key_info,
+                tab.free, *tab.grid, world.radiance, world.base, world.stream_hash,
+                world.lobe_hash, world_bsdf, key_info,
                 tab.base, tab.hashes, base, stride, miss, *out,
             )  # fmt: skip
 
@@ -197,9 +205,8 @@ def lambert_shading(scene, settings, backend) -> LambertShading | None:
     materials = scene.materials
     kinds = used_kinds(backend, materials)
     lambert = kinds <= {DIFFUSE}
-    if not lambert:  # Principled and Glossy BSDFs under lights without a world light
-        if lit_by_world or not kinds <= {DIFFUSE, PRINCIPLED, GLOSSY}:
-            return None
+    if not kinds <= {DIFFUSE, PRINCIPLED, GLOSSY}:  # Emission BSDFs
+        return None
     shadowed = [bool(settings.shadows and li.cast_shadow) for li in lights]
     key = tuple(
         (type(li), tuple(li.matrix_world.ravel()), li.power, tuple(li.color), li.normalize, s)
@@ -240,10 +247,12 @@ def world_light(world, settings) -> WorldLight:
     seed, stream = settings.seed, WORLD_STREAM
     base = plain(stratified(settings.world_samples, seed * 1000003 + stream), np.float64)
     stream_hash = splitmix64(np.uint64((seed * 7 + stream) & 0xFFFFFFFFFFFFFFFF))
-    return WorldLight(plain(uniform_radiance(world), np.float64), base, np.uint64(stream_hash))
+    lobe_hash = splitmix64(np.uint64((seed * 7 + LOBE_STREAM) & 0xFFFFFFFFFFFFFFFF))
+    radiance = plain(uniform_radiance(world), np.float64)
+    return WorldLight(radiance, base, np.uint64(stream_hash), np.uint64(lobe_hash))
 
 
-NO_WORLD = WorldLight(np.zeros(3), np.zeros((0, 2)), np.uint64(0))
+NO_WORLD = WorldLight(np.zeros(3), np.zeros((0, 2)), np.uint64(0), np.uint64(0))
 
 
 def _plan(kern, backend, lights, shadowed, world, settings, rows) -> LambertShading | None:
@@ -265,12 +274,14 @@ def _plan(kern, backend, lights, shadowed, world, settings, rows) -> LambertShad
         plain(a) for a in (s.centers, s.radii, b.colors, b.scale, b.pass_index, b.object_id)
     )
     epsilon = float(backend.capabilities.shadow_epsilon)
+    layered = None
     if rows is None:
         material, rows = np.zeros(0, np.int64), np.zeros((0, 0))
     else:
         material = b.material
+        layered = np.take(rows[:, KIND], material) != 0
     surfaces = (plain(material, np.int64), plain(rows, np.float64), *albedo_tables())
-    return LambertShading(kern, spheres, surfaces, tables, world, epsilon)
+    return LambertShading(kern, spheres, surfaces, layered, tables, world, epsilon)
 
 
 def _hard(light) -> bool:

@@ -1,7 +1,7 @@
 """Numba kernel: a pinhole tile's camera hits on Lambert, Principled and Glossy spheres, lit by
-point lights (without size, or with a radius), suns of angle 0 and a uniform world (Lambert
-spheres only), with their shadows, shaded and written into the tile's float32 passes or added
-into its sums (float64 arithmetic).
+point lights (without size, or with a radius), suns of angle 0 and a uniform world, with their
+shadows, shaded and written into the tile's float32 passes or added into its sums (float64
+arithmetic).
 
 Imported only by core.kernels.loader (it imports numba). Per hit pixel it repeats, with the same
 operations in the same order (no fastmath: LLVM contracts nothing into fused multiply-adds):
@@ -29,7 +29,8 @@ operations in the same order (no fastmath: LLVM contracts nothing into fused mul
   at a Principled or Glossy point (its BSDF set up once per hit from the view direction, the
   material row and the sphere's colour: core.kernels.bsdf_kernel) Σ_lights f(ω)·w·V·color·power,
   f at each sample's direction ω (the disk's: ``disk_light_bsdf``), as direct_lighting with a
-  core.render.bsdf.SurfaceBsdf (frames whose world lights surfaces keep such points in numpy);
+  core.render.bsdf.SurfaceBsdf; in a tile with such a point, the world's light at every hit
+  by BSDF samples (``world_sampled``), as core.render.world_light.sampled_world;
 
 and writes Combined (alpha 1), the normal, depth, object index and sphere id passes where they
 are asked for (arrays of length 0 where not), at every pixel: misses get the backgrounds.
@@ -42,7 +43,7 @@ import math
 import numba
 import numpy as np
 
-from .bsdf_kernel import SETUP_COLUMNS, f, setup
+from .bsdf_kernel import SETUP_COLUMNS, f, sample, setup
 from .bsdf_tables import KIND
 from .camera_kernel import MISS_SLACK, ray_length, sphere_root
 from .cubemap_kernel import blocked_in_cell, cube_cell
@@ -100,6 +101,8 @@ def shade_rows(
     world_rgb,
     world_base,
     stream_hash,
+    lobe_hash,
+    world_bsdf,
     key_info,
     light_base,
     light_hash,
@@ -122,7 +125,7 @@ def shade_rows(
     centers (M, 3), radii (M,), colors (M, 3) (the albedo), scale (M,) (|centre| + radius),
     pass_index (M,), object_id (M,): the spheres. material (M,) int64: each sphere's row of
     bsdf_rows (K, C) (core.kernels.bsdf_tables.row_constants), read where a row is not Lambert
-    (length 0: every sphere is Lambert; the world then lights Lambert points alone); e_table,
+    (length 0: every sphere is Lambert); e_table,
     s_table: core.kernels.bsdf_tables' albedo_tables. lights (L, 9): per point light its position
     (3), invarea/π, color·power (3), |position| and 0; per sun the unit direction towards it
     (3), 0, color·strength (3), 0 and SUN. shadowed (L,) bool: its shadow rays are traced;
@@ -131,9 +134,12 @@ def shade_rows(
     grid_big, miss_l2 (M,), grid_scene), from the point lifted by ε·scale along n towards
     the sun, as visible_delta traces them, and the world's rays. world_rgb (3,): the uniform
     world's radiance; world_base (S, 2): its stratified sample set (S = 0: the world lights
-    nothing); stream_hash: splitmix64 of its stream; key_info (5,) int64: the tile's x0, y0,
-    the frame's width, the samples per pixel and this sample's index (the sample keys of
-    core.render.tile.sample_keys). Per point light l its kept cube map, stacked:
+    nothing); stream_hash: splitmix64 of its stream; world_bsdf: whether any hit of the tile
+    has a BSDF (core.render.bsdf.SurfaceBsdf.lambert False over them), whose world light then
+    comes from BSDF samples at every hit (``world_sampled``; lobe_hash: splitmix64 of the lobe
+    choice's stream), as core.render.world_light.sampled_world; key_info (5,) int64: the
+    tile's x0, y0, the frame's width, the samples per pixel and this sample's index (the sample
+    keys of core.render.tile.sample_keys). Per point light l its kept cube map, stacked:
     rotation (L, 3, 3), turn (L,), faces (L, 6, 7) (core.kernels.cubemap_kernel.cube_cell),
     its cells from cell_base[l] in start (CSR over items / next_bound, item values local to the
     map), its spheres' rows (core.kernels.cubemap_kernel.trace_rays) from row_base[l] in rows,
@@ -213,14 +219,14 @@ def shade_rows(
             )
             keys[q] = pixel * np.uint64(key_info[3]) + np.uint64(key_info[4])
             layered[q] = with_bsdf and bsdf_rows[material[j], KIND] != 0
-            if layered[q]:  # core.render.tile.view_directions: towards the eye
+            if layered[q] or world_bsdf:  # core.render.tile.view_directions: towards the eye
                 wx, wy, wz = ox - qx, oy - qy, oz - qz
                 wl = math.sqrt((wx * wx + wy * wy) + wz * wz)
                 setup(
                     surface[q], bsdf_rows[material[j]], colors[j, 0], colors[j, 1], colors[j, 2],
                     nx[q], ny[q], nz[q], wx / wl, wy / wl, wz / wl, e_table, s_table,
                 )  # fmt: skip
-                block_bsdf = True
+                block_bsdf = block_bsdf or layered[q]
         for li in range(lights.shape[0]):
             lx, ly, lz = lights[li, 0], lights[li, 1], lights[li, 2]
             factor = lights[li, 3]
@@ -329,7 +335,17 @@ def shade_rows(
                 r0 = red[q] * (colors[j, 0] / np.pi)
                 r1 = green[q] * (colors[j, 1] / np.pi)
                 r2 = blue[q] * (colors[j, 2] / np.pi)
-            if world_count:  # the uniform world's light: cosine-weighted rays through the grid
+            if world_count and world_bsdf:  # the world's light by BSDF samples
+                w0, w1, w2 = world_sampled(
+                    px[q], py[q], pz[q], nx[q], ny[q], nz[q], epsilon * (scale[j] + 0.0) + 1e-300,
+                    surface[q], world_base, keys[q], stream_hash, lobe_hash, world_rgb, grid_lo,
+                    grid_cell, grid_res, grid_start, grid_items, grid_big, centers, radii, miss_l2,
+                    grid_scene,
+                )  # fmt: skip
+                r0 += w0
+                r1 += w1
+                r2 += w2
+            elif world_count:  # the uniform world's light: cosine-weighted rays through the grid
                 su, sv = hash_pair(keys[q], stream_hash)
                 h = epsilon * (scale[j] + 0.0) + 1e-300
                 unblocked = free_directions(
@@ -505,6 +521,73 @@ def disk_light_bsdf(
             total_r += f0 * w
             total_g += f1 * w
             total_b += f2 * w
+    return total_r / count, total_g / count, total_b / count
+
+
+@numba.njit(**JIT)
+def world_sampled(
+    px,
+    py,
+    pz,
+    nx,
+    ny,
+    nz,
+    lift,
+    surface,
+    base,
+    key,
+    stream_hash,
+    lobe_hash,
+    radiance,
+    lo,
+    cell,
+    res,
+    cell_start,
+    cell_items,
+    big,
+    centers,
+    radii,
+    miss_l2,
+    scene,
+):
+    """(r, g, b) a uniform world's light (radiance (3,)) at the point p with unit normal n and
+    BSDF set-up ``surface``, as core.render.world_light.sampled_world draws it: the S samples
+    of base (S, 2) rotated by the key's hash, the lobe picked by its own hash, each direction
+    the BSDF reflects weighed by f·cos/pdf and kept where its ray from p + n·lift reaches
+    infinity through the grid of all spheres."""
+    su, sv = hash_pair(key, stream_hash)
+    lobe, _ = hash_pair(key, lobe_hash)
+    ox, oy, oz = px + nx * lift, py + ny * lift, pz + nz * lift
+    count = base.shape[0]
+    total_r, total_g, total_b = 0.0, 0.0, 0.0
+    for k in range(count):
+        u0, u1 = rotated(base[k, 0], base[k, 1], su, sv)
+        pick = (lobe + (k + 0.5) / count) % 1.0
+        (dx, dy, dz), pdf = sample(surface, nx, ny, nz, u0, u1, pick)
+        if not (pdf > 0 and pdf < np.inf):
+            continue
+        cos_c = max((nx * dx + ny * dy) + nz * dz, 0.0)
+        f0, f1, f2 = f(surface, nx, ny, nz, dx, dy, dz)
+        f0, f1, f2 = f0 * cos_c, f1 * cos_c, f2 * cos_c
+        if not (f0 > 0 or f1 > 0 or f2 > 0):
+            continue
+        weight = 1.0 / pdf
+        v0 = f0 * weight * radiance[0]
+        v1 = f1 * weight * radiance[1]
+        v2 = f2 * weight * radiance[2]
+        if not (v0 > 0 or v1 > 0 or v2 > 0):
+            continue
+        ln = ray_length(ox, oy, oz, dx, dy, dz, 0.0, np.inf)
+        if ln > 0:
+            _, j = walk(
+                ox, oy, oz, dx / ln, dy / ln, dz / ln, ln, 0.0, np.inf, lo, cell, res,
+                cell_start, cell_items, big, centers, radii, miss_l2, scene, True,
+            )  # fmt: skip
+            if j >= 0:
+                continue
+        total_r += v0
+        total_g += v1
+        total_b += v2
     return total_r / count, total_g / count, total_b / count
 
 

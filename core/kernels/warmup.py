@@ -101,9 +101,10 @@ def call_unrendered(kern) -> None:
     kern.grid.morton_keys(0, 1, np.zeros((1, 3)), np.zeros(3), np.ones(3), keys)
 
 
-#: The passes each warm scene renders: the AO pass keeps the diffuse scene's shading in numpy
-#: (the Lambert tiles' kernel does not make it), whose world light takes its own kernel.
-WARM_PASSES = (("combined", "ao"), ("combined",), ("combined",))
+#: The passes each warm scene renders: the AO pass keeps the diffuse and the glossy scenes'
+#: shading in numpy (the Lambert tiles' kernel does not make it), whose world light takes its
+#: own kernels (the BSDF-sampled rays: the grid's).
+WARM_PASSES = (("combined", "ao"), ("combined", "ao"), ("combined",))
 
 
 def render_quietly(scene, passes=("combined",)) -> None:

@@ -143,3 +143,38 @@ def test_row_constants_mark_the_kinds():
     assert list(table[:, bsdf_tables.KIND]) == [0.0, bsdf_tables.PRINCIPLED_ROW, 2.0]
     assert list(table[:, bsdf_tables.SINGULAR]) == [0.0, 1.0, 0.0]
     assert list(table[:, bsdf_tables.SPEC]) == [0.0, 1.0, 0.0]
+
+
+@numba.njit
+def each_sample(setup, sample, surface, table, rows, colors, n, wo, u, e, s, wi, pdf):
+    for i in range(n.shape[0]):
+        setup(
+            surface, table[rows[i]], colors[i, 0], colors[i, 1], colors[i, 2], n[i, 0], n[i, 1],
+            n[i, 2], wo[i, 0], wo[i, 1], wo[i, 2], e, s,
+        )  # fmt: skip
+        wi[i], pdf[i] = sample(surface, n[i, 0], n[i, 1], n[i, 2], u[i, 0], u[i, 1], u[i, 2])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_kernel_samples_equal_the_numpy_bsdf(seed):
+    """Directions drawn with the same uniforms (the lobe picked by the third) and their pdf,
+    with Diffuse rows among them (the world's light samples every hit of a tile with a BSDF)."""
+    rng = np.random.default_rng(100 + seed)
+    materials = random_materials(rng, 30)
+    n = 4000
+    rows = rng.integers(0, len(materials), n)  # row 0: Diffuse
+    colors = rng.uniform(0.0, 1.0, (n, 3))
+    normal, wo, _ = points(rng, n)
+    u = rng.uniform(size=(n, 3))
+    expected_wi, expected_pdf = SurfaceBsdf(materials, rows, colors, normal, wo).sample(u)
+    kern = loader.kernels().bsdf
+    table = bsdf_tables.row_constants(materials)
+    e, s = bsdf_tables.albedo_tables()
+    wi, pdf = np.empty((n, 3)), np.empty(n)
+    surface = np.empty(kern.SETUP_COLUMNS)
+    each_sample(kern.setup, kern.sample, surface, table, rows, colors, normal, wo, u, e, s, wi, pdf)
+    np.testing.assert_allclose(wi, expected_wi, rtol=0, atol=1e-9)
+    mirror = np.isinf(expected_pdf)
+    assert mirror.any() and (expected_pdf == 0).any() and (expected_pdf > 0).mean() > 0.5
+    np.testing.assert_array_equal(np.isinf(pdf), mirror)
+    np.testing.assert_allclose(pdf[~mirror], expected_pdf[~mirror], rtol=1e-9, atol=1e-12)

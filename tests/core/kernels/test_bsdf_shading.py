@@ -1,9 +1,9 @@
 """The Lambert tiles' kernel (core.kernels.lambert_shading) on Principled and Glossy spheres:
 frames with those BSDFs (one material, or a mix with Diffuse spheres, a row per sphere) under
-hard point lights, a point light with a radius and a sun, with one sample per pixel or four,
-must equal the numpy shading's frames (the kernel's tiles switched off) within 1e-6 in colour
-and exactly in every other pass, the kernel having shaded the tiles; a world that lights the
-surfaces leaves such frames to numpy."""
+hard point lights, a point light with a radius, a sun and a uniform world's light, with one
+sample per pixel or several, must equal the numpy shading's frames (the kernel's tiles switched
+off) within 1e-6 in colour and exactly in every other pass, the kernel having shaded the tiles;
+an environment texture lighting the surfaces leaves such frames to numpy."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ from core.backends.analytic import AnalyticBackend  # noqa: E402
 from core.kernels import lambert_shading as fused  # noqa: E402
 from core.materials import DIFFUSE, GLOSSY, PRINCIPLED, Materials  # noqa: E402
 from core.render import render  # noqa: E402
-from core.scene import RenderSettings, Scene, Spheres  # noqa: E402
+from core.scene import RenderSettings, Scene, Spheres, World  # noqa: E402
 
 MATERIALS = {
     "default Principled": (Materials(kind=[PRINCIPLED]), None),
@@ -107,18 +107,26 @@ def test_all_numpy_frame():
 
 
 @pytest.mark.parametrize("material", ["default Principled", "Glossy"])
-def test_the_worlds_light_leaves_them_to_numpy(monkeypatch, material):
-    """A world that lights the surfaces: the BSDF's world light is numpy's (BSDF samples)."""
+def test_an_environment_texture_leaves_them_to_numpy(monkeypatch, material):
+    """A world lighting the surfaces through a texture: sampled with the BSDF and the map, with
+    the power heuristic (numpy's); the same frame under a uniform world: the kernel's."""
     materials, rows = MATERIALS[material]
-    scene = frame(materials, rows, two_lights(), world=SKY)
+    scene = frame(materials, rows, two_lights())
+    sky = np.linspace(0.1, 1.0, 8 * 16 * 3).reshape(8, 16, 3)
+    textured = Scene(
+        scene.camera, scene.spheres, lights=scene.lights, materials=materials,
+        world=World(texture=sky, film_transparent=True),
+    )  # fmt: skip
     settings = RenderSettings(passes=ALL_PASSES, world_samples=1)
     spy = Spy(monkeypatch)
-    ours = render(scene, settings, workers=2)
+    ours = render(textured, settings, workers=2)
     assert spy.shaded == 0
-    assert_close_frames(ours, unfused(monkeypatch, scene, settings), tol=0)
-    lambert = Scene(scene.camera, cluster(), lights=scene.lights, world=scene.world)
-    render(lambert, settings, workers=2)
-    assert spy.shaded > 0  # the same frame on Diffuse spheres: the kernel's
+    assert_close_frames(ours, unfused(monkeypatch, textured, settings), tol=0)
+    uniform = Scene(
+        scene.camera, scene.spheres, lights=scene.lights, materials=materials, world=World(SKY)
+    )
+    render(uniform, settings, workers=2)
+    assert spy.shaded > 0
 
 
 def test_a_black_world_still_takes_the_kernel(monkeypatch):
@@ -177,3 +185,30 @@ def test_plans_are_kept_per_material_table():
     lambert = Scene(scene.camera, cluster(), lights=scene.lights)
     plain = fused.lambert_shading(lambert, settings, AnalyticBackend.from_scene(lambert))
     assert plain.surfaces[1].shape == (0, 0)  # Lambert spheres alone: no BSDF rows
+
+
+WORLD_CASES = {
+    "world light alone": dict(lights=list),
+    "world light and hard point lights": dict(lights=two_lights, world_samples=2),
+    "world light, disk and sun, anti-aliased": dict(
+        lights=lambda: [soft(), sun()], world_samples=2, samples=3, light_samples=2, seed=4
+    ),
+    "world light, small tiles (some of Diffuse spheres alone)": dict(
+        lights=two_lights, tile_size=8
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(WORLD_CASES))
+@pytest.mark.parametrize("material", list(MATERIALS))
+def test_world_lit_frames_equal_the_numpy_shading(monkeypatch, material, case):
+    """A uniform world that lights the surfaces: BSDF samples at every hit of a tile that has
+    any BSDF hit, cosine-weighted rays in the others, as core.render.world_light."""
+    options = dict(WORLD_CASES[case])
+    materials, rows = MATERIALS[material]
+    scene = frame(materials, rows, options.pop("lights")(), world=SKY)
+    settings = RenderSettings(**{"passes": ALL_PASSES, "world_samples": 1, **options})
+    spy = Spy(monkeypatch)
+    ours = render(scene, settings, workers=2)
+    assert spy.shaded > 0
+    assert_close_frames(ours, unfused(monkeypatch, scene, settings))

@@ -209,7 +209,7 @@ def test_back_faces_transparent_film_and_the_light_inside_the_cluster(monkeypatc
         "spot",
         "sun with an angle",
         "sphere light",
-        "principled under the world's light",
+        "principled under an environment texture",
         "emission BSDF",
         "environment texture",
         "ao",
@@ -232,9 +232,10 @@ def test_other_frames_are_left_to_numpy(monkeypatch, change):
         lights = [SunLight(sun().matrix_world, energy=3.0, angle=0.05)]
     elif change == "sphere light":  # a point light with a radius that emits as a sphere
         lights = [PointLight(at(4.0, 5.0, 6.0), energy=900.0, radius=0.3, soft_falloff=False)]
-    elif change == "principled under the world's light":  # the BSDF's world light: numpy's
+    elif change == "principled under an environment texture":  # sampled with the BSDF and map
         kw["materials"] = Materials(kind=[PRINCIPLED], roughness=0.3)
-        kw["world"] = World(SKY)
+        sky = np.linspace(0.1, 1.0, 8 * 16 * 3).reshape(8, 16, 3)
+        kw["world"] = World(texture=sky, film_transparent=True)
     elif change == "emission BSDF":  # an Emission shader of strength 0: no reflection
         kw["materials"] = Materials(kind=[EMISSION])
     elif change == "environment texture":  # its light is sampled with the BSDF
