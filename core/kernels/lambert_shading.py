@@ -1,24 +1,27 @@
-"""Lambert tiles through one compiled kernel: camera hits lit, shadowed and written into passes.
+"""Camera tiles through one compiled kernel: their hits lit, shadowed and written into passes.
 
-The commonest frame, a pinhole camera on diffuse spheres lit by point lights (without size, or
-with a radius: Cycles' disk), suns of angle 0 and a uniform world, takes a dozen numpy passes per
-pixel and sample after the camera kernel (hit record, facing normals, light samples, shadow
-rays, the world's samples and rays, shading, scatters into the passes).
-``LambertShading.shade`` does them in core.kernels.lambert_shading_kernel, pixel by pixel, with
-the numpy code's arithmetic in its order and the same sample keys, so the passes equal the
-numpy path's (colours within rounding of the float32 cast, everything else bit for bit).
+The commonest frames, a pinhole, orthographic or depth-of-field camera on Diffuse, Principled
+and Glossy spheres (any mix, a material row per sphere) lit by point and spot lights (without
+size, or with a radius: Cycles' disk), area lights, suns of any angle and a uniform world, take
+a dozen numpy passes per pixel and sample after the camera trace (hit record, facing normals,
+light samples, shadow rays, the world's samples and rays, shading, scatters into the passes).
+``LambertShading.shade`` (a pixel grid, traced by the camera kernel) and ``shade_hits`` (a
+lens's rays and their nearest hits) do them in core.kernels.lambert_shading_kernel, pixel by
+pixel, with the numpy code's arithmetic in its order and the same sample keys: Lambert passes
+equal the numpy path's (colours within rounding of the float32 cast, everything else bit for
+bit); a BSDF (core.kernels.bsdf_kernel), evaluated at each light sample's direction and
+sampled for the world's light, is core.render.bsdf's within rounding (colours within 1e-6).
 
 ``lambert_shading(scene, settings, backend)`` returns the LambertShading of a frame, or None
 where it does not apply and core.render.tile's numpy path runs: no kernel loaded
 (core.kernels.loader), a backend other than spheres alone (core.backends.analytic without
-ellipsoids), a light that is none of those (spots, area lights, point lights emitting as a
-sphere, suns with an angle, emissive spheres), a world lighting the surfaces through an
-environment texture (sampled with the BSDF), point lights' shadows on fewer spheres than the
-kept cube maps need (core.backends.analytic.POINT_MAP_SPHERES), data outside
-core.trace.roots.safe_range. The caller checks what the frame asks for (no lens, Lambert
-surfaces without emission, no AO pass, no textured background); with several samples per pixel
-each sample's hits are added into the tile's sums. Per tile, ``shade`` declines (False) where
-the camera kernel does.
+ellipsoids), a point or spot light emitting as a sphere or the lights of emissive spheres, a
+world lighting the surfaces through an environment texture, a sphere whose material is an
+Emission BSDF, shadows of point, spot or area lights on fewer spheres than the kept cube maps
+need (core.backends.analytic.POINT_MAP_SPHERES), data outside core.trace.roots.safe_range. The
+caller checks what the frame asks for (surfaces without emission, no AO pass, no textured
+background); with several samples per pixel each sample's hits are added into the tile's sums.
+Per tile, ``shade`` declines (False) where the camera kernel does.
 """
 
 from __future__ import annotations
@@ -32,14 +35,16 @@ import numpy as np
 from .. import lights as lt
 from .. import passes as registry
 from ..backends.analytic import AnalyticBackend
+from ..materials import DIFFUSE, GLOSSY, PRINCIPLED
 from ..render.environment import environment_map, uniform_radiance
 from ..render.sampling import splitmix64, stratified
-from ..render.world_light import WORLD_STREAM, lights_surfaces
+from ..render.world_light import LOBE_STREAM, WORLD_STREAM, lights_surfaces
 from ..scene import AreaLight, PointLight, SpotLight, SunLight
 from ..trace.roots import safe_range
 from ..trace.threads import default_workers, ray_chunks, run_chunks
 from . import loader
 from .arrays import plain
+from .bsdf_tables import KIND, albedo_tables, row_constants
 from .grid_traverse import sphere_constants
 
 CHUNKS_PER_WORKER = 4  # pixel chunks per worker (load balance: shadowed pixels cost more)
@@ -53,7 +58,11 @@ DATA_PASSES = ("depth", "index_ob", "sphere_id")  # the data passes the kernel w
 MISS_VALUES = tuple(float(registry.by_key(key).background) for key in DATA_PASSES)
 
 _kept = weakref.WeakKeyDictionary()  # backend -> {lights key: LambertShading or None}, a frame's
+# (and {("kinds", the kinds' bytes): the kinds its spheres' materials have})
 _kept_lock = threading.Lock()
+#: the columns of core.materials.Materials that the kernel's BSDF reads (a frame's plan keys)
+MATERIAL_COLUMNS = ("kind", "metallic", "roughness", "ior", "specular_ior_level", "specular_tint")
+MATERIAL_COLUMNS += ("distribution",)
 
 
 @dataclass(frozen=True)
@@ -86,11 +95,13 @@ class LightTables:
 @dataclass(frozen=True)
 class WorldLight:
     """A uniform world's light as the kernel takes it: radiance (3,), the stratified sample set
-    base (S, 2) (S = 0: the world lights nothing) and splitmix64 of its stream (uint64)."""
+    base (S, 2) (S = 0: the world lights nothing), splitmix64 of its stream (uint64) and of the
+    stream that picks BSDF lobes (uint64)."""
 
     radiance: np.ndarray
     base: np.ndarray
     stream_hash: np.uint64
+    lobe_hash: np.uint64
 
 
 @dataclass(frozen=True)
@@ -98,10 +109,15 @@ class LambertShading:
     """A frame's Lambert shading in the compiled kernel (see the module). spheres: the
     backend's per-sphere arrays the kernel reads (centres, radii, colours, scales, pass indices,
     object ids); not the backend itself, which keys the kept plans weakly and must not be kept
-    alive by them."""
+    alive by them. surfaces: the spheres' material rows, the rows' BSDF constants and the
+    albedo tables (core.kernels.bsdf_tables), the rows of length 0 where every sphere is
+    Lambert; layered (M,) bool: the spheres with a BSDF (None where every sphere is
+    Lambert)."""
 
     kern: object
     spheres: tuple
+    surfaces: tuple
+    layered: np.ndarray | None
     tables: LightTables
     world: WorldLight
     epsilon: float
@@ -178,6 +194,9 @@ class LambertShading:
         arrays = self.spheres
         world = self.world
         key_info = np.array(keys, np.int64)
+        world_bsdf = False  # numpy's world light takes BSDF samples if any hit has a BSDF
+        if len(world.base) and self.layered is not None:
+            world_bsdf = bool(np.any(self.layered[prim[prim >= 0]]))
         n = len(t)
         n_workers = default_workers() if workers is None else int(workers)
         parts = max(1, min(CHUNKS_PER_WORKER * n_workers, n // MIN_CHUNK))
@@ -185,9 +204,11 @@ class LambertShading:
         def run(part: slice):
             self.kern.lambert.shade_rows(
                 part.start, part.stop, width, rays, pinhole, own, t, prim, *arrays,
+                *self.surfaces,
                 tab.lights, tab.shadowed, self.epsilon, tab.rotation, tab.turn, tab.faces,
                 tab.cell_base, tab.row_base, tab.start, tab.items, tab.next_bound, tab.rows,
-                tab.free, *tab.grid, world.radiance, world.base, world.stream_hash, key_info,
+                tab.free, *tab.grid, world.radiance, world.base, world.stream_hash,
+                world.lobe_hash, world_bsdf, key_info,
                 tab.base, tab.hashes, base, stride, miss, *out,
             )  # fmt: skip
 
@@ -215,6 +236,11 @@ def lambert_shading(scene, settings, backend) -> LambertShading | None:
     lit_by_world = lights_surfaces(world, settings)
     if lit_by_world and environment_map(world) is not None:  # a map: sampled with the BSDF
         return None
+    materials = scene.materials
+    kinds = used_kinds(backend, materials)
+    lambert = kinds <= {DIFFUSE}
+    if not kinds <= {DIFFUSE, PRINCIPLED, GLOSSY}:  # Emission BSDFs
+        return None
     shadowed = [bool(settings.shadows and li.cast_shadow) for li in lights]
     key = tuple(
         (type(li), tuple(li.matrix_world.ravel()), li.power, tuple(li.color), li.normalize, s)
@@ -222,14 +248,31 @@ def lambert_shading(scene, settings, backend) -> LambertShading | None:
         for li, s in zip(lights, shadowed, strict=True)
     )
     key += (settings.light_samples, settings.seed)
+    if not lambert:
+        key += tuple(np.asarray(getattr(materials, name)).tobytes() for name in MATERIAL_COLUMNS)
     if lit_by_world:
         key += (tuple(uniform_radiance(world)), settings.world_samples, settings.seed)
     with _kept_lock:
         per_backend = _kept.setdefault(backend, {})
         if key not in per_backend:
             light = world_light(world, settings) if lit_by_world else NO_WORLD
-            per_backend[key] = _plan(kern, backend, lights, shadowed, light, settings)
+            rows = None if lambert else row_constants(materials)
+            per_backend[key] = _plan(kern, backend, lights, shadowed, light, settings, rows)
         return per_backend[key]
+
+
+def used_kinds(backend, materials) -> frozenset:
+    """The kinds (core.materials) of the materials ``backend``'s spheres use, found once per
+    backend and table of kinds (every tile asks; a million spheres take milliseconds)."""
+    key = ("kinds", materials.kind.tobytes())
+    with _kept_lock:
+        kinds = _kept.setdefault(backend, {}).get(key)
+    if kinds is None:
+        rows = np.flatnonzero(np.bincount(backend.material, minlength=len(materials.kind)))
+        kinds = frozenset(int(k) for k in np.take(materials.kind, rows))
+        with _kept_lock:
+            _kept[backend][key] = kinds
+    return kinds
 
 
 def world_light(world, settings) -> WorldLight:
@@ -238,14 +281,18 @@ def world_light(world, settings) -> WorldLight:
     seed, stream = settings.seed, WORLD_STREAM
     base = plain(stratified(settings.world_samples, seed * 1000003 + stream), np.float64)
     stream_hash = splitmix64(np.uint64((seed * 7 + stream) & 0xFFFFFFFFFFFFFFFF))
-    return WorldLight(plain(uniform_radiance(world), np.float64), base, np.uint64(stream_hash))
+    lobe_hash = splitmix64(np.uint64((seed * 7 + LOBE_STREAM) & 0xFFFFFFFFFFFFFFFF))
+    radiance = plain(uniform_radiance(world), np.float64)
+    return WorldLight(radiance, base, np.uint64(stream_hash), np.uint64(lobe_hash))
 
 
-NO_WORLD = WorldLight(np.zeros(3), np.zeros((0, 2)), np.uint64(0))
+NO_WORLD = WorldLight(np.zeros(3), np.zeros((0, 2)), np.uint64(0), np.uint64(0))
 
 
-def _plan(kern, backend, lights, shadowed, world, settings) -> LambertShading | None:
-    """lambert_shading past the checks of the frame's kinds of lights and world."""
+def _plan(kern, backend, lights, shadowed, world, settings, rows) -> LambertShading | None:
+    """lambert_shading past the checks of the frame's kinds of lights, world and materials;
+    rows: core.kernels.bsdf_tables.row_constants of the frame's materials, None where every
+    sphere is Lambert."""
     if any(s and type(li) is not SunLight for li, s in zip(lights, shadowed, strict=True)):
         if not backend.point_maps:  # too few spheres for the kept cube maps
             return None
@@ -261,7 +308,14 @@ def _plan(kern, backend, lights, shadowed, world, settings) -> LambertShading | 
         plain(a) for a in (s.centers, s.radii, b.colors, b.scale, b.pass_index, b.object_id)
     )
     epsilon = float(backend.capabilities.shadow_epsilon)
-    return LambertShading(kern, spheres, tables, world, epsilon)
+    layered = None
+    if rows is None:
+        material, rows = np.zeros(0, np.int64), np.zeros((0, 0))
+    else:
+        material = b.material
+        layered = np.take(rows[:, KIND], material) != 0
+    surfaces = (plain(material, np.int64), plain(rows, np.float64), *albedo_tables())
+    return LambertShading(kern, spheres, surfaces, layered, tables, world, epsilon)
 
 
 def _taken(light) -> bool:

@@ -1,22 +1,24 @@
-"""Numba kernel: a pinhole tile's camera hits on Lambert spheres, lit by point and spot lights
-(without size, or with a radius), area lights, suns of angle 0 and a uniform world, with their
-shadows, shaded and written into the tile's float32 passes or added into its sums (float64
-arithmetic).
+"""Numba kernel: a camera tile's hits on Lambert, Principled and Glossy spheres, lit by point
+and spot lights (without size, or with a radius), area lights, suns and a uniform world, with
+their shadows, shaded and written into the tile's float32 passes or added into its sums
+(float64 arithmetic).
 
 Imported only by core.kernels.loader (it imports numba). Per hit pixel it repeats, with the same
 operations in the same order (no fastmath: LLVM contracts nothing into fused multiply-adds):
 
 * the hit record of core.kernels.hit_rows_kernel (v = (o - c) + t·d, n = v / |v|, p = n·r + c);
-* the normal turned towards the eye, as core.render.tile.facing_normals;
+* the normal turned towards the eye, as core.render.tile.facing_normals (pinhole grids) or
+  against the ray (orthographic grids, a lens's rays: facing_directions);
 * each light's sample, as core.lights for a point light of radius 0 (the unit direction to
   the light, w = (invarea/π)·max(n·ω, 0)/d²), times a spot's cone
   (core.kernels.light_samples_kernel.spot_cone);
 * a sun's (angle 0) sample: the direction towards it, w = max(n·ω, 0);
-* a point or spot light with a radius, an area light: its settings.light_samples samples of
-  the disk facing the point or of its area (core.kernels.light_samples_kernel.disk_sample,
-  area_sample; a spot's cone), each drawn by the pixel sample's key, each sample's shadow ray
-  from it to the lifted point through the light's kept map with reach, their mean, as
-  core.render.shading.soft_irradiance (``soft_light``);
+* a point or spot light with a radius, an area light, a sun with an angle: its
+  settings.light_samples samples of the disk facing the point, of its area or of its cone
+  (core.kernels.light_samples_kernel.disk_sample, area_sample, sun_sample; a spot's cone),
+  each drawn by the pixel sample's key, each sample's shadow ray (from it to the lifted point
+  through the light's kept map with reach; for a sun from the lifted point through the grid),
+  their mean, as core.render.shading.soft_irradiance (``soft_sample``);
 * its shadow ray, as core.render.shading.visible_delta makes it: for a point light from the
   light to the point lifted by ε·(scale + |light|) along n, t in (0, 1), skipped on spheres
   that nothing shades (CubeMap.unshadowed), traced through the light's kept cube map with the
@@ -28,6 +30,11 @@ operations in the same order (no fastmath: LLVM contracts nothing into fused mul
   walked through the grid of all spheres (core.kernels.world_kernel.free_directions), the
   albedo as lambert_albedo computes it, times the unoccluded fraction and the world's radiance;
 * radiance = Σ_lights w·V·color·power, times albedo/π, as core.render.shading.direct_lighting;
+  at a Principled or Glossy point (its BSDF set up once per hit from the view direction, the
+  material row and the sphere's colour: core.kernels.bsdf_kernel) Σ_lights f(ω)·w·V·color·power,
+  f at each sample's direction ω (``soft_light_bsdf``), as direct_lighting with a
+  core.render.bsdf.SurfaceBsdf; in a tile with such a point, the world's light at every hit
+  by BSDF samples (``world_sampled``), as core.render.world_light.sampled_world;
 
 and writes Combined (alpha 1), the normal, depth, object index and sphere id passes where they
 are asked for (arrays of length 0 where not), at every pixel: misses get the backgrounds.
@@ -40,6 +47,8 @@ import math
 import numba
 import numpy as np
 
+from .bsdf_kernel import SETUP_COLUMNS, f, sample, setup
+from .bsdf_tables import KIND
 from .camera_kernel import MISS_SLACK, ray_length, sphere_root
 from .cubemap_kernel import blocked_in_cell, cube_cell
 from .grid_kernel import walk
@@ -73,6 +82,10 @@ def shade_rows(
     scale,
     pass_index,
     object_id,
+    material,
+    bsdf_rows,
+    e_table,
+    s_table,
     lights,
     shadowed,
     epsilon,
@@ -97,6 +110,8 @@ def shade_rows(
     world_rgb,
     world_base,
     stream_hash,
+    lobe_hash,
+    world_bsdf,
     key_info,
     light_base,
     light_hash,
@@ -119,21 +134,26 @@ def shade_rows(
     (N, 6): each pixel's ray itself, origin and direction (a lens's rays; length 0: the grid's);
     t (N,) float64, prim (N,) int64: each pixel's nearest hit (-1: a miss, left as it is).
     centers (M, 3), radii (M,), colors (M, 3) (the albedo), scale (M,) (|centre| + radius),
-    pass_index (M,), object_id (M,): the spheres. lights (L, COLUMNS of
-    core.kernels.light_samples_kernel): per point or spot light its position (3), invarea/π,
-    color·power (3), |position|, 0 or DISK, then for a disk its radius, radiance and kept
-    map's reach; per sun the unit direction towards it (3), 0, color·strength (3), 0 and SUN;
-    per area light its position, 0, color·power, |position|, AREA, 0, 0 and its reach, then
-    its extent; a spot's cone (see light_samples_kernel). shadowed (L,) bool: its shadow rays
-    are traced;
+    pass_index (M,), object_id (M,): the spheres. material (M,) int64: each sphere's row of
+    bsdf_rows (K, C) (core.kernels.bsdf_tables.row_constants), read where a row is not Lambert
+    (length 0: every sphere is Lambert); e_table, s_table: core.kernels.bsdf_tables'
+    albedo_tables. lights (L, COLUMNS of core.kernels.light_samples_kernel): per point or spot
+    light its position (3), invarea/π, color·power (3), |position|, 0 or DISK, then for a disk
+    its radius, radiance and kept map's reach; per sun the unit direction towards it (3), 0,
+    color·strength (3), 0 and SUN or CONE (then its cone); per area light its position, 0,
+    color·power, |position|, AREA, 0, 0 and its reach, then its extent; a spot's cone (see
+    light_samples_kernel). shadowed (L,) bool: its shadow rays are traced;
     epsilon: the backend's shadow epsilon. A sun's shadow rays walk the grid of all spheres
     (core.kernels.grid_kernel.walk: grid_lo, grid_cell, grid_res, grid_start, grid_items,
     grid_big, miss_l2 (M,), grid_scene), from the point lifted by ε·scale along n towards
     the sun, as visible_delta traces them, and the world's rays. world_rgb (3,): the uniform
     world's radiance; world_base (S, 2): its stratified sample set (S = 0: the world lights
-    nothing); stream_hash: splitmix64 of its stream; key_info (5,) int64: the tile's x0, y0,
-    the frame's width, the samples per pixel and this sample's index (the sample keys of
-    core.render.tile.sample_keys). Per point light l its kept cube map, stacked:
+    nothing); stream_hash: splitmix64 of its stream; world_bsdf: whether any hit of the tile
+    has a BSDF (core.render.bsdf.SurfaceBsdf.lambert False over them), whose world light then
+    comes from BSDF samples at every hit (``world_sampled``; lobe_hash: splitmix64 of the lobe
+    choice's stream), as core.render.world_light.sampled_world; key_info (5,) int64: the
+    tile's x0, y0, the frame's width, the samples per pixel and this sample's index (the sample
+    keys of core.render.tile.sample_keys). Per point light l its kept cube map, stacked:
     rotation (L, 3, 3), turn (L,), faces (L, 6, 7) (core.kernels.cubemap_kernel.cube_cell),
     its cells from cell_base[l] in start (CSR over items / next_bound, item values local to the
     map), its spheres' rows (core.kernels.cubemap_kernel.trace_rays) from row_base[l] in rows,
@@ -167,9 +187,14 @@ def shade_rows(
     weight = np.empty(BLOCK)
     red, green, blue = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
     keys = np.empty(BLOCK, np.uint64)
+    with_bsdf = material.shape[0] > 0
+    layered = np.zeros(BLOCK, np.bool_)  # a Principled or Glossy point: f per light direction
+    surface = np.empty((BLOCK, SETUP_COLUMNS))  # its BSDF's set-up
+    fr, fg, fb = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)  # its f·w·V of one light
     for b0 in range(lo, hi, BLOCK):
         b1 = min(b0 + BLOCK, hi)
         count = 0
+        block_bsdf = False
         for k in range(b0, b1):
             if prim[k] >= 0:
                 at[count] = k
@@ -212,6 +237,20 @@ def shade_rows(
                 k - row * width + key_info[0]
             )
             keys[q] = pixel * np.uint64(key_info[3]) + np.uint64(key_info[4])
+            layered[q] = with_bsdf and bsdf_rows[material[j], KIND] != 0
+            if layered[q] or world_bsdf:  # core.render.tile.view_directions: towards the eye
+                if pinhole and not explicit:
+                    wx, wy, wz = ox - qx, oy - qy, oz - qz
+                    wl = math.sqrt((wx * wx + wy * wy) + wz * wz)
+                    wx, wy, wz = wx / wl, wy / wl, wz / wl
+                else:  # against the ray (orthographic, a lens's)
+                    wl = math.sqrt((dx * dx + dy * dy) + dz * dz)
+                    wx, wy, wz = -(dx / wl), -(dy / wl), -(dz / wl)
+                setup(
+                    surface[q], bsdf_rows[material[j]], colors[j, 0], colors[j, 1], colors[j, 2],
+                    nx[q], ny[q], nz[q], wx, wy, wz, e_table, s_table,
+                )  # fmt: skip
+                block_bsdf = block_bsdf or layered[q]
         for li in range(lights.shape[0]):
             lx, ly, lz = lights[li, 0], lights[li, 1], lights[li, 2]
             factor = lights[li, 3]
@@ -222,6 +261,13 @@ def shade_rows(
                 for q in range(count):
                     j = prim[at[q]]
                     su, sv = hash_pair(keys[q], light_hash[li])
+                    if block_bsdf and layered[q]:
+                        fr[q], fg[q], fb[q] = soft_light_bsdf(
+                            li, px[q], py[q], pz[q], nx[q], ny[q], nz[q], scale[j], su, sv,
+                            lights, shadowed[li], epsilon, light_base, cube, grid, centers,
+                            radii, surface[q],
+                        )  # fmt: skip
+                        continue
                     weight[q] = soft_light(
                         li, px[q], py[q], pz[q], nx[q], ny[q], nz[q], scale[j], su, sv, lights,
                         shadowed[li], epsilon, light_base, cube, grid, centers, radii,
@@ -267,18 +313,58 @@ def shade_rows(
                             ):  # fmt: skip
                                 weight[q] = 0.0
             pr, pg, pb = lights[li, 4], lights[li, 5], lights[li, 6]
+            if not block_bsdf:
+                for q in range(count):
+                    w = weight[q]
+                    red[q] += w * pr
+                    green[q] += w * pg
+                    blue[q] += w * pb
+                continue
+            if kind == SUN or kind == 0.0:  # f at the light's direction, times w·V
+                for q in range(count):
+                    if layered[q] and not weight[q] > 0:  # unlit: f·0 (f is finite)
+                        fr[q], fg[q], fb[q] = 0.0, 0.0, 0.0
+                    elif layered[q]:
+                        if kind == SUN:
+                            vx, vy, vz = lx, ly, lz
+                        else:  # as the weight's loop: the unit direction to the light
+                            vx, vy, vz = lx - px[q], ly - py[q], lz - pz[q]
+                            d2 = vx * vx + vy * vy + vz * vz
+                            inv_d = 1.0 / math.sqrt(d2) if d2 > 0 else 0.0
+                            vx, vy, vz = vx * inv_d, vy * inv_d, vz * inv_d
+                        f0, f1, f2 = f(surface[q], nx[q], ny[q], nz[q], vx, vy, vz)
+                        w = weight[q]
+                        fr[q], fg[q], fb[q] = f0 * w, f1 * w, f2 * w
             for q in range(count):
-                w = weight[q]
-                red[q] += w * pr
-                green[q] += w * pg
-                blue[q] += w * pb
+                if layered[q]:  # core.render.shading.direct_lighting: f·w·V × color·power
+                    red[q] += fr[q] * pr
+                    green[q] += fg[q] * pg
+                    blue[q] += fb[q] * pb
+                else:
+                    w = weight[q]
+                    red[q] += w * pr
+                    green[q] += w * pg
+                    blue[q] += w * pb
         for q in range(count):
             k = at[q]
             j = prim[k]
-            r0 = red[q] * (colors[j, 0] / np.pi)
-            r1 = green[q] * (colors[j, 1] / np.pi)
-            r2 = blue[q] * (colors[j, 2] / np.pi)
-            if world_count:  # the uniform world's light: cosine-weighted rays through the grid
+            if block_bsdf and layered[q]:  # f in the sums already
+                r0, r1, r2 = red[q], green[q], blue[q]
+            else:
+                r0 = red[q] * (colors[j, 0] / np.pi)
+                r1 = green[q] * (colors[j, 1] / np.pi)
+                r2 = blue[q] * (colors[j, 2] / np.pi)
+            if world_count and world_bsdf:  # the world's light by BSDF samples
+                w0, w1, w2 = world_sampled(
+                    px[q], py[q], pz[q], nx[q], ny[q], nz[q], epsilon * (scale[j] + 0.0) + 1e-300,
+                    surface[q], world_base, keys[q], stream_hash, lobe_hash, world_rgb, grid_lo,
+                    grid_cell, grid_res, grid_start, grid_items, grid_big, centers, radii, miss_l2,
+                    grid_scene,
+                )  # fmt: skip
+                r0 += w0
+                r1 += w1
+                r2 += w2
+            elif world_count:  # the uniform world's light: cosine-weighted rays through the grid
                 su, sv = hash_pair(keys[q], stream_hash)
                 h = epsilon * (scale[j] + 0.0) + 1e-300
                 unblocked = free_directions(
@@ -326,60 +412,93 @@ def shade_rows(
 def soft_light(li, px, py, pz, nx, ny, nz, scale, su, sv, lights, shadowed, epsilon, light_base,
                cube, grid, centers, radii):  # fmt: skip
     """The mean of w·V over the S samples light_base[li] (S, 2), rotated by (su, sv), of the
-    light li with a size (lights[li]: position, 9: a point or spot light's radius, 10: its
-    radiance per unit power, 11: its kept cube map's reach; an area light's extent or a sun's
-    cone from core.kernels.light_samples_kernel.AREA_COLUMN) at the point p with unit normal n
-    (its scale: |centre| + radius of its sphere), as core.render.shading.soft_irradiance
-    averages them: each sample's weight from core.kernels.light_samples_kernel.disk_sample,
-    area_sample or sun_sample, times a spot's cone (spot_cone), and its shadow ray
-    (``shadowed``). A point, spot or area light's ray runs from the sample to p lifted by
-    ε·(scale + |light|) along n, t in (0, 1), through the map around the light (``cube``:
-    rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows as shade_rows
-    takes them; core.kernels.cubemap_kernel.blocked_in_cell), or all spheres for a sample
-    outside the map's reach (as the map's own query declines such rays); a sun's from p lifted
-    by ε·scale along the sample's direction through the grid of all spheres (``grid``: lo,
-    cell, res, start, items, big, miss_l2, scene; core.kernels.grid_kernel.walk)."""
-    rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows = cube
-    cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
-    radius, radiance, reach = lights[li, 9], lights[li, 10], lights[li, 11]
-    kind = lights[li, 8]
+    light li with a size at the point p with unit normal n (its scale: |centre| + radius of its
+    sphere), as core.render.shading.soft_irradiance averages them (``soft_sample``)."""
     off = epsilon * (scale + lights[li, 7]) + 1e-300
     hx, hy, hz = px + nx * off, py + ny * off, pz + nz * off  # soft_irradiance's lift
     count = light_base.shape[1]
     total = 0.0
     for k in range(count):
-        u0, u1 = rotated(light_base[li, k, 0], light_base[li, k, 1], su, sv)
-        if kind == CONE:  # a direction towards the sun, from the lifted point
-            (ux, uy, uz), w = sun_sample(lights, li, nx, ny, nz, u0, u1)
-            if w > 0 and shadowed and sun_blocked(hx, hy, hz, ux, uy, uz, grid, centers, radii):
-                w = 0.0
-            total += w
-            continue
-        if kind == AREA:
-            _, (qx, qy, qz), w = area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1)
-        else:
-            _, (qx, qy, qz), w = disk_sample(
-                cx, cy, cz, radius, radiance, px, py, pz, nx, ny, nz, u0, u1
-            )
-            w *= spot_cone(lights, li, qx, qy, qz, px, py, pz)
-        if w > 0 and shadowed:
-            dx, dy, dz = hx - qx, hy - qy, hz - qz
-            length = ray_length(qx, qy, qz, dx, dy, dz, 0.0, 1.0)
-            if length > 0:
-                ux, uy, uz = dx / length, dy / length, dz / length
-                gx, gy, gz = qx - cx, qy - cy, qz - cz
-                if math.sqrt(gx * gx + gy * gy + gz * gz) <= reach:
-                    cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
-                    blocked = cell >= 0 and blocked_in_cell(
-                        True, qx, qy, qz, ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell,
-                        start, items, next_bound, rows, row_base[li],
-                    )  # fmt: skip
-                else:
-                    blocked = blocked_by_any(qx, qy, qz, ux, uy, uz, length, centers, radii)
-                if blocked:
-                    w = 0.0
+        _, w = soft_sample(
+            li, k, px, py, pz, nx, ny, nz, hx, hy, hz, su, sv, lights, shadowed, light_base,
+            cube, grid, centers, radii,
+        )  # fmt: skip
         total += w
     return total / count
+
+
+@numba.njit(**JIT)
+def soft_light_bsdf(li, px, py, pz, nx, ny, nz, scale, su, sv, lights, shadowed, epsilon,
+                    light_base, cube, grid, centers, radii, surface):  # fmt: skip
+    """``soft_light`` at a point with a BSDF (core.kernels.bsdf_kernel's set-up ``surface``):
+    the mean of f(ω)·w·V over the same samples and shadow rays (r, g, b), ω each sample's
+    direction, as core.render.shading.soft_irradiance with a bsdf."""
+    off = epsilon * (scale + lights[li, 7]) + 1e-300
+    hx, hy, hz = px + nx * off, py + ny * off, pz + nz * off
+    count = light_base.shape[1]
+    total_r, total_g, total_b = 0.0, 0.0, 0.0
+    for k in range(count):
+        (ix, iy, iz), w = soft_sample(
+            li, k, px, py, pz, nx, ny, nz, hx, hy, hz, su, sv, lights, shadowed, light_base,
+            cube, grid, centers, radii,
+        )  # fmt: skip
+        if w > 0:  # (unlit: f·0, f finite)
+            f0, f1, f2 = f(surface, nx, ny, nz, ix, iy, iz)
+            total_r += f0 * w
+            total_g += f1 * w
+            total_b += f2 * w
+    return total_r / count, total_g / count, total_b / count
+
+
+@numba.njit(**JIT)
+def soft_sample(li, k, px, py, pz, nx, ny, nz, hx, hy, hz, su, sv, lights, shadowed, light_base,
+                cube, grid, centers, radii):  # fmt: skip
+    """(the unit direction from p towards it (3 floats), w·V) of sample k of the light li with a
+    size (lights[li]: position, 9: a point or spot light's radius, 10: its radiance per unit
+    power, 11: its kept cube map's reach; an area light's extent or a sun's cone from
+    core.kernels.light_samples_kernel.AREA_COLUMN), light_base[li, k] rotated by (su, sv), at
+    the point p with unit normal n lifted to h: its weight from
+    core.kernels.light_samples_kernel.disk_sample, area_sample or sun_sample, times a spot's
+    cone (spot_cone), and its shadow ray (``shadowed``). A point, spot or area light's ray runs
+    from the sample to h, t in (0, 1), through the map around the light (``cube``: rotation,
+    turn, faces, cell_base, row_base, start, items, next_bound, rows as shade_rows takes them;
+    core.kernels.cubemap_kernel.blocked_in_cell), or all spheres for a sample outside the map's
+    reach (as the map's own query declines such rays); a sun's from h along the sample's
+    direction through the grid of all spheres (``grid``: lo, cell, res, start, items, big,
+    miss_l2, scene; core.kernels.grid_kernel.walk)."""
+    rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows = cube
+    cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
+    kind = lights[li, 8]
+    u0, u1 = rotated(light_base[li, k, 0], light_base[li, k, 1], su, sv)
+    if kind == CONE:  # a direction towards the sun, from the lifted point
+        (ux, uy, uz), w = sun_sample(lights, li, nx, ny, nz, u0, u1)
+        if w > 0 and shadowed and sun_blocked(hx, hy, hz, ux, uy, uz, grid, centers, radii):
+            w = 0.0
+        return (ux, uy, uz), w
+    if kind == AREA:
+        (ix, iy, iz), (qx, qy, qz), w = area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1)
+    else:
+        (ix, iy, iz), (qx, qy, qz), w = disk_sample(
+            cx, cy, cz, lights[li, 9], lights[li, 10], px, py, pz, nx, ny, nz, u0, u1
+        )
+        w *= spot_cone(lights, li, qx, qy, qz, px, py, pz)
+    if w > 0 and shadowed:
+        dx, dy, dz = hx - qx, hy - qy, hz - qz
+        length = ray_length(qx, qy, qz, dx, dy, dz, 0.0, 1.0)
+        if length > 0:
+            ux, uy, uz = dx / length, dy / length, dz / length
+            gx, gy, gz = qx - cx, qy - cy, qz - cz
+            if math.sqrt(gx * gx + gy * gy + gz * gz) <= lights[li, 11]:
+                cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
+                blocked = cell >= 0 and blocked_in_cell(
+                    True, qx, qy, qz, ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell,
+                    start, items, next_bound, rows, row_base[li],
+                )  # fmt: skip
+            else:
+                blocked = blocked_by_any(qx, qy, qz, ux, uy, uz, length, centers, radii)
+            if blocked:
+                w = 0.0
+    return (ix, iy, iz), w
 
 
 @numba.njit(**JIT)
@@ -397,6 +516,73 @@ def sun_blocked(ox, oy, oz, dx, dy, dz, grid, centers, radii):
         centers, radii, miss_l2, scene, True,
     )  # fmt: skip
     return blocker >= 0
+
+
+@numba.njit(**JIT)
+def world_sampled(
+    px,
+    py,
+    pz,
+    nx,
+    ny,
+    nz,
+    lift,
+    surface,
+    base,
+    key,
+    stream_hash,
+    lobe_hash,
+    radiance,
+    lo,
+    cell,
+    res,
+    cell_start,
+    cell_items,
+    big,
+    centers,
+    radii,
+    miss_l2,
+    scene,
+):
+    """(r, g, b) a uniform world's light (radiance (3,)) at the point p with unit normal n and
+    BSDF set-up ``surface``, as core.render.world_light.sampled_world draws it: the S samples
+    of base (S, 2) rotated by the key's hash, the lobe picked by its own hash, each direction
+    the BSDF reflects weighed by f·cos/pdf and kept where its ray from p + n·lift reaches
+    infinity through the grid of all spheres."""
+    su, sv = hash_pair(key, stream_hash)
+    lobe, _ = hash_pair(key, lobe_hash)
+    ox, oy, oz = px + nx * lift, py + ny * lift, pz + nz * lift
+    count = base.shape[0]
+    total_r, total_g, total_b = 0.0, 0.0, 0.0
+    for k in range(count):
+        u0, u1 = rotated(base[k, 0], base[k, 1], su, sv)
+        pick = (lobe + (k + 0.5) / count) % 1.0
+        (dx, dy, dz), pdf = sample(surface, nx, ny, nz, u0, u1, pick)
+        if not (pdf > 0 and pdf < np.inf):
+            continue
+        cos_c = max((nx * dx + ny * dy) + nz * dz, 0.0)
+        f0, f1, f2 = f(surface, nx, ny, nz, dx, dy, dz)
+        f0, f1, f2 = f0 * cos_c, f1 * cos_c, f2 * cos_c
+        if not (f0 > 0 or f1 > 0 or f2 > 0):
+            continue
+        weight = 1.0 / pdf
+        v0 = f0 * weight * radiance[0]
+        v1 = f1 * weight * radiance[1]
+        v2 = f2 * weight * radiance[2]
+        if not (v0 > 0 or v1 > 0 or v2 > 0):
+            continue
+        ln = ray_length(ox, oy, oz, dx, dy, dz, 0.0, np.inf)
+        if ln > 0:
+            _, j = walk(
+                ox, oy, oz, dx / ln, dy / ln, dz / ln, ln, 0.0, np.inf, lo, cell, res,
+                cell_start, cell_items, big, centers, radii, miss_l2, scene, True,
+            )  # fmt: skip
+            if j >= 0:
+                continue
+        total_r += v0
+        total_g += v1
+        total_b += v2
+    return total_r / count, total_g / count, total_b / count
 
 
 @numba.njit(**JIT)

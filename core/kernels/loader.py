@@ -41,9 +41,10 @@ class Kernels:
     the binning of spheres into a cube map's cells (core.kernels.cubemap_build_kernel), the
     samples of lights with a radius (core.kernels.light_samples_kernel), a cube map's query
     tables and unshadowed spheres (core.kernels.cubemap_tables_kernel), the spheres' pixel
-    rectangles binned into the render's tiles (core.kernels.screen_tiles_kernel) and the
-    shading of Lambert tiles (core.kernels.lambert_shading_kernel) and the camera rays from a
-    lens (core.kernels.lens_kernel)."""
+    rectangles binned into the render's tiles (core.kernels.screen_tiles_kernel), the
+    shading of Lambert, Principled and Glossy tiles (core.kernels.lambert_shading_kernel), the
+    BSDF it evaluates at non-Lambert points (core.kernels.bsdf_kernel) and the camera rays from
+    a lens (core.kernels.lens_kernel)."""
 
     camera: ModuleType
     binning: ModuleType
@@ -57,6 +58,7 @@ class Kernels:
     screen_tiles: ModuleType
     lambert: ModuleType
     lens: ModuleType
+    bsdf: ModuleType
 
 
 def mode() -> str:
@@ -96,6 +98,7 @@ def _load() -> dict:
 
         from . import (
             binning_kernel,
+            bsdf_kernel,
             camera_kernel,
             cubemap_build_kernel,
             cubemap_kernel,
@@ -112,7 +115,7 @@ def _load() -> dict:
         return {"reason": f"numba could not be loaded ({type(exc).__name__}: {exc})"}
     kernels = (camera_kernel, binning_kernel, hit_rows_kernel, grid_kernel, world_kernel)
     more = (cubemap_kernel, cubemap_build_kernel, light_samples_kernel, cubemap_tables_kernel)
-    more += (screen_tiles_kernel, lambert_shading_kernel, lens_kernel)
+    more += (screen_tiles_kernel, lambert_shading_kernel, lens_kernel, bsdf_kernel)
     return {"module": Kernels(*kernels, *more)}
 
 

@@ -105,9 +105,10 @@ def call_unrendered(kern) -> None:
     kern.lens.lens_rays(0, 1, 1, frame, optics, np.zeros(2), np.uint64(1), *rays)
 
 
-#: The passes each warm scene renders: the AO pass keeps the diffuse scene's shading in numpy
-#: (the Lambert tiles' kernel does not make it), whose world light takes its own kernel.
-WARM_PASSES = (("combined", "ao"), ("combined",), ("combined",))
+#: The passes each warm scene renders: the AO pass keeps the diffuse and the glossy scenes'
+#: shading in numpy (the Lambert tiles' kernel does not make it), whose world light takes its
+#: own kernels (the BSDF-sampled rays: the grid's).
+WARM_PASSES = (("combined", "ao"), ("combined", "ao"), ("combined",))
 
 
 def render_quietly(scene, passes=("combined",)) -> None:

@@ -120,9 +120,9 @@ def render_tile(
     want_ao = "ao" in settings.passes
     plain = bool(np.all(scene.materials.kind == DIFFUSE))  # Lambert only: no view directions
     emits = bool(np.any(scene.materials.emissive()))
-    fused = None  # Lambert pixels shaded into the passes by one compiled kernel
+    fused = None  # Lambert, Principled and Glossy pixels shaded into the passes by one kernel
     if not textured and not want_ao and not emits:
-        if plain and settings.shading == "SHADED":
+        if settings.shading == "SHADED":  # (it checks the materials)
             fused = lambert_shading(scene, settings, backend)
     if fused is not None and count == 1 and frame is not None and lens is None:
         if on_sample is not None:
