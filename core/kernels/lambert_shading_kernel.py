@@ -413,16 +413,46 @@ def soft_light(li, px, py, pz, nx, ny, nz, scale, su, sv, lights, shadowed, epsi
                cube, grid, centers, radii):  # fmt: skip
     """The mean of w·V over the S samples light_base[li] (S, 2), rotated by (su, sv), of the
     light li with a size at the point p with unit normal n (its scale: |centre| + radius of its
-    sphere), as core.render.shading.soft_irradiance averages them (``soft_sample``)."""
+    sphere), as core.render.shading.soft_irradiance averages them: each sample from
+    ``soft_sample``, its shadow ray (``shadowed``) from the sample to p lifted by
+    ε·(scale + |light|) along n, t in (0, 1), through the map around the light (``cube``:
+    rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows as shade_rows
+    takes them; core.kernels.cubemap_kernel.blocked_in_cell), or all spheres for a sample
+    outside the map's reach (as the map's own query declines such rays); a sun's from p lifted
+    by ε·scale along the sample's direction through the grid of all spheres (``grid``: lo,
+    cell, res, start, items, big, miss_l2, scene; core.kernels.grid_kernel.walk). (The shadow
+    test is written out here and in soft_light_bsdf: a call per sample that passes the tables
+    costs more than the sample.)"""
+    rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows = cube
+    cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
+    reach, cone = lights[li, 11], lights[li, 8] == CONE
     off = epsilon * (scale + lights[li, 7]) + 1e-300
     hx, hy, hz = px + nx * off, py + ny * off, pz + nz * off  # soft_irradiance's lift
     count = light_base.shape[1]
     total = 0.0
     for k in range(count):
-        _, w = soft_sample(
-            li, k, px, py, pz, nx, ny, nz, hx, hy, hz, su, sv, lights, shadowed, light_base,
-            cube, grid, centers, radii,
-        )  # fmt: skip
+        u0, u1 = rotated(light_base[li, k, 0], light_base[li, k, 1], su, sv)
+        (ix, iy, iz), (qx, qy, qz), w = soft_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1)
+        if w > 0 and shadowed:
+            if cone:  # from the lifted point towards the sun
+                if sun_blocked(hx, hy, hz, ix, iy, iz, grid, centers, radii):
+                    w = 0.0
+            else:
+                dx, dy, dz = hx - qx, hy - qy, hz - qz
+                length = ray_length(qx, qy, qz, dx, dy, dz, 0.0, 1.0)
+                if length > 0:
+                    ux, uy, uz = dx / length, dy / length, dz / length
+                    gx, gy, gz = qx - cx, qy - cy, qz - cz
+                    if math.sqrt(gx * gx + gy * gy + gz * gz) <= reach:
+                        cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
+                        blocked = cell >= 0 and blocked_in_cell(
+                            True, qx, qy, qz, ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell,
+                            start, items, next_bound, rows, row_base[li],
+                        )  # fmt: skip
+                    else:
+                        blocked = blocked_by_any(qx, qy, qz, ux, uy, uz, length, centers, radii)
+                    if blocked:
+                        w = 0.0
         total += w
     return total / count
 
@@ -433,15 +463,36 @@ def soft_light_bsdf(li, px, py, pz, nx, ny, nz, scale, su, sv, lights, shadowed,
     """``soft_light`` at a point with a BSDF (core.kernels.bsdf_kernel's set-up ``surface``):
     the mean of f(ω)·w·V over the same samples and shadow rays (r, g, b), ω each sample's
     direction, as core.render.shading.soft_irradiance with a bsdf."""
+    rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows = cube
+    cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
+    reach, cone = lights[li, 11], lights[li, 8] == CONE
     off = epsilon * (scale + lights[li, 7]) + 1e-300
     hx, hy, hz = px + nx * off, py + ny * off, pz + nz * off
     count = light_base.shape[1]
     total_r, total_g, total_b = 0.0, 0.0, 0.0
     for k in range(count):
-        (ix, iy, iz), w = soft_sample(
-            li, k, px, py, pz, nx, ny, nz, hx, hy, hz, su, sv, lights, shadowed, light_base,
-            cube, grid, centers, radii,
-        )  # fmt: skip
+        u0, u1 = rotated(light_base[li, k, 0], light_base[li, k, 1], su, sv)
+        (ix, iy, iz), (qx, qy, qz), w = soft_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1)
+        if w > 0 and shadowed:
+            if cone:
+                if sun_blocked(hx, hy, hz, ix, iy, iz, grid, centers, radii):
+                    w = 0.0
+            else:
+                dx, dy, dz = hx - qx, hy - qy, hz - qz
+                length = ray_length(qx, qy, qz, dx, dy, dz, 0.0, 1.0)
+                if length > 0:
+                    ux, uy, uz = dx / length, dy / length, dz / length
+                    gx, gy, gz = qx - cx, qy - cy, qz - cz
+                    if math.sqrt(gx * gx + gy * gy + gz * gz) <= reach:
+                        cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
+                        blocked = cell >= 0 and blocked_in_cell(
+                            True, qx, qy, qz, ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell,
+                            start, items, next_bound, rows, row_base[li],
+                        )  # fmt: skip
+                    else:
+                        blocked = blocked_by_any(qx, qy, qz, ux, uy, uz, length, centers, radii)
+                    if blocked:
+                        w = 0.0
         if w > 0:  # (unlit: f·0, f finite)
             f0, f1, f2 = f(surface, nx, ny, nz, ix, iy, iz)
             total_r += f0 * w
@@ -451,54 +502,24 @@ def soft_light_bsdf(li, px, py, pz, nx, ny, nz, scale, su, sv, lights, shadowed,
 
 
 @numba.njit(**JIT)
-def soft_sample(li, k, px, py, pz, nx, ny, nz, hx, hy, hz, su, sv, lights, shadowed, light_base,
-                cube, grid, centers, radii):  # fmt: skip
-    """(the unit direction from p towards it (3 floats), w·V) of sample k of the light li with a
-    size (lights[li]: position, 9: a point or spot light's radius, 10: its radiance per unit
-    power, 11: its kept cube map's reach; an area light's extent or a sun's cone from
-    core.kernels.light_samples_kernel.AREA_COLUMN), light_base[li, k] rotated by (su, sv), at
-    the point p with unit normal n lifted to h: its weight from
-    core.kernels.light_samples_kernel.disk_sample, area_sample or sun_sample, times a spot's
-    cone (spot_cone), and its shadow ray (``shadowed``). A point, spot or area light's ray runs
-    from the sample to h, t in (0, 1), through the map around the light (``cube``: rotation,
-    turn, faces, cell_base, row_base, start, items, next_bound, rows as shade_rows takes them;
-    core.kernels.cubemap_kernel.blocked_in_cell), or all spheres for a sample outside the map's
-    reach (as the map's own query declines such rays); a sun's from h along the sample's
-    direction through the grid of all spheres (``grid``: lo, cell, res, start, items, big,
-    miss_l2, scene; core.kernels.grid_kernel.walk)."""
-    rotation, turn, faces, cell_base, row_base, start, items, next_bound, rows = cube
-    cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
+def soft_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1):
+    """(the unit direction from p towards it, its position (3 floats each; a sun's: the
+    direction again), its weight) of the sample (u0, u1) of the light li with a size
+    (lights[li]: position, 9: a point or spot light's radius, 10: its radiance per unit power;
+    an area light's extent or a sun's cone from core.kernels.light_samples_kernel.AREA_COLUMN)
+    for the point p with unit normal n: core.kernels.light_samples_kernel.disk_sample (times a
+    spot's cone), area_sample or sun_sample."""
     kind = lights[li, 8]
-    u0, u1 = rotated(light_base[li, k, 0], light_base[li, k, 1], su, sv)
-    if kind == CONE:  # a direction towards the sun, from the lifted point
+    if kind == CONE:
         (ux, uy, uz), w = sun_sample(lights, li, nx, ny, nz, u0, u1)
-        if w > 0 and shadowed and sun_blocked(hx, hy, hz, ux, uy, uz, grid, centers, radii):
-            w = 0.0
-        return (ux, uy, uz), w
+        return (ux, uy, uz), (ux, uy, uz), w
     if kind == AREA:
-        (ix, iy, iz), (qx, qy, qz), w = area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1)
-    else:
-        (ix, iy, iz), (qx, qy, qz), w = disk_sample(
-            cx, cy, cz, lights[li, 9], lights[li, 10], px, py, pz, nx, ny, nz, u0, u1
-        )
-        w *= spot_cone(lights, li, qx, qy, qz, px, py, pz)
-    if w > 0 and shadowed:
-        dx, dy, dz = hx - qx, hy - qy, hz - qz
-        length = ray_length(qx, qy, qz, dx, dy, dz, 0.0, 1.0)
-        if length > 0:
-            ux, uy, uz = dx / length, dy / length, dz / length
-            gx, gy, gz = qx - cx, qy - cy, qz - cz
-            if math.sqrt(gx * gx + gy * gy + gz * gz) <= lights[li, 11]:
-                cell = cube_cell(ux, uy, uz, rotation[li], turn[li], faces[li])
-                blocked = cell >= 0 and blocked_in_cell(
-                    True, qx, qy, qz, ux, uy, uz, length, 0.0, 1.0, cell_base[li] + cell,
-                    start, items, next_bound, rows, row_base[li],
-                )  # fmt: skip
-            else:
-                blocked = blocked_by_any(qx, qy, qz, ux, uy, uz, length, centers, radii)
-            if blocked:
-                w = 0.0
-    return (ix, iy, iz), w
+        return area_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1)
+    cx, cy, cz = lights[li, 0], lights[li, 1], lights[li, 2]
+    (ix, iy, iz), (qx, qy, qz), w = disk_sample(
+        cx, cy, cz, lights[li, 9], lights[li, 10], px, py, pz, nx, ny, nz, u0, u1
+    )
+    return (ix, iy, iz), (qx, qy, qz), w * spot_cone(lights, li, qx, qy, qz, px, py, pz)
 
 
 @numba.njit(**JIT)
