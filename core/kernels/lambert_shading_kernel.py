@@ -53,7 +53,7 @@ from .camera_kernel import MISS_SLACK, ray_length, sphere_root
 from .cubemap_kernel import blocked_in_cell, cube_cell
 from .grid_kernel import walk
 from .hit_rows_kernel import grid_ray, sphere_hit
-from .light_samples_kernel import area_sample, disk_sample, spot_cone, sun_sample
+from .light_samples_kernel import SPOT_COLUMN, area_sample, disk_sample, spot_cone, sun_sample
 from .sampling_kernel import hash_pair, rotated
 from .world_kernel import free_directions
 
@@ -255,6 +255,7 @@ def shade_rows(
             lx, ly, lz = lights[li, 0], lights[li, 1], lights[li, 2]
             factor = lights[li, 3]
             kind = lights[li, 8]
+            spotted = lights[li, SPOT_COLUMN] > 0
             if kind == DARK:
                 continue
             if kind == DISK or kind == AREA or kind == CONE:  # samples, shadows, their mean
@@ -285,7 +286,9 @@ def shade_rows(
                     cos = ((0.0 + nx[q] * vx) + ny[q] * vy) + nz[q] * vz
                     cos = max(cos, 0.0)
                     w = ((factor * cos) * inv_d) * inv_d
-                    weight[q] = w * spot_cone(lights, li, lx, ly, lz, px[q], py[q], pz[q])
+                    if spotted:  # (the call only for a spot: a cone of 1 costs a pixel's call)
+                        w *= spot_cone(lights, li, lx, ly, lz, px[q], py[q], pz[q])
+                    weight[q] = w
             if shadowed[li] and kind == SUN:  # from the lifted point towards the sun
                 for q in range(count):
                     if weight[q] > 0:
@@ -519,7 +522,9 @@ def soft_sample(lights, li, px, py, pz, nx, ny, nz, u0, u1):
     (ix, iy, iz), (qx, qy, qz), w = disk_sample(
         cx, cy, cz, lights[li, 9], lights[li, 10], px, py, pz, nx, ny, nz, u0, u1
     )
-    return (ix, iy, iz), (qx, qy, qz), w * spot_cone(lights, li, qx, qy, qz, px, py, pz)
+    if lights[li, SPOT_COLUMN] > 0:
+        w *= spot_cone(lights, li, qx, qy, qz, px, py, pz)
+    return (ix, iy, iz), (qx, qy, qz), w
 
 
 @numba.njit(**JIT)
