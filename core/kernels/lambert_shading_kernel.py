@@ -52,7 +52,7 @@ from .bsdf_tables import KIND
 from .camera_kernel import MISS_SLACK, ray_length, sphere_root
 from .cubemap_kernel import blocked_in_cell, cube_cell
 from .grid_kernel import walk
-from .hit_rows_kernel import grid_ray, sphere_hit
+from .hit_rows_kernel import sphere_hit
 from .light_samples_kernel import SPOT_COLUMN, area_sample, disk_sample, spot_cone, sun_sample
 from .sampling_kernel import hash_pair, rotated
 from .world_kernel import free_directions
@@ -175,6 +175,12 @@ def shade_rows(
     grid = (grid_lo, grid_cell, grid_res, grid_start, grid_items, grid_big, miss_l2, grid_scene)
     summed = rgb.shape[0] > 0
     explicit = own_rays.shape[0] > 0
+    o0x, o0y, o0z = rays[0, 0], rays[0, 1], rays[0, 2]
+    odxx, odxy, odxz = rays[1, 0], rays[1, 1], rays[1, 2]
+    odyx, odyy, odyz = rays[2, 0], rays[2, 1], rays[2, 2]
+    d0x, d0y, d0z = rays[3, 0], rays[3, 1], rays[3, 2]
+    ddxx, ddxy, ddxz = rays[4, 0], rays[4, 1], rays[4, 2]
+    ddyx, ddyy, ddyz = rays[5, 0], rays[5, 1], rays[5, 2]
     world_count = world_base.shape[0]
     want_normal = normal_sum.shape[0] > 0 if summed else normal.shape[0] > 0
     want_depth = depth.shape[0] > 0
@@ -219,8 +225,17 @@ def shade_rows(
             if explicit:  # a lens ray
                 ox, oy, oz = own_rays[k, 0], own_rays[k, 1], own_rays[k, 2]
                 dx, dy, dz = own_rays[k, 3], own_rays[k, 4], own_rays[k, 5]
-            else:
-                (ox, oy, oz), (dx, dy, dz) = grid_ray(rays, pinhole, k, width)
+            else:  # hit_rows_kernel.grid_ray, written out (a call that takes an array per pixel
+                y = float(row)  # costs its reference count, shared by the threads)
+                x = float(k - row * width)
+                dx = (d0x + y * ddyx) + x * ddxx
+                dy = (d0y + y * ddyy) + x * ddxy
+                dz = (d0z + y * ddyz) + x * ddxz
+                ox, oy, oz = o0x, o0y, o0z
+                if not pinhole:
+                    ox = (o0x + y * odyx) + x * odxx
+                    oy = (o0y + y * odyy) + x * odxy
+                    oz = (o0z + y * odyz) + x * odxz
             (ax, ay, az), (qx, qy, qz) = sphere_hit(
                 ox, oy, oz, dx, dy, dz, t[k], centers[j, 0], centers[j, 1], centers[j, 2], radii[j]
             )
